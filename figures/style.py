@@ -1,0 +1,47 @@
+"""The shared look of every figure: fonts, sizes and the paper's colours (Fig. 7 caption).
+
+Red is the observation, green the estimation, blue the imitation (the true view of self).
+"""
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+OBSERVATION = "#d62728"
+ESTIMATION = "#2ca02c"
+IMITATION = "#1f77b4"
+OBJECT_COLOURS = {"red": "#e41a1c", "green": "#4daf4a", "blue": "#377eb8"}
+METHOD_COLOURS = {"td": ESTIMATION, "identity": OBSERVATION, "oracle_affine": "#9467bd",
+                  "oracle_homography": "#8c564b", "three_touch": "#ff7f0e"}
+
+plt.rcParams.update({
+    "font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8,
+    "xtick.labelsize": 8, "ytick.labelsize": 8, "figure.dpi": 110, "svg.hashsalt": "replication",
+    "axes.spines.top": False, "axes.spines.right": False,
+})
+
+WIDTH = 7.0  # inches, a two-column page
+
+
+def image_axes(ax, width: int, height: int) -> None:
+    """Axes in image pixels: u to the right, v down, the frame of the camera image."""
+    ax.set_xlim(0, width)
+    ax.set_ylim(height, 0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("u [px]")
+    ax.set_ylabel("v [px]")
+
+
+def standalone(make) -> None:
+    """Run a figure script by itself: ``python figures/figN.py [--quick]``."""
+    import sys
+
+    from replication.config import Config
+    from replication.pipeline import Run
+
+    config = Config.quick_config() if "--quick" in sys.argv else Config()
+    run = Run(config)
+    make(run)
+    for artifact in run.artifacts:
+        print(artifact.path)

@@ -1,0 +1,47 @@
+"""Sessions: ``nox -s tests``, ``nox -s figures [-- --quick]``, ``nox -s lint``, ``nox -s benchmark``.
+
+Every session installs the package with the exact versions in
+``constraints.txt``, so a rerun next year gets the same environment.
+"""
+
+import os
+
+import nox
+
+nox.options.sessions = ["lint", "tests"]
+nox.options.reuse_existing_virtualenvs = True
+
+CONSTRAINTS = ("-c", "constraints.txt")
+ENV = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+
+
+def install(session, extras=""):
+    session.install(*CONSTRAINTS, "-e", f".{extras}")
+
+
+@nox.session
+def tests(session):
+    """The test suite (pytest), rendering through EGL."""
+    install(session, "[test]")
+    session.run("pytest", *session.posargs, env=ENV)
+
+
+@nox.session
+def figures(session):
+    """The figure pipeline and the HTML report: ``python -m replication figures``."""
+    install(session)
+    session.run("python", "-m", "replication", "figures", *session.posargs, env=ENV)
+
+
+@nox.session
+def lint(session):
+    """Ruff over the package, figures, tests and this file."""
+    session.install(*CONSTRAINTS, "ruff")
+    session.run("ruff", "check", ".")
+
+
+@nox.session
+def benchmark(session):
+    """Render, kinematics and learning throughput, written to reports/tables/benchmark.json."""
+    install(session)
+    session.run("python", "-m", "replication", "benchmark", *session.posargs, env=ENV)

@@ -1,0 +1,281 @@
+"""One configuration object for the whole replication.
+
+Every parameter the paper gives and every choice it leaves open lives here,
+with its default, its unit, a one-line reason and where it comes from
+(``paper`` for values the paper states, ``decision N`` for the numbered
+decisions of ``shared/notes/replication-decisions.md``, ``ours`` for scene
+dimensions the paper does not give).  The configuration serialises to JSON and
+has a stable hash (:func:`config_hash`) that keys every cache and stamps every
+output.  ``Config.quick()`` is the same code with smaller counts, never
+different code.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+
+def param(default: Any, unit: str, reason: str, source: str = "ours") -> Any:
+    """A dataclass field carrying its unit, reason and source as metadata."""
+    kwargs = {"metadata": {"unit": unit, "reason": reason, "source": source}}
+    if isinstance(default, (list, dict)):
+        raise TypeError("use tuples for sequence defaults so configs stay hashable")
+    return field(default=default, **kwargs)
+
+
+def _check(condition: bool, name: str, value: Any, allowed: str) -> None:
+    if not condition:
+        raise ValueError(f"{name}={value!r} is not allowed: expected {allowed}")
+
+
+@dataclass(frozen=True)
+class SceneConfig:
+    """Geometry of the table scene of Sec. III-A and Fig. 3 (all in one place).
+
+    World frame: z up, table centre at the origin, the demonstrator stands on
+    the -y side facing +y, so its right hand is +x.  Robot lengths are given
+    for the demonstrator (scale 1) and scale with ``Robot.scale``.
+    """
+
+    table_radius: float = param(0.55, "m", "round table, so every angle around it is a valid placement (Figs. 6-8)")
+    table_height: float = param(0.70, "m", "table-top height; a typical table")
+    table_thickness: float = param(0.04, "m", "visual only")
+    arm_clearance: float = param(0.03, "m", "arm plane height above the table top; the palm sweeps just above it (Sec. III-A)")
+    stand_distance: float = param(0.66, "m", "table centre to each robot's base axis; torso clears the table edge")
+    torso_radius: float = param(0.10, "m", "torso is a capsule; its footprint is used to detect overlapping robots")
+    torso_height: float = param(0.40, "m", "torso length below the shoulders")
+    shoulder_forward: float = param(0.06, "m", "shoulder joint ahead of the torso axis, so the arm reaches over the table")
+    shoulder_lateral: float = param(0.12, "m", "right shoulder to torso axis")
+    upper_arm: float = param(0.24, "m", "shoulder-to-elbow length")
+    forearm: float = param(0.24, "m", "elbow-to-palm length")
+    palm_radius: float = param(0.02, "m", "palm sphere; 2.5-3 grid cells wide in the images")
+    shoulder_range: tuple[float, float] = param((-100.0, 60.0), "deg", "shoulder yaw limits, 0 = straight ahead, + = towards the left")
+    elbow_range: tuple[float, float] = param((5.0, 150.0), "deg", "one elbow branch (bends inwards) so inverse kinematics is unique")
+    head_radius: float = param(0.08, "m", "visual only")
+    camera_height: float = param(0.30, "m", "camera above the arm plane (scales with the robot, so the child's camera is lower)")
+    camera_forward: float = param(0.06, "m", "camera ahead of the torso axis (the face)")
+    camera_pitch: float = param(35.0, "deg", "downward tilt of the head camera; same for both robots so the view is scale-similar")
+    camera_yaw: float = param(8.0, "deg", "head turned slightly left, so the objects stay in view from 0.4 m right and from every angle around the table")
+    fovy: float = param(70.0, "deg", "vertical field of view; 60 deg (decision 14) loses the objects at the Fig. 5 placement", "decision 14")
+    image_width: int = param(320, "px", "camera image width (decision 14)", "decision 14")
+    image_height: int = param(240, "px", "camera image height (decision 14)", "decision 14")
+    object_names: tuple[str, ...] = param(("red", "green", "blue"), "-", "three coloured objects (Sec. III-A)", "paper")
+    object_xy: tuple[tuple[float, float], ...] = param(
+        ((-0.04, -0.40), (0.06, -0.35), (0.17, -0.42)), "m",
+        "inside the child's reach from the demonstrator's place and the demonstrator's reach (decision 1)",
+        "decision 1")
+    object_radius: float = param(0.03, "m", "pucks, about 3 grid cells wide in the self view")
+    object_height: float = param(0.02, "m", "lower than the arm plane, so pucks do not hide the palm")
+    observer_scale: float = param(2.0 / 3.0, "-", "the observer is 2/3 the demonstrator's size (Sec. III-A)", "paper")
+
+    def validate(self) -> None:
+        for name in ("table_radius", "table_height", "stand_distance", "torso_radius", "upper_arm",
+                     "forearm", "palm_radius", "camera_height", "object_radius", "object_height"):
+            value = getattr(self, name)
+            _check(value > 0, f"scene.{name}", value, "a positive length in metres")
+        _check(0 < self.fovy < 180, "scene.fovy", self.fovy, "degrees in (0, 180)")
+        _check(self.image_width >= 16 and self.image_height >= 16, "scene.image_size",
+               (self.image_width, self.image_height), "at least 16 x 16 pixels")
+        _check(len(self.object_names) == len(self.object_xy) >= 1, "scene.object_xy", self.object_xy,
+               "one (x, y) per object name")
+        _check(self.observer_scale > 0, "scene.observer_scale", self.observer_scale, "a scale > 0")
+        _check(self.object_height < self.arm_clearance + self.palm_radius, "scene.object_height",
+               self.object_height, "pucks that the palm can touch")
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """Simple colour image processing (Sec. III-A) or its analytic twin."""
+
+    mode: str = param("projected", "-", "projected is the tested-equivalent fast path; rendered is the paper's colour processing")
+    colour_tolerance: float = param(0.1, "-", "a pixel matches a flat colour when every channel is within this of it (0-1 scale)")
+    min_pixels: int = param(4, "px", "fewer matching pixels than this means not seen")
+
+    def validate(self) -> None:
+        _check(self.mode in ("projected", "rendered"), "perception.mode", self.mode, "'projected' or 'rendered'")
+        _check(0 < self.colour_tolerance < 0.5, "perception.colour_tolerance", self.colour_tolerance, "a level in (0, 0.5)")
+
+
+@dataclass(frozen=True)
+class ValueConfig:
+    """State-value learning by TD, eqs. (1)-(4), Sec. III-B."""
+
+    grid: int = param(30, "slots", "each image coordinate is cut into 30 slots (Sec. III-B)", "paper")
+    grid_span: str = param("image", "-", "the 30 x 30 grid spans the whole image, the literal reading of Sec. III-B", "decision 14")
+    gamma: float = param(0.9, "-", "discount rate; the paper gives none (decision 5)", "decision 5")
+    alpha: float = param(0.5, "-", "update ratio of eq. (3), 0 < alpha <= 1", "decision 6")
+    step_cells: float = param(1.0, "cells", "joint increment sized so one step moves the palm about one grid cell", "decision 6")
+    epsilon: float = param(0.3, "-", "exploration rate at the start of learning; decays linearly to 0")
+    explore_sweeps: int = param(30, "sweeps", "sweeps with decaying exploration before the greedy sweeps")
+    max_sweeps: int = param(400, "sweeps", "upper bound on sweeps; learning stops earlier once V stops changing")
+    tolerance: float = param(1e-6, "-", "V has converged when no entry changes more than this in one sweep", "decision 6")
+    max_episode_steps: int = param(200, "steps", "episode cap; far more than the longest path")
+
+    def validate(self) -> None:
+        _check(isinstance(self.grid, int) and self.grid >= 2, "value.grid", self.grid, "an integer >= 2")
+        _check(self.grid_span == "image", "value.grid_span", self.grid_span, "'image'")
+        _check(0 < self.gamma < 1, "value.gamma", self.gamma, "0 < gamma < 1 (eq. 1)")
+        _check(0 < self.alpha <= 1, "value.alpha", self.alpha, "0 < alpha <= 1 (eq. 3)")
+        _check(self.step_cells > 0, "value.step_cells", self.step_cells, "a positive number of cells")
+        _check(0 <= self.epsilon <= 1, "value.epsilon", self.epsilon, "a probability in [0, 1]")
+        _check(self.tolerance > 0, "value.tolerance", self.tolerance, "a positive number")
+
+
+@dataclass(frozen=True)
+class ViewConfig:
+    """View estimation by the TD error, eqs. (5)-(9), Sec. II-C to II-E."""
+
+    coords: str = param("normalised", "-", "T acts on centred image coordinates in [-1, 1], so one beta suits all six phi (decision 3)", "decision 3")
+    beta: float = param(0.01, "-", "update ratio of eq. (7) (Sec. III-B)", "paper")
+    delta_phi: float = param(1e-3, "normalised units", "central-difference step of eq. (9), well under a cell (decision 4)", "decision 4")
+    reward: str = param("observed", "-", "final-step reward: the demonstrator's observed touch (footnote 2) or the literal r(F_hash(d_x)) (decision 8)", "decision 8")
+    granularity: str = param("step", "-", "eq. (7) applied per observed step (literal) or once per demonstration (decision 11)", "decision 11")
+    demos: int = param(1500, "demonstrations", "'many' demonstrations; the learning curve shows when it stops improving (decision 12)", "decision 12")
+    speed_ratio: float = param(1.0, "-", "rho: demonstrator's palm travel per frame over the observer's own step length (decision 10)", "decision 10")
+    start_region: str = param("demonstrator", "-", "demonstrations start anywhere the demonstrator can reach (Sec. III-B)", "paper")
+    eval_every: int = param(50, "demonstrations", "the triangle error is recorded every so many demonstrations")
+    triangle_frames: int = param(20, "frames per side", "frames along each side of the evaluation triangle")
+
+    def validate(self) -> None:
+        _check(self.coords in ("normalised", "pixels"), "view.coords", self.coords, "'normalised' or 'pixels'")
+        _check(self.beta > 0, "view.beta", self.beta, "a positive update ratio")
+        _check(self.delta_phi > 0, "view.delta_phi", self.delta_phi, "a positive step")
+        _check(self.reward in ("observed", "literal"), "view.reward", self.reward, "'observed' or 'literal'")
+        _check(self.granularity in ("step", "demo"), "view.granularity", self.granularity, "'step' or 'demo'")
+        _check(isinstance(self.demos, int) and self.demos >= 1, "view.demos", self.demos, "an integer >= 1")
+        _check(self.speed_ratio > 0, "view.speed_ratio", self.speed_ratio, "a positive ratio")
+        _check(self.start_region in ("demonstrator", "observer"), "view.start_region", self.start_region,
+               "'demonstrator' or 'observer'")
+        _check(self.eval_every >= 1, "view.eval_every", self.eval_every, "an integer >= 1")
+
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """Evaluation of Sec. III-B and Figs. 7-8."""
+
+    success_rms_cells: float = param(1.0, "cells", "success: RMS error of the estimated triangle under one grid cell (decision 15)", "decision 15")
+    goal_dilation: int = param(1, "cells", "a vertex is in the goal region if within this many cells of a touching cell (decision 15)", "decision 15")
+    seeds: int = param(10, "seeds", "independent runs per placement (decision 16)", "decision 16")
+    parallel_right: tuple[float, ...] = param(
+        (0.20, 0.25, 0.30, 0.35, 0.40), "m", "parallel series (Figs. 7a, 8a), starting where the bodies stop overlapping")
+    parallel_back: float = param(0.1, "m", "the parallel series keeps the Fig. 5 back offset", "paper")
+    angles: tuple[float, ...] = param(
+        tuple(float(a) for a in range(0, 181, 15)), "deg", "rotation series around the table (Figs. 7b, 8b)")
+    bootstrap: int = param(2000, "resamples", "bootstrap resamples for 95% intervals (decision 16)", "decision 16")
+
+    def validate(self) -> None:
+        _check(self.success_rms_cells > 0, "evaluation.success_rms_cells", self.success_rms_cells, "a positive number of cells")
+        _check(self.seeds >= 1, "evaluation.seeds", self.seeds, "an integer >= 1")
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole experiment: scene, perception, value learning, view estimation, evaluation."""
+
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    value: ValueConfig = field(default_factory=ValueConfig)
+    view: ViewConfig = field(default_factory=ViewConfig)
+    evaluation: EvalConfig = field(default_factory=EvalConfig)
+    seed: int = param(0, "-", "base seed; every Generator is derived from it and a stage name")
+    quick: bool = param(False, "-", "a smaller run for CI and previews; the report shows a banner")
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        for section in (self.scene, self.perception, self.value, self.view, self.evaluation):
+            section.validate()
+        _check(isinstance(self.seed, int) and self.seed >= 0, "seed", self.seed, "an integer >= 0")
+
+    @classmethod
+    def quick_config(cls, **overrides: Any) -> Config:
+        """The same experiment with smaller counts (``--quick``)."""
+        base = cls()
+        return dataclasses.replace(
+            base,
+            view=dataclasses.replace(base.view, demos=400, eval_every=25),
+            evaluation=dataclasses.replace(
+                base.evaluation, seeds=2, bootstrap=500,
+                parallel_right=(0.2, 0.3, 0.4), angles=(0.0, 45.0, 90.0, 105.0, 135.0, 180.0)),
+            quick=True, **overrides)
+
+    def replace(self, **sections: Any) -> Config:
+        """Copy with some fields replaced; nested sections take dicts, e.g. ``view={"beta": 0.003}``."""
+        changes = {}
+        for name, value in sections.items():
+            current = getattr(self, name)
+            if dataclasses.is_dataclass(current) and isinstance(value, dict):
+                value = dataclasses.replace(current, **value)
+            changes[name] = value
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), sort_keys=True, indent=2)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Config:
+        sections = {f.name: f.type for f in dataclasses.fields(cls)}
+        kwargs = {}
+        for name, value in data.items():
+            if name not in sections:
+                raise ValueError(f"unknown configuration key {name!r}: expected one of {sorted(sections)}")
+            section_cls = {"scene": SceneConfig, "perception": PerceptionConfig, "value": ValueConfig,
+                           "view": ViewConfig, "evaluation": EvalConfig}.get(name)
+            if section_cls is not None:
+                known = {f.name for f in dataclasses.fields(section_cls)}
+                unknown = set(value) - known
+                if unknown:
+                    raise ValueError(f"unknown keys in {name}: {sorted(unknown)}; expected some of {sorted(known)}")
+                value = section_cls(**{k: _tuplify(v) for k, v in value.items()})
+            kwargs[name] = value
+        return cls(**kwargs)
+
+
+def _tuplify(value: Any) -> Any:
+    if isinstance(value, list):
+        return tuple(_tuplify(v) for v in value)
+    return value
+
+
+def stable_hash(obj: Any, length: int = 12) -> str:
+    """SHA-256 of the canonical JSON of ``obj`` (dataclasses allowed), shortened."""
+    if dataclasses.is_dataclass(obj):
+        obj = dataclasses.asdict(obj)
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), default=_json_default)
+    return hashlib.sha256(text.encode()).hexdigest()[:length]
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"cannot hash {type(value).__name__}")
+
+
+def config_hash(config: Config) -> str:
+    """The configuration's stable hash; stamps every output."""
+    return stable_hash(config)
+
+
+def describe(config: Config) -> list[dict[str, Any]]:
+    """Every parameter as a row: section, name, value, unit, source, reason (for the report)."""
+    rows = []
+    for section_field in dataclasses.fields(config):
+        section = getattr(config, section_field.name)
+        if dataclasses.is_dataclass(section):
+            for f in dataclasses.fields(section):
+                rows.append({"section": section_field.name, "name": f.name, "value": getattr(section, f.name),
+                             **f.metadata})
+        else:
+            rows.append({"section": "run", "name": section_field.name, "value": section, **section_field.metadata})
+    return rows

@@ -1,0 +1,29 @@
+"""The humanoid simulator of Sec. III-A, as dm_control composer code.
+
+The top-level package selects headless EGL rendering (``MUJOCO_GL=egl``)
+unless the caller chose a backend, before dm_control is imported.
+"""
+
+import os
+
+GL_BACKENDS = ("egl", "osmesa", "glfw")
+
+
+class GLUnavailableError(RuntimeError):
+    """No OpenGL backend could render offscreen."""
+
+
+def check_gl() -> None:
+    """Create one offscreen context, or raise one clear error naming the MUJOCO_GL choices."""
+    backend = os.environ.get("MUJOCO_GL", "")
+    try:
+        from dm_control import mujoco
+
+        physics = mujoco.Physics.from_xml_string("<mujoco><worldbody><light/></worldbody></mujoco>")
+        physics.render(8, 8)
+    except Exception as error:  # the GL stack raises many unrelated types from deep inside
+        raise GLUnavailableError(
+            f"MuJoCo cannot render with MUJOCO_GL={backend!r} ({type(error).__name__}: {error}). "
+            f"Set MUJOCO_GL to one of {', '.join(GL_BACKENDS)} with a working library: egl needs libEGL "
+            "(Debian: libegl1 libgl1-mesa-dri), osmesa needs libOSMesa, glfw needs a display."
+        ) from error

@@ -1,0 +1,378 @@
+"""Scene geometry as plain numpy: placements, arm kinematics, head cameras, projection.
+
+This module is the single source of every pose in the scene.  The MJCF
+entities (:mod:`replication.sim.robot`, :mod:`replication.sim.arena`) are
+built from it, and the fast analytic perception and the learning loops use it
+directly; ``tests/test_geometry.py`` proves the two agree.
+
+Frames.  World: z up, table centre at the origin.  Robot: x forward, y left,
+z up, origin on the floor under the torso axis.  Camera (MuJoCo's): looks
+along -z, x to the right of the image, y up.  Images: u to the right, v down,
+pixel (row i, column j) covers [j, j+1) x [i, i+1).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from replication.config import SceneConfig
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where the observer stands, relative to the demonstrator (Figs. 5(a), 6(a), 7-8).
+
+    ``angle_deg`` rotates the demonstrator's stand about the table's vertical
+    axis (counter-clockwise seen from above, i.e. towards the demonstrator's
+    right); ``back`` and ``right`` then shift it in the rotated robot's own frame.
+    """
+
+    angle_deg: float = 0.0
+    back: float = 0.0
+    right: float = 0.0
+
+    @property
+    def label(self) -> str:
+        return f"angle {self.angle_deg:g} deg, back {self.back:g} m, right {self.right:g} m"
+
+    @property
+    def is_self(self) -> bool:
+        return self.angle_deg % 360 == 0 and self.back == 0 and self.right == 0
+
+
+#: The observer in the demonstrator's place: the "view of self during imitation" (decision 2).
+SELF = Placement()
+#: Fig. 5(a): 0.1 m back and 0.3 m right of the demonstrator, same orientation.
+FIG5 = Placement(angle_deg=0.0, back=0.1, right=0.3)
+#: Fig. 6(a): 105 degrees around the table.
+FIG6 = Placement(angle_deg=105.0)
+PRESETS = {"self": SELF, "fig5": FIG5, "fig6": FIG6}
+
+
+def rot_z(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def look_at_axes(position, target) -> np.ndarray:
+    """MuJoCo ``xyaxes`` (image right, image up) of a camera at ``position`` looking at ``target``, no roll."""
+    forward = np.asarray(target, float) - np.asarray(position, float)
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    return np.concatenate([right, np.cross(right, forward)])
+
+
+def base_pose(scene: SceneConfig, placement: Placement) -> tuple[np.ndarray, float]:
+    """World (x, y) of a robot's base axis and its heading, for a placement.
+
+    The demonstrator is ``base_pose(scene, SELF)``: on the -y side, facing +y.
+    """
+    theta = np.deg2rad(placement.angle_deg)
+    yaw = np.pi / 2 + theta
+    forward = np.array([np.cos(yaw), np.sin(yaw)])
+    right = np.array([np.sin(yaw), -np.cos(yaw)])
+    xy = -scene.stand_distance * forward - placement.back * forward + placement.right * right
+    return xy, float(yaw)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera: position, rotation (columns = camera x, y, z axes in world), intrinsics."""
+
+    position: np.ndarray
+    rotation: np.ndarray
+    fovy_deg: float
+    width: int
+    height: int
+
+    @property
+    def focal_px(self) -> float:
+        """Focal length in pixels: MuJoCo's fovy is the full vertical angle."""
+        return 0.5 * self.height / np.tan(np.deg2rad(self.fovy_deg) / 2)
+
+    def to_camera(self, points: np.ndarray) -> np.ndarray:
+        """World points (..., 3) to a z-forward camera frame (x right, y down, z along the view)."""
+        local = (np.asarray(points, float) - self.position) @ self.rotation
+        return local * np.array([1.0, -1.0, -1.0])
+
+    def project_points(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Pinhole projection of world points: pixel (u, v) and depth along the view."""
+        q = self.to_camera(points)
+        depth = q[..., 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            uv = self.focal_px * q[..., :2] / depth[..., None] + np.array([self.width, self.height]) / 2
+        return uv, depth
+
+    def sphere_ellipse(self, centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """Centre and half-extents (along u and v) of the image ellipses of spheres, in pixels.
+
+        A sphere's silhouette is an ellipse whose centre is not the projection
+        of the sphere's centre; the colour centroid of the rendered palm is the
+        ellipse centre.  The ellipse is the conic d^T (c c^T - (|c|^2 - r^2) I) d = 0
+        on the image plane d = (x, y, 1), x and y in focal units.
+        """
+        c = self.to_camera(centres)
+        k = np.sum(c * c, axis=-1) - radius**2
+        m = c[..., :, None] * c[..., None, :] - k[..., None, None] * np.eye(3)
+        q = m[..., :2, :2]
+        b = m[..., :2, 2]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            q_inv = np.linalg.inv(q)
+            centre = -np.einsum("...ij,...j->...i", q_inv, b)
+            level = np.einsum("...i,...ij,...j->...", b, q_inv, b) - m[..., 2, 2]
+            half = np.sqrt(np.maximum(level[..., None] * np.stack([q_inv[..., 0, 0], q_inv[..., 1, 1]], -1), 0))
+        uv = self.focal_px * centre + np.array([self.width, self.height]) / 2
+        half_px = np.where((c[..., 2] > radius)[..., None], self.focal_px * half, np.inf)
+        return uv, half_px
+
+    def project_sphere(self, centres: np.ndarray, radius: float) -> tuple[np.ndarray, np.ndarray]:
+        """Image-ellipse centre of spheres, and a flag that the ellipse misses every border pixel's centre.
+
+        The flag matches the rendered rule "no palm pixel in the first or last row or column":
+        a border pixel is drawn when the ellipse reaches its centre, half a pixel in.
+        """
+        uv, half = self.sphere_ellipse(centres, radius)
+        size = np.array([self.width, self.height])
+        inside = np.all((uv - half > 0.5) & (uv + half < size - 0.5), axis=-1)
+        return uv, inside & np.all(np.isfinite(uv), axis=-1)
+
+    def backproject_to_plane(self, uv: np.ndarray, z: float) -> np.ndarray:
+        """World points on the horizontal plane at height ``z`` seen at pixels ``uv``."""
+        uv = np.asarray(uv, float)
+        rays_cam = np.concatenate([(uv - np.array([self.width, self.height]) / 2) / self.focal_px,
+                                   np.ones(uv.shape[:-1] + (1,))], axis=-1)
+        rays = (rays_cam * np.array([1.0, -1.0, -1.0])) @ self.rotation.T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (z - self.position[2]) / rays[..., 2]
+        points = self.position + t[..., None] * rays
+        points[t <= 0] = np.nan
+        return points
+
+    def as_dict(self) -> dict:
+        return {"position": self.position.tolist(), "rotation": self.rotation.tolist(),
+                "fovy_deg": self.fovy_deg, "width": self.width, "height": self.height}
+
+
+def normalise(uv: np.ndarray, width: int, height: int) -> np.ndarray:
+    """Pixels to centred image coordinates in [-1, 1] (decision 3)."""
+    half = np.array([width, height]) / 2
+    return (np.asarray(uv, float) - half) / half
+
+
+def denormalise(xy: np.ndarray, width: int, height: int) -> np.ndarray:
+    half = np.array([width, height]) / 2
+    return np.asarray(xy, float) * half + half
+
+
+class Robot:
+    """One robot's body, arm and head camera at a placement, in world coordinates.
+
+    Every length of Sec. III-A (arm, body, head, camera height) scales with
+    ``scale``; the arm plane is the table's working height for both robots,
+    so the smaller robot stands on a longer stand (the stand is not body).
+    """
+
+    def __init__(self, scene: SceneConfig, scale: float, placement: Placement = SELF):
+        if not scale > 0:
+            raise ValueError(f"scale={scale!r} is not allowed: expected a body scale > 0 (1 = demonstrator)")
+        self.scene = scene
+        self.scale = float(scale)
+        self.placement = placement
+        self.base_xy, self.yaw = base_pose(scene, placement)
+        self.arm_z = scene.table_height + scene.arm_clearance
+
+    # --- lengths in the robot's own frame -------------------------------------------------
+    @property
+    def upper_arm(self) -> float:
+        return self.scene.upper_arm * self.scale
+
+    @property
+    def forearm(self) -> float:
+        return self.scene.forearm * self.scale
+
+    @property
+    def palm_radius(self) -> float:
+        return self.scene.palm_radius * self.scale
+
+    @property
+    def torso_radius(self) -> float:
+        return self.scene.torso_radius * self.scale
+
+    @property
+    def joint_limits(self) -> np.ndarray:
+        """[[shoulder lo, hi], [elbow lo, hi]] in radians."""
+        return np.deg2rad(np.array([self.scene.shoulder_range, self.scene.elbow_range], float))
+
+    @property
+    def shoulder_local(self) -> np.ndarray:
+        s = self.scene
+        return np.array([s.shoulder_forward * self.scale, -s.shoulder_lateral * self.scale, self.arm_z])
+
+    @property
+    def camera_local(self) -> np.ndarray:
+        s = self.scene
+        return np.array([s.camera_forward * self.scale, 0.0, self.arm_z + s.camera_height * self.scale])
+
+    @property
+    def camera_axes_local(self) -> np.ndarray:
+        """Camera x (image right), y (image up), z (backwards) axes as columns, in the robot frame."""
+        pitch, yaw = np.deg2rad(self.scene.camera_pitch), np.deg2rad(self.scene.camera_yaw)
+        forward = np.array([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), -np.sin(pitch)])
+        right = np.array([np.sin(yaw), -np.cos(yaw), 0.0])
+        up = np.cross(right, forward)
+        return np.stack([right, up, -forward], axis=1)
+
+    # --- world poses ------------------------------------------------------------------------
+    @cached_property
+    def frame(self) -> np.ndarray:
+        """Rotation of the robot frame in world."""
+        return rot_z(self.yaw)
+
+    def to_world(self, local: np.ndarray) -> np.ndarray:
+        return np.asarray(local, float) @ self.frame.T + np.array([*self.base_xy, 0.0])
+
+    @cached_property
+    def camera(self) -> Camera:
+        s = self.scene
+        return Camera(self.to_world(self.camera_local), self.frame @ self.camera_axes_local,
+                      s.fovy, s.image_width, s.image_height)
+
+    @property
+    def shoulder(self) -> np.ndarray:
+        return self.to_world(self.shoulder_local)
+
+    def palm_position(self, q: np.ndarray) -> np.ndarray:
+        """Forward kinematics: joint angles (..., 2) to world palm centres (..., 3)."""
+        q = np.asarray(q, float)
+        a1, a12 = q[..., 0], q[..., 0] + q[..., 1]
+        x = self.upper_arm * np.cos(a1) + self.forearm * np.cos(a12)
+        y = self.upper_arm * np.sin(a1) + self.forearm * np.sin(a12)
+        local = np.stack([x, y, np.zeros_like(x)], axis=-1) + self.shoulder_local
+        return self.to_world(local)
+
+    def inverse_kinematics(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles that put the palm at world points on the arm plane, and a reachable flag.
+
+        The elbow branch is fixed by the elbow's joint range (one sign), so the solution is unique.
+        """
+        local = (np.asarray(points, float) - np.array([*self.base_xy, 0.0])) @ self.frame
+        d = local[..., :2] - self.shoulder_local[:2]
+        l1, l2 = self.upper_arm, self.forearm
+        r2 = np.sum(d * d, axis=-1)
+        with np.errstate(invalid="ignore"):
+            cos_q2 = (r2 - l1**2 - l2**2) / (2 * l1 * l2)
+            q2 = np.arccos(np.clip(cos_q2, -1, 1))
+            q1 = np.arctan2(d[..., 1], d[..., 0]) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
+        q1 = (q1 + np.pi) % (2 * np.pi) - np.pi
+        q = np.stack([q1, q2], axis=-1)
+        lim = self.joint_limits
+        eps = 1e-9  # joint limits are closed; allow rounding at the boundary
+        ok = (np.abs(cos_q2) <= 1 + eps) & np.all((q >= lim[:, 0] - eps) & (q <= lim[:, 1] + eps), axis=-1)
+        return q, ok & np.all(np.isfinite(points), axis=-1)
+
+    def palm_pixels(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Palm image position in this robot's own camera (ellipse centre) and visibility."""
+        return self.camera.project_sphere(self.palm_position(q), self.palm_radius)
+
+    def footprint_overlaps(self, other: Robot) -> bool:
+        gap = np.linalg.norm(self.base_xy - other.base_xy)
+        return bool(gap < self.torso_radius + other.torso_radius)
+
+    def as_dict(self) -> dict:
+        return {"scale": self.scale, "placement": vars(self.placement), "base_xy": self.base_xy.tolist(),
+                "yaw_deg": float(np.rad2deg(self.yaw)), "shoulder": self.shoulder.tolist(),
+                "upper_arm": self.upper_arm, "forearm": self.forearm, "palm_radius": self.palm_radius,
+                "joint_limits_deg": np.rad2deg(self.joint_limits).tolist(), "camera": self.camera.as_dict()}
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    name: str
+    position: np.ndarray  # (x, y) of the axis and z of the bottom, on the table top
+    radius: float
+    height: float
+
+
+def scene_objects(scene: SceneConfig) -> list[SceneObject]:
+    return [SceneObject(name, np.array([x, y, scene.table_height]), scene.object_radius, scene.object_height)
+            for name, (x, y) in zip(scene.object_names, scene.object_xy, strict=True)]
+
+
+def object_index(scene: SceneConfig, name: str) -> int:
+    if name not in scene.object_names:
+        raise ValueError(f"object={name!r} is not allowed: expected one of {list(scene.object_names)}")
+    return scene.object_names.index(name)
+
+
+def palm_object_distance(palm: np.ndarray, palm_radius: float, obj: SceneObject) -> np.ndarray:
+    """Signed distance between palm spheres (..., 3) and an upright cylinder (<= 0 means touching)."""
+    palm = np.asarray(palm, float)
+    radial = np.linalg.norm(palm[..., :2] - obj.position[:2], axis=-1)
+    bottom, top = obj.position[2], obj.position[2] + obj.height
+    d_r = np.maximum(radial - obj.radius, 0.0)
+    d_z = np.maximum(np.maximum(palm[..., 2] - top, bottom - palm[..., 2]), 0.0)
+    outside = np.hypot(d_r, d_z)
+    inside = -np.minimum(obj.radius - radial, np.minimum(top - palm[..., 2], palm[..., 2] - bottom))
+    return np.where((d_r > 0) | (d_z > 0), outside, inside) - palm_radius
+
+
+class Scene:
+    """The demonstrator, the observer at a placement, the observer's self view, and the objects."""
+
+    def __init__(self, scene: SceneConfig, placement: Placement = SELF, *, allow_self: bool = True):
+        scene.validate()
+        self.config = scene
+        self.placement = placement
+        self.demonstrator = Robot(scene, 1.0, SELF)
+        self.observer = Robot(scene, scene.observer_scale, placement)
+        #: The observer standing in the demonstrator's place (decision 2): ground truth and learning place.
+        self.self_view = Robot(scene, scene.observer_scale, SELF)
+        self.objects = scene_objects(scene)
+        self.validate_placement(allow_self=allow_self)
+
+    def validate_placement(self, *, allow_self: bool) -> None:
+        p, s = self.placement, self.config
+        if not all(np.isfinite([p.angle_deg, p.back, p.right])):
+            raise ValueError(f"placement={p!r} is not allowed: expected finite numbers")
+        dist = np.linalg.norm(self.observer.base_xy)
+        if dist < s.table_radius + self.observer.torso_radius:
+            raise ValueError(
+                f"placement=({p.label}) puts the observer inside the table: its base is {dist:.3f} m from the "
+                f"centre; allowed is at least table_radius + torso radius = "
+                f"{s.table_radius + self.observer.torso_radius:.3f} m")
+        if not (p.is_self and allow_self) and self.observer.footprint_overlaps(self.demonstrator):
+            gap = np.linalg.norm(self.observer.base_xy - self.demonstrator.base_xy)
+            raise ValueError(
+                f"placement=({p.label}) puts the observer inside the demonstrator: bases {gap:.3f} m apart; "
+                f"allowed is at least {self.observer.torso_radius + self.demonstrator.torso_radius:.3f} m "
+                "(the self placement, angle 0 with no offset, is the virtual self view)")
+        rim = np.linspace(0, 2 * np.pi, 32, endpoint=False)
+        table_points = np.concatenate([
+            np.zeros((1, 3)),
+            np.stack([s.table_radius * np.cos(rim), s.table_radius * np.sin(rim), np.zeros_like(rim)], -1),
+            np.stack([0.5 * s.table_radius * np.cos(rim), 0.5 * s.table_radius * np.sin(rim), np.zeros_like(rim)], -1),
+        ]) + np.array([0, 0, s.table_height])
+        uv, depth = self.observer.camera.project_points(table_points)
+        seen = (depth > 0) & np.all((uv >= 0) & (uv <= [s.image_width, s.image_height]), axis=-1)
+        if not seen.any():
+            raise ValueError(f"placement=({p.label}) leaves the table out of the observer's view: "
+                             "allowed are placements whose camera sees part of the table top")
+
+    def as_dict(self) -> dict:
+        return {
+            "placement": vars(self.placement),
+            "table": {"radius": self.config.table_radius, "height": self.config.table_height,
+                      "thickness": self.config.table_thickness},
+            "arm_plane_z": self.demonstrator.arm_z,
+            "cameras": {"demonstrator": self.demonstrator.camera.as_dict(),
+                        "observer": self.observer.camera.as_dict(),
+                        "self_view": self.self_view.camera.as_dict()},
+            "robots": {"demonstrator": self.demonstrator.as_dict(), "observer": self.observer.as_dict(),
+                       "self_view": self.self_view.as_dict()},
+            "objects": [{"name": o.name, "position": o.position.tolist(), "radius": o.radius, "height": o.height}
+                        for o in self.objects],
+        }

@@ -1,0 +1,135 @@
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from replication.config import SceneConfig
+from replication.sim.geometry import (
+    FIG5,
+    FIG6,
+    SELF,
+    Placement,
+    Robot,
+    Scene,
+    base_pose,
+    denormalise,
+    normalise,
+    object_index,
+)
+
+SCENE = SceneConfig()
+OBSERVER = Robot(SCENE, SCENE.observer_scale, FIG5)
+coord = st.floats(-0.6, 0.6)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-0.5, 0.5), st.floats(-0.55, -0.1))
+def test_backprojection_inverts_projection_on_the_arm_plane(x, y):
+    point = np.array([x, y, OBSERVER.arm_z])
+    uv, depth = OBSERVER.camera.project_points(point)
+    if depth <= 0:
+        return
+    np.testing.assert_allclose(OBSERVER.camera.backproject_to_plane(uv, OBSERVER.arm_z), point, atol=1e-9)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(-0.3, 0.4), st.floats(-0.5, -0.2), st.floats(1e-4, 0.04))
+def test_sphere_ellipse_centre_tends_to_the_point_projection(x, y, radius):
+    centre = np.array([x, y, OBSERVER.arm_z])
+    point_uv, _ = OBSERVER.camera.project_points(centre)
+    ellipse_uv, _ = OBSERVER.camera.project_sphere(centre, radius)
+    # the offset grows with the square of the apparent size, and vanishes with it
+    depth = np.linalg.norm(centre - OBSERVER.camera.position)
+    bound = 2 * OBSERVER.camera.focal_px * (radius / depth) ** 2 * (1 + np.linalg.norm(point_uv - [160, 120]) / 100)
+    assert np.linalg.norm(ellipse_uv - point_uv) <= bound + 1e-9
+
+
+def test_sphere_ellipse_centre_on_the_optical_axis_is_the_image_centre():
+    cam = OBSERVER.camera
+    centre = cam.position - 0.5 * cam.rotation[:, 2]
+    uv, visible = cam.project_sphere(centre, 0.02)
+    np.testing.assert_allclose(uv, [cam.width / 2, cam.height / 2], atol=1e-9)
+    assert visible
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.floats(0, 1), st.floats(0, 1), st.sampled_from([1.0, 2 / 3]))
+def test_inverse_kinematics_inverts_forward_kinematics(a, b, scale):
+    robot = Robot(SCENE, scale)
+    lim = robot.joint_limits
+    q = lim[:, 0] + np.array([a, b]) * (lim[:, 1] - lim[:, 0])
+    q_back, ok = robot.inverse_kinematics(robot.palm_position(q))
+    assert ok
+    np.testing.assert_allclose(q_back, q, atol=1e-7)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(-5, 5), min_size=2, max_size=2))
+def test_normalise_round_trip(xy):
+    xy = np.array(xy)
+    np.testing.assert_allclose(normalise(denormalise(xy, 320, 240), 320, 240), xy, atol=1e-12)
+
+
+def test_image_centre_is_the_normalised_origin():
+    np.testing.assert_allclose(normalise([160, 120], 320, 240), [0, 0])
+    np.testing.assert_allclose(normalise([320, 0], 320, 240), [1, -1])
+
+
+def test_demonstrator_stands_at_the_self_placement_facing_the_table():
+    xy, yaw = base_pose(SCENE, SELF)
+    np.testing.assert_allclose(xy, [0, -SCENE.stand_distance], atol=1e-12)
+    assert yaw == pytest.approx(np.pi / 2)
+
+
+def test_fig5_placement_is_back_and_right():
+    xy, yaw = base_pose(SCENE, FIG5)
+    np.testing.assert_allclose(xy, [0.3, -SCENE.stand_distance - 0.1], atol=1e-12)
+
+
+def test_rotation_keeps_the_distance_to_the_table_centre():
+    for angle in (15, 105, 180):
+        xy, yaw = base_pose(SCENE, Placement(angle_deg=angle))
+        assert np.linalg.norm(xy) == pytest.approx(SCENE.stand_distance)
+    xy, _ = base_pose(SCENE, FIG6)
+    assert xy[0] > 0  # 105 degrees towards the demonstrator's right (+x)
+
+
+def test_every_length_scales_with_the_robot():
+    big, small = Robot(SCENE, 1.0), Robot(SCENE, 2 / 3)
+    assert small.upper_arm == pytest.approx(2 / 3 * big.upper_arm)
+    assert small.palm_radius == pytest.approx(2 / 3 * big.palm_radius)
+    assert small.camera.position[2] < big.camera.position[2]
+    assert small.camera.position[2] - small.arm_z == pytest.approx(2 / 3 * (big.camera.position[2] - big.arm_z))
+
+
+def test_objects_are_reachable_by_both_robots_and_seen_by_every_camera_of_the_paper():
+    scene = Scene(SCENE)
+    points = np.array([o.position[:2].tolist() + [scene.demonstrator.arm_z] for o in scene.objects])
+    for robot in (scene.demonstrator, scene.self_view):
+        _, ok = robot.inverse_kinematics(points)
+        assert ok.all()
+    for placement in (SELF, FIG5, FIG6):
+        uv, visible = Scene(SCENE, placement).observer.camera.project_sphere(points, SCENE.object_radius)
+        assert visible.all(), placement
+
+
+@pytest.mark.parametrize(("placement", "message"), [
+    (Placement(angle_deg=0, back=-0.5), "inside the table"),
+    (Placement(angle_deg=5), "inside the demonstrator"),
+    (Placement(angle_deg=0, back=0.05, right=0.05), "inside the demonstrator"),
+    (Placement(angle_deg=0, back=0.0, right=3.0), "out of the observer's view"),
+    (Placement(angle_deg=float("nan")), "finite"),
+])
+def test_bad_placements_raise_clear_errors(placement, message):
+    with pytest.raises(ValueError, match=message) as info:
+        Scene(SCENE, placement)
+    assert "placement" in str(info.value)
+
+
+def test_bad_scale_and_object_raise_clear_errors():
+    with pytest.raises(ValueError, match=r"scale=0"):
+        Robot(SCENE, 0.0)
+    with pytest.raises(ValueError, match=r"scale=-1"):
+        Robot(SCENE, -1)
+    with pytest.raises(ValueError, match="object='purple'.*red"):
+        object_index(SCENE, "purple")

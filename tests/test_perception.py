@@ -1,0 +1,63 @@
+"""Rendered colour processing and the analytic projection agree (issue: 0.5 px at 320 x 240)."""
+
+import numpy as np
+import pytest
+from dm_control import composer
+
+from replication.config import PerceptionConfig, SceneConfig
+from replication.perception import Perceiver, detect
+from replication.sim.geometry import FIG5, FIG6, Placement, palm_object_distance
+from replication.sim.tasks import ObservationTask
+
+SCENE = SceneConfig()
+POSES = 120
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("placement", [FIG5, FIG6, Placement(angle_deg=180), Placement(angle_deg=45)])
+def test_rendered_palm_centroid_matches_projection(gl, placement):
+    task = ObservationTask(SCENE, placement)
+    env = composer.Environment(task, random_state=0)
+    env.reset()
+    perceiver = Perceiver(PerceptionConfig(), SCENE.image_width, SCENE.image_height)
+    rng = np.random.default_rng(7)
+    lim = task.scene.demonstrator.joint_limits
+    errors, compared = [], 0
+    while compared < POSES:
+        q = rng.uniform(lim[:, 0], lim[:, 1])
+        palm = task.scene.demonstrator.palm_position(q)
+        # a palm pressed against a puck can be partly hidden behind it: not a clean view
+        if min(palm_object_distance(palm, task.scene.demonstrator.palm_radius, o) for o in task.scene.objects) < 0.005:
+            continue
+        compared += 1
+        env.step(q)
+        rendered = perceiver.perceive(env.physics, task.observer.camera, task.demonstrator.palm, task.props, "rendered")
+        projected = perceiver.perceive(env.physics, task.observer.camera, task.demonstrator.palm, task.props, "projected")
+        if rendered.palm.visible != projected.palm.visible:
+            # allowed only where the ellipse grazes a border pixel's centre (rasterisation decides)
+            uv, half = task.scene.observer.camera.sphere_ellipse(palm, task.scene.demonstrator.palm_radius)
+            margin = np.min(np.r_[uv - half, [SCENE.image_width, SCENE.image_height] - uv - half])
+            assert abs(margin - 0.5) < 0.25, (q, rendered.palm, projected.palm, margin)
+            continue
+        if projected.palm.visible:
+            errors.append(np.linalg.norm(rendered.palm.uv - projected.palm.uv))
+            analytic, _ = task.scene.observer.camera.project_sphere(palm, task.scene.demonstrator.palm_radius)
+            np.testing.assert_allclose(projected.palm.uv, analytic, atol=1e-6)
+    assert len(errors) >= POSES // 3
+    assert max(errors) < 0.5, f"largest centroid error {max(errors):.3f} px over {len(errors)} visible palms"
+
+
+def test_detect_finds_a_square_blob_centre():
+    image = np.zeros((40, 50, 3), np.uint8)
+    image[10:20, 30:36] = (255, 255, 0)
+    det = detect(image, "palm", PerceptionConfig())
+    assert det.visible and det.pixels == 60
+    np.testing.assert_allclose(det.uv, [33.0, 15.0])
+
+
+def test_detect_ignores_near_colours_and_flags_border_blobs():
+    image = np.full((40, 50, 3), (200, 190, 40), np.uint8)  # lit table-like yellowish, not the flat palm
+    assert not detect(image, "palm", PerceptionConfig()).visible
+    image[0:5, 0:5] = (255, 255, 0)
+    det = detect(image, "palm", PerceptionConfig())
+    assert det.pixels == 25 and not det.visible
