@@ -255,6 +255,8 @@ def stable_hash(obj: Any, length: int = 12) -> str:
 
 
 def _json_default(value: Any) -> Any:
+    if dataclasses.is_dataclass(value):
+        return dataclasses.asdict(value)
     if isinstance(value, float) and not math.isfinite(value):
         return str(value)
     if hasattr(value, "tolist"):

@@ -21,7 +21,7 @@ from typing import Any
 import pandas as pd
 
 from replication.cache import Cache, atomic_write_bytes, atomic_write_text
-from replication.config import Config, config_hash
+from replication.config import Config, config_hash, stable_hash
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 FIGURES_DIR = REPO_ROOT / "figures"
@@ -65,7 +65,7 @@ class Run:
 
     def stage(self, name: str, inputs: Any, modules: tuple[ModuleType, ...], compute) -> Any:
         """A cached stage, memoised within the run, with its wall time recorded."""
-        memo_key = json.dumps([name, inputs], sort_keys=True, default=str)
+        memo_key = stable_hash([name, inputs], length=32)
         if memo_key not in self._memo:
             start = time.perf_counter()
             self._memo[memo_key] = self.cache.get_or_compute(name, inputs, modules, compute)

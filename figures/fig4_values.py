@@ -1,0 +1,113 @@
+"""Fig. 4: the observer's three state-value functions for reaching each object (Sec. III-B).
+
+Top: 3-D surfaces over the observer's own image plane (self view); bottom:
+shaded height maps with the reachable area outlined and the objects marked.
+Also writes ``reports/tables/values.csv`` and a comparison with DP.
+"""
+
+import numpy as np
+import pandas as pd
+from style import OBJECT_COLOURS, WIDTH, image_axes, plt, standalone
+
+from replication.sim.geometry import Scene
+from replication.value import dynamic_programming, observer_and_demonstrator_values
+
+SCRIPT = "figures/fig4_values.py"
+
+
+def slope_profile(mdp, values, goal):
+    """Mean value drop per grid cell along the 8 compass directions from the goal's centre, within 6 cells."""
+    grid = mdp.grid.grid
+    v = values.reshape(grid, grid)
+    rows, cols = np.nonzero(goal.reshape(grid, grid))
+    r0, c0 = int(round(rows.mean())), int(round(cols.mean()))
+    slopes = []
+    for dr, dc in [(-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1)]:
+        drops = []
+        for k in range(1, 7):
+            r, c = r0 + k * dr, c0 + k * dc
+            if not (0 <= r < grid and 0 <= c < grid):
+                break
+            step = np.hypot(dr, dc)
+            drops.append((v[r - dr, c - dc] - v[r, c]) / step)
+        slopes.append(np.mean(drops) if drops else np.nan)
+    return np.array(slopes)
+
+
+def make(run):
+    config = run.config
+    learned = observer_and_demonstrator_values(run)
+    mdp, values = learned["observer"]
+    scene = Scene(config.scene)
+    grid = mdp.grid
+    w, h = grid.width, grid.height
+    obj_uv, _ = scene.self_view.camera.project_points(
+        np.array([o.position + [0, 0, o.height] for o in scene.objects]))
+    fig = plt.figure(figsize=(WIDTH * 1.3, WIDTH * 0.85))
+    centres = grid.centres_px().reshape(grid.grid, grid.grid, 2)
+    rows, summary = [], []
+    for k, name in enumerate(mdp.object_names):
+        v = values.values[k].reshape(grid.grid, grid.grid)
+        ax = fig.add_subplot(2, 3, k + 1, projection="3d")
+        ax.plot_surface(centres[..., 0], centres[..., 1], v, cmap="viridis", linewidth=0, antialiased=True,
+                        rstride=1, cstride=1)
+        ax.set_xlim(0, w)
+        ax.set_ylim(h, 0)
+        ax.set_zlim(0, 1)
+        ax.set_xlabel("u [px]")
+        ax.set_ylabel("v [px]")
+        ax.set_zlabel("V")
+        ax.view_init(elev=35, azim=-60)
+        ax.set_title(f"reach {name}")
+        ax2 = fig.add_subplot(2, 3, k + 4)
+        ax2.imshow(v, extent=(0, w, h, 0), cmap="viridis", vmin=0, vmax=1, interpolation="nearest")
+        ax2.contour(centres[..., 0], centres[..., 1], mdp.reachable.reshape(grid.grid, grid.grid).astype(float),
+                    levels=[0.5], colors="white", linewidths=0.8)
+        for j, other in enumerate(mdp.object_names):
+            ax2.plot(*obj_uv[j], "o", mfc="none", mec=OBJECT_COLOURS[other], mew=1.5 if j == k else 0.8, ms=8)
+        image_axes(ax2, w, h)
+        dp = dynamic_programming(mdp, mdp.goals[k], config.value.gamma)
+        slopes = slope_profile(mdp, values.values[k], mdp.goals[k])
+        summary.append({
+            "object": name, "reachable_cells": int(mdp.reachable.sum()), "goal_cells": int(mdp.goals[k].sum()),
+            "valued_cells": int((values.values[k] > 0).sum()), "max_V": float(values.values[k].max()),
+            "sweeps": int(values.sweeps[k]), "td_updates": int(values.td_updates[k]),
+            "max_abs_diff_from_DP": float(np.abs(dp - values.values[k]).max()),
+            "gentlest_slope_per_cell": float(np.nanmin(slopes)), "steepest_slope_per_cell": float(np.nanmax(slopes)),
+        })
+        for s in range(grid.n_states):
+            rows.append({"object": name, "i": s // grid.grid, "j": s % grid.grid, "V": values.values[k][s],
+                         "reachable": bool(mdp.reachable[s])})
+    fig.tight_layout()
+    run.save_figure(fig, "fig4_values", fmt="png", section="values", script=SCRIPT,
+                    caption="Fig. 4 regenerated: the observer's state values for reaching the red, green and blue "
+                            "objects over its own 30 x 30 image grid (self view). Bottom: white outline, the "
+                            "reachable area; circles, the objects (thick: the one reached).")
+    plt.close(fig)
+    run.save_table(pd.DataFrame(rows), "values", section="values", script=SCRIPT, show=False,
+                   caption="The observer's learned values: object, grid row i, column j, V, reachable.")
+    table = pd.DataFrame(summary)
+    run.save_table(table, "values_summary", section="values", script=SCRIPT,
+                   caption="Value learning per object: cells, sweeps, TD updates, largest difference from exact "
+                           "dynamic programming, and the gentlest and steepest mean slope around the goal.")
+    demo_mdp, demo_values = learned["demonstrator"]
+    ratio = table["steepest_slope_per_cell"] / table["gentlest_slope_per_cell"]
+    run.notes.setdefault("text:values", []).append(
+        f"<p>Values are learned by TD(0), eqs. (3)-(4), with gamma = {config.value.gamma}, alpha = "
+        f"{config.value.alpha}, joint increments of {np.rad2deg(mdp.step_rad):.2f} deg (about "
+        f"{config.value.step_cells:g} cell per step), epsilon-greedy look-ahead decaying from "
+        f"{config.value.epsilon} to 0 over {config.value.explore_sweeps} sweeps, then greedy sweeps until no value "
+        f"changes by more than {config.value.tolerance:g}. Episodes start from every one of the "
+        f"{int(mdp.reachable.sum())} reachable cells each sweep. The 30 x 30 grid spans the whole image; the reachable "
+        f"area covers {mdp.reachable.mean():.0%} of it. Largest difference from exact dynamic programming: "
+        f"{table['max_abs_diff_from_DP'].max():.1e}. The demonstrator learns the same way in its own view "
+        f"({int(demo_mdp.reachable.sum())} reachable cells; largest DP difference "
+        f"{max(np.abs(dynamic_programming(demo_mdp, g, config.value.gamma) - demo_values.values[i]).max() for i, g in enumerate(demo_mdp.goals)):.1e}).</p>"
+        f"<p>Shape (paper: \"like a mountain with gentle and steep slopes\", limited by the reachable area): each "
+        f"value function peaks at 1 on its object and falls to 0 at the edge of the reachable area; the steepest "
+        f"mean slope around the peak is {ratio.min():.1f} to {ratio.max():.1f} times the gentlest.</p>")
+    run.notes["values_summary"] = summary
+
+
+if __name__ == "__main__":
+    standalone(make)
