@@ -59,15 +59,16 @@ class SceneConfig:
     head_radius: float = param(0.08, "m", "visual only")
     camera_height: float = param(0.30, "m", "camera above the arm plane (scales with the robot, so the child's camera is lower)")
     camera_forward: float = param(0.06, "m", "camera ahead of the torso axis (the face)")
-    camera_pitch: float = param(35.0, "deg", "downward tilt of the head camera; same for both robots so the view is scale-similar")
-    camera_yaw: float = param(8.0, "deg", "head turned slightly left, so the objects stay in view from 0.4 m right and from every angle around the table")
-    fovy: float = param(70.0, "deg", "vertical field of view; 60 deg (decision 14) loses the objects at the Fig. 5 placement", "decision 14")
+    gaze: str = param("objects", "-", "the head fixates the objects' centroid (the observer watches the demonstration, Sec. II-A); 'forward' keeps it fixed at camera_pitch/camera_yaw")
+    camera_pitch: float = param(35.0, "deg", "downward tilt of a head fixed forward (gaze='forward' only)")
+    camera_yaw: float = param(8.0, "deg", "left turn of a head fixed forward (gaze='forward' only)")
+    fovy: float = param(60.0, "deg", "vertical field of view (decision 14)", "decision 14")
     image_width: int = param(320, "px", "camera image width (decision 14)", "decision 14")
     image_height: int = param(240, "px", "camera image height (decision 14)", "decision 14")
     object_names: tuple[str, ...] = param(("red", "green", "blue"), "-", "three coloured objects (Sec. III-A)", "paper")
     object_xy: tuple[tuple[float, float], ...] = param(
-        ((-0.04, -0.40), (0.06, -0.35), (0.17, -0.42)), "m",
-        "inside the child's reach from the demonstrator's place and the demonstrator's reach (decision 1)",
+        ((-0.03, -0.46), (0.06, -0.41), (0.16, -0.47)), "m",
+        "well inside (3-8 cells from the edge of) the child's reachable area in its own view, and in the demonstrator's reach (decision 1)",
         "decision 1")
     object_radius: float = param(0.03, "m", "pucks, about 3 grid cells wide in the self view")
     object_height: float = param(0.02, "m", "lower than the arm plane, so pucks do not hide the palm")
@@ -84,6 +85,7 @@ class SceneConfig:
         _check(len(self.object_names) == len(self.object_xy) >= 1, "scene.object_xy", self.object_xy,
                "one (x, y) per object name")
         _check(self.observer_scale > 0, "scene.observer_scale", self.observer_scale, "a scale > 0")
+        _check(self.gaze in ("objects", "forward"), "scene.gaze", self.gaze, "'objects' or 'forward'")
         _check(self.object_height < self.arm_clearance + self.palm_radius, "scene.object_height",
                self.object_height, "pucks that the palm can touch")
 
@@ -134,11 +136,11 @@ class ViewConfig:
     beta: float = param(0.01, "-", "update ratio of eq. (7) (Sec. III-B)", "paper")
     delta_phi: float = param(1e-3, "normalised units", "central-difference step of eq. (9), well under a cell (decision 4)", "decision 4")
     reward: str = param("observed", "-", "final-step reward: the demonstrator's observed touch (footnote 2) or the literal r(F_hash(d_x)) (decision 8)", "decision 8")
-    granularity: str = param("step", "-", "eq. (7) applied per observed step (literal) or once per demonstration (decision 11)", "decision 11")
-    demos: int = param(1500, "demonstrations", "'many' demonstrations; the learning curve shows when it stops improving (decision 12)", "decision 12")
+    granularity: str = param("demo", "-", "eq. (7) once per demonstration with the mean gradient of its steps: per observed step (the literal reading) random-walks into the zero-value region at beta = 0.01 (ablation, decision 11)", "decision 11")
+    demos: int = param(20000, "demonstrations", "'many' (decision 12): at beta = 0.01 per demonstration the error still falls slowly at 20000, the most the 20-minute budget allows; see the learning curves", "decision 12")
     speed_ratio: float = param(1.0, "-", "rho: demonstrator's palm travel per frame over the observer's own step length (decision 10)", "decision 10")
     start_region: str = param("demonstrator", "-", "demonstrations start anywhere the demonstrator can reach (Sec. III-B)", "paper")
-    eval_every: int = param(50, "demonstrations", "the triangle error is recorded every so many demonstrations")
+    eval_every: int = param(500, "demonstrations", "the triangle error is recorded every so many demonstrations")
     triangle_frames: int = param(20, "frames per side", "frames along each side of the evaluation triangle")
 
     def validate(self) -> None:
@@ -199,7 +201,7 @@ class Config:
         base = cls()
         return dataclasses.replace(
             base,
-            view=dataclasses.replace(base.view, demos=400, eval_every=25),
+            view=dataclasses.replace(base.view, demos=3000, eval_every=250),
             evaluation=dataclasses.replace(
                 base.evaluation, seeds=2, bootstrap=500,
                 parallel_right=(0.2, 0.3, 0.4), angles=(0.0, 45.0, 90.0, 105.0, 135.0, 180.0)),

@@ -72,23 +72,27 @@ class StateGrid:
         cols, rows = np.meshgrid(np.arange(self.grid), np.arange(self.grid))
         return (np.stack([cols.ravel(), rows.ravel()], -1) + 0.5) * self.cell_px
 
-    def interpolate(self, values: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    def pad(self, values: np.ndarray) -> np.ndarray:
+        """Values (..., n_states) as (..., grid + 2, grid + 2) images with a border of zeros."""
+        grid = values.reshape(values.shape[:-1] + (self.grid, self.grid))
+        return np.pad(grid, [(0, 0)] * (values.ndim - 1) + [(1, 1), (1, 1)])
+
+    def interpolate(self, values: np.ndarray, uv: np.ndarray, padded: np.ndarray | None = None) -> np.ndarray:
         """Eq. (8): V at pixel positions, bilinear between cell centres; 0 beyond the grid.
 
-        ``values`` is indexed by state (n_states,) or (..., n_states) for several
-        value functions at once; ``uv`` is (..., 2) in pixels.
+        ``values`` is indexed by state (n_states,); ``uv`` is (..., 2) in pixels.
+        Pass ``padded = self.pad(values)`` to skip the padding in a hot loop.
         """
-        padded = np.pad(values.reshape(values.shape[:-1] + (self.grid, self.grid)),
-                        [(0, 0)] * (values.ndim - 1) + [(1, 1), (1, 1)])
-        g = np.asarray(uv, float) / self.cell_px - 0.5 + 1.0  # continuous index into the padded grid
-        g = np.where(np.isfinite(g), g, -10.0)
-        g = np.clip(g, 0.0, self.grid + 1.0)
-        lo = np.minimum(np.floor(g).astype(int), self.grid)
+        padded = self.pad(values) if padded is None else padded
+        g = np.asarray(uv, float) / self.cell_px + 0.5  # continuous index into the padded grid
+        g = np.clip(np.where(np.isfinite(g), g, -10.0), 0.0, self.grid + 1.0)
+        lo = np.minimum(g.astype(int), self.grid)
         w = g - lo
         c0, r0 = lo[..., 0], lo[..., 1]
         wx, wy = w[..., 0], w[..., 1]
-        return ((1 - wy) * ((1 - wx) * padded[..., r0, c0] + wx * padded[..., r0, c0 + 1])
-                + wy * ((1 - wx) * padded[..., r0 + 1, c0] + wx * padded[..., r0 + 1, c0 + 1]))
+        top = padded[r0, c0] + wx * (padded[r0, c0 + 1] - padded[r0, c0])
+        bottom = padded[r0 + 1, c0] + wx * (padded[r0 + 1, c0 + 1] - padded[r0 + 1, c0])
+        return top + wy * (bottom - top)
 
 
 @dataclass

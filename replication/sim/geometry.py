@@ -218,11 +218,22 @@ class Robot:
         return np.array([s.camera_forward * self.scale, 0.0, self.arm_z + s.camera_height * self.scale])
 
     @property
+    def gaze_target(self) -> np.ndarray:
+        """The world point the head fixates: the objects' centroid on the arm plane (``gaze='objects'``)."""
+        return np.array([*np.mean(self.scene.object_xy, axis=0), self.arm_z])
+
+    @property
     def camera_axes_local(self) -> np.ndarray:
         """Camera x (image right), y (image up), z (backwards) axes as columns, in the robot frame."""
-        pitch, yaw = np.deg2rad(self.scene.camera_pitch), np.deg2rad(self.scene.camera_yaw)
-        forward = np.array([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), -np.sin(pitch)])
-        right = np.array([np.sin(yaw), -np.cos(yaw), 0.0])
+        if self.scene.gaze == "objects":
+            target_local = (self.gaze_target - np.array([*self.base_xy, 0.0])) @ rot_z(self.yaw)
+            forward = target_local - self.camera_local
+            forward /= np.linalg.norm(forward)
+        else:
+            pitch, yaw = np.deg2rad(self.scene.camera_pitch), np.deg2rad(self.scene.camera_yaw)
+            forward = np.array([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), -np.sin(pitch)])
+        right = np.cross(forward, [0.0, 0.0, 1.0])
+        right /= np.linalg.norm(right)
         up = np.cross(right, forward)
         return np.stack([right, up, -forward], axis=1)
 

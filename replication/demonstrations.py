@@ -1,0 +1,220 @@
+"""The demonstrator's behaviour and what the observer sees of it (Sec. II-A, III-B).
+
+A demonstration: the demonstrator's palm starts at a random reachable
+position, then the demonstrator reaches one of the objects with the greedy
+policy of its own learned values, until it touches the object.  The palm's
+path is resampled into frames spaced ``speed_ratio`` times the observer's own
+step at each place (decision 10, :class:`OwnSteps`), counted back from the
+touch so the last frame is the touch.  Each frame is then perceived by the observer from
+its placement (``rendered`` or ``projected``), and the true "view of self
+during imitation" is the observer's own palm at the same point seen by its
+own camera in the demonstrator's place (decision 2).
+
+The evaluation trajectory: the palm moves to the three objects one by one,
+in straight lines (the triangle of Sec. III-B).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from replication.config import Config
+from replication.sim.geometry import Placement, Scene, normalise
+from replication.value import ACTIONS, CellMDP, greedy_path
+
+#: Joint-space samples per greedy step when measuring the path's length in the world.
+_DENSE = 12
+
+
+@dataclass
+class Frames:
+    """Palm frames of a set of trajectories, flattened, with their perception.
+
+    ``observed`` and ``truth`` are in pixels; ``visible`` says whether the
+    observer saw the palm; ``segment`` is the index of the trajectory each
+    frame belongs to.
+    """
+
+    q: np.ndarray  # (n, 2) demonstrator joint angles
+    palm: np.ndarray  # (n, 3) world palm centres
+    observed: np.ndarray  # (n, 2) palm in the observer's image at its placement (o_x)
+    visible: np.ndarray  # (n,) bool
+    truth: np.ndarray  # (n, 2) palm in the self view (ground truth of d_x)
+    truth_visible: np.ndarray  # (n,) bool
+    segment: np.ndarray  # (n,) int
+    obj: np.ndarray  # (n_segments,) object index of each demonstration (-1: none)
+
+    def split(self) -> list[slice]:
+        bounds = np.flatnonzero(np.diff(self.segment)) + 1
+        starts = np.r_[0, bounds]
+        ends = np.r_[bounds, len(self.segment)]
+        return [slice(int(a), int(b)) for a, b in zip(starts, ends, strict=True)]
+
+
+class OwnSteps:
+    """The observer's own one-step palm moves at each of its states, in the world and in its own view.
+
+    The demonstrator's speed is measured against them (decision 10): at a
+    place and in a direction u, the observer's own step is the progress of its
+    best-aligned move in its own view, max_a (d_a . u) in pixels.  Frames spaced
+    ``speed_ratio`` such steps apart make the demonstrator's palm move, per
+    frame and in the true self view, as far as the child's own palm would in
+    one step there: rho = ``speed_ratio``.
+    """
+
+    def __init__(self, config: Config, observer_mdp: CellMDP):
+        robot = Scene(config.scene).self_view
+        self.robot, self.mdp = robot, observer_mdp
+        q0 = np.where(observer_mdp.reachable[:, None], observer_mdp.q_ref, 0.0)
+        q1 = q0[:, None] + observer_mdp.step_rad * ACTIONS[None]
+        lim = robot.joint_limits
+        self.valid = np.all((q1 >= lim[:, 0]) & (q1 <= lim[:, 1]), axis=-1) & observer_mdp.reachable[:, None]
+        self.world = (robot.palm_position(q1) - robot.palm_position(q0)[:, None])[..., :2]
+        uv0, _ = robot.palm_pixels(q0)
+        uv1, _ = robot.palm_pixels(q1)
+        self.pixels = uv1 - uv0[:, None]
+        self.median_world = float(np.median(np.linalg.norm(self.world, axis=-1)[self.valid]))
+
+    def _progress(self, vectors: np.ndarray, states: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        unit = direction / np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-12)
+        s = np.maximum(states, 0)
+        known = (states >= 0) & self.mdp.reachable[s]
+        progress = np.where(self.valid[s], np.einsum("nad,nd->na", vectors[s], unit), -np.inf).max(axis=1)
+        return np.where(known & (progress > 0), progress, np.nan)
+
+    def state_of(self, palm: np.ndarray) -> np.ndarray:
+        uv, _ = self.robot.camera.project_sphere(palm, self.robot.palm_radius)
+        return self.mdp.grid.hash(uv)
+
+    def world_step(self, palm: np.ndarray, direction: np.ndarray) -> np.ndarray:
+        """World length (m) along ``direction`` (world xy) that the palm at ``palm`` travels while its image in
+        the self view moves as far as the observer's own best-aligned step there (median where unknown)."""
+        eps = 1e-4
+        unit = direction / np.maximum(np.linalg.norm(direction, axis=-1, keepdims=True), 1e-12)
+        ahead = palm + eps * np.c_[unit, np.zeros(len(unit))]
+        uv0, _ = self.robot.camera.project_sphere(palm, self.robot.palm_radius)
+        uv1, _ = self.robot.camera.project_sphere(ahead, self.robot.palm_radius)
+        px_per_m = np.linalg.norm(uv1 - uv0, axis=-1) / eps
+        progress_px = self._progress(self.pixels, self.mdp.grid.hash(uv0), uv1 - uv0)
+        step = progress_px / px_per_m
+        return np.where(np.isfinite(step), step, self.median_world)
+
+    def rho(self, truth: np.ndarray, segment: np.ndarray) -> np.ndarray:
+        """Per-frame displacement in the self view over the observer's own step there (px / px), where defined."""
+        same = np.diff(segment) == 0
+        move = np.diff(truth, axis=0)
+        own = self._progress(self.pixels, self.mdp.grid.hash(truth[:-1]), move)
+        ratio = np.linalg.norm(move, axis=-1) / own
+        return ratio[same & np.isfinite(ratio)]
+
+
+def _dense_path(q_path: np.ndarray) -> np.ndarray:
+    t = np.linspace(0, 1, _DENSE, endpoint=False)
+    segments = q_path[:-1, None] + t[None, :, None] * np.diff(q_path, axis=0)[:, None]  # (m, _DENSE, 2)
+    return np.concatenate([segments.reshape(-1, 2), q_path[-1:]])
+
+
+def resample_paths(robot, q_paths: list[np.ndarray], steps: OwnSteps, speed_ratio: float) -> list[np.ndarray]:
+    """Frames along joint-space polylines, counted back from each end (the touch), each ``speed_ratio``
+    of the observer's own step at that place and in that direction (decision 10)."""
+    dense = [_dense_path(q) for q in q_paths]
+    lengths = np.array([len(d) for d in dense])
+    palm = robot.palm_position(np.concatenate(dense))
+    tangent = np.concatenate([np.gradient(p[:, :2], axis=0) for p in np.split(palm, np.cumsum(lengths)[:-1])])
+    spacing = speed_ratio * steps.world_step(palm, tangent)
+    frames = []
+    for d, p, w in zip(dense, np.split(palm, np.cumsum(lengths)[:-1]), np.split(spacing, np.cumsum(lengths)[:-1]),
+                       strict=True):
+        arc = np.r_[0, np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=-1))]
+        targets = [arc[-1]]
+        while (a := targets[-1] - float(np.interp(targets[-1], arc, w))) >= 0:
+            targets.append(a)
+        targets = np.array(targets[::-1])
+        frames.append(np.stack([np.interp(targets, arc, d[:, j]) for j in range(2)], -1))
+    return frames
+
+
+def generate_demonstrations(config: Config, demo_mdp: CellMDP, demo_values: np.ndarray, observer_mdp: CellMDP,
+                            n: int, rng: np.random.Generator) -> tuple[list[np.ndarray], np.ndarray]:
+    """Joint-angle frames of ``n`` demonstrations and the object each one reaches."""
+    scene = Scene(config.scene)
+    steps = OwnSteps(config, observer_mdp)
+    if config.view.start_region == "observer":
+        # start where the observer, standing in the demonstrator's place, could reach too
+        cells = steps.state_of(demo_mdp.palm_ref)
+        common = demo_mdp.reachable & (cells >= 0) & observer_mdp.reachable[np.maximum(cells, 0)]
+    else:
+        common = demo_mdp.reachable
+    paths, objects = [], np.empty(n, int)
+    for i in range(n):
+        k = int(rng.integers(len(demo_mdp.object_names)))
+        starts = np.flatnonzero(common & (demo_values[k] > 0) & ~demo_mdp.goals[k])
+        path = greedy_path(demo_mdp, demo_values[k], demo_mdp.goals[k], int(rng.choice(starts)))
+        paths.append(demo_mdp.q_ref[path])
+        objects[i] = k
+    return resample_paths(scene.demonstrator, paths, steps, config.view.speed_ratio), objects
+
+
+def triangle(config: Config) -> np.ndarray:
+    """Demonstrator joint angles along straight lines through the three objects and back (Sec. III-B)."""
+    scene = Scene(config.scene)
+    robot = scene.demonstrator
+    corners = np.array([[*o.position[:2], robot.arm_z] for o in scene.objects])
+    n = config.view.triangle_frames
+    t = np.linspace(0, 1, n, endpoint=False)[:, None]
+    points = np.concatenate([corners[i] + t * (corners[(i + 1) % 3] - corners[i]) for i in range(3)] + [corners[:1]])
+    q, ok = robot.inverse_kinematics(points)
+    if not ok.all():
+        raise ValueError("scene.object_xy: the evaluation triangle leaves the demonstrator's reach")
+    return q
+
+
+def triangle_vertices(config: Config) -> np.ndarray:
+    """Frame indices of the triangle's corners (red, green, blue)."""
+    n = config.view.triangle_frames
+    return np.array([0, n, 2 * n])
+
+
+def perceive_frames(config: Config, placement: Placement, q_list: list[np.ndarray], objects: np.ndarray,
+                    mode: str | None = None) -> Frames:
+    """What the observer sees of each frame, and the true self view of the same palm positions."""
+    mode = mode or config.perception.mode
+    scene = Scene(config.scene, placement)
+    q = np.concatenate(q_list)
+    segment = np.concatenate([np.full(len(f), i) for i, f in enumerate(q_list)])
+    palm = scene.demonstrator.palm_position(q)
+    if mode == "projected":
+        observed, visible = scene.observer.camera.project_sphere(palm, scene.demonstrator.palm_radius)
+    elif mode == "rendered":
+        observed, visible = _render_frames(config, placement, q)
+    else:
+        raise ValueError(f"perception.mode={mode!r} is not allowed: expected 'projected' or 'rendered'")
+    truth, truth_visible = scene.self_view.camera.project_sphere(palm, scene.self_view.palm_radius)
+    return Frames(q, palm, observed, visible, truth, truth_visible, segment, np.asarray(objects))
+
+
+def _render_frames(config: Config, placement: Placement, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    from dm_control import composer
+
+    from replication.perception import Perceiver
+    from replication.sim import check_gl
+    from replication.sim.tasks import ObservationTask
+
+    check_gl()
+    task = ObservationTask(config.scene, placement)
+    env = composer.Environment(task, random_state=0)
+    env.reset()
+    perceiver = Perceiver(config.perception, config.scene.image_width, config.scene.image_height)
+    observed = np.empty((len(q), 2))
+    visible = np.empty(len(q), bool)
+    for i, angles in enumerate(q):
+        task.demonstrator.set_joint_angles(env.physics, angles)
+        percept = perceiver.perceive(env.physics, task.observer.camera, task.demonstrator.palm, {}, "rendered")
+        observed[i], visible[i] = percept.palm.uv, percept.palm.visible
+    return observed, visible
+
+
+def to_normalised(config: Config, uv: np.ndarray) -> np.ndarray:
+    return normalise(uv, config.scene.image_width, config.scene.image_height)
