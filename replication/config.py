@@ -59,9 +59,7 @@ class SceneConfig:
     head_radius: float = param(0.08, "m", "visual only")
     camera_height: float = param(0.30, "m", "camera above the arm plane (scales with the robot, so the child's camera is lower)")
     camera_forward: float = param(0.06, "m", "camera ahead of the torso axis (the face)")
-    gaze: str = param("objects", "-", "the head fixates the objects' centroid (the observer watches the demonstration, Sec. II-A); 'forward' keeps it fixed at camera_pitch/camera_yaw")
-    camera_pitch: float = param(35.0, "deg", "downward tilt of a head fixed forward (gaze='forward' only)")
-    camera_yaw: float = param(8.0, "deg", "left turn of a head fixed forward (gaze='forward' only)")
+    gaze: str = param("objects", "-", "'objects': the head fixates the objects' centroid (the observer watches the demonstration, Sec. II-A); 'body': the head keeps, relative to the body, the orientation it has in the demonstrator's place")
     fovy: float = param(60.0, "deg", "vertical field of view (decision 14)", "decision 14")
     image_width: int = param(320, "px", "camera image width (decision 14)", "decision 14")
     image_height: int = param(240, "px", "camera image height (decision 14)", "decision 14")
@@ -85,7 +83,7 @@ class SceneConfig:
         _check(len(self.object_names) == len(self.object_xy) >= 1, "scene.object_xy", self.object_xy,
                "one (x, y) per object name")
         _check(self.observer_scale > 0, "scene.observer_scale", self.observer_scale, "a scale > 0")
-        _check(self.gaze in ("objects", "forward"), "scene.gaze", self.gaze, "'objects' or 'forward'")
+        _check(self.gaze in ("objects", "body"), "scene.gaze", self.gaze, "'objects' or 'body'")
         _check(self.object_height < self.arm_clearance + self.palm_radius, "scene.object_height",
                self.object_height, "pucks that the palm can touch")
 
@@ -169,6 +167,9 @@ class EvalConfig:
     angles: tuple[float, ...] = param(
         tuple(float(a) for a in range(0, 181, 15)), "deg", "rotation series around the table (Figs. 7b, 8b)")
     bootstrap: int = param(2000, "resamples", "bootstrap resamples for 95% intervals (decision 16)", "decision 16")
+    ablation_seeds: int = param(5, "seeds", "seeds per variant and configuration in the ablation of Sec. II-D choices")
+    ablation_demos: int = param(5000, "demonstrations", "demonstrations per ablation run (fewer than the default run, to fit the time budget)")
+    rendered_check_demos: int = param(300, "demonstrations", "demonstrations rendered and colour-processed to check the projected perception at the Fig. 5 and 6 placements")
 
     def validate(self) -> None:
         _check(self.success_rms_cells > 0, "evaluation.success_rms_cells", self.success_rms_cells, "a positive number of cells")
@@ -203,7 +204,7 @@ class Config:
             base,
             view=dataclasses.replace(base.view, demos=3000, eval_every=250),
             evaluation=dataclasses.replace(
-                base.evaluation, seeds=2, bootstrap=500,
+                base.evaluation, seeds=2, bootstrap=500, ablation_seeds=2, ablation_demos=1000, rendered_check_demos=20,
                 parallel_right=(0.2, 0.3, 0.4), angles=(0.0, 45.0, 90.0, 105.0, 135.0, 180.0)),
             quick=True, **overrides)
 

@@ -151,6 +151,9 @@ def generate_demonstrations(config: Config, demo_mdp: CellMDP, demo_values: np.n
     for i in range(n):
         k = int(rng.integers(len(demo_mdp.object_names)))
         starts = np.flatnonzero(common & (demo_values[k] > 0) & ~demo_mdp.goals[k])
+        if starts.size == 0:
+            raise ValueError(f"object {demo_mdp.object_names[k]!r} cannot be reached from any start "
+                             f"(view.start_region={config.view.start_region!r}): check scene.object_xy")
         path = greedy_path(demo_mdp, demo_values[k], demo_mdp.goals[k], int(rng.choice(starts)))
         paths.append(demo_mdp.q_ref[path])
         objects[i] = k

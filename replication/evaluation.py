@@ -283,3 +283,76 @@ def run_many(cache, specs: list[tuple[Config, Placement, int, str | None, bool]]
         return [_worker(a) for a in tqdm(args, desc=desc, leave=False, disable=None)]
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         return list(tqdm(pool.map(_worker, args), total=len(args), desc=desc, leave=False, disable=None))
+
+
+# --- the ablation of the choices that decide whether it works (decisions 3-4, 8, 10-11) ---------------------
+
+def ablation_variants(config: Config) -> dict[str, dict]:
+    """Named variants: the issue's grid (final-step reward x granularity x beta) and one-at-a-time extras.
+
+    Each value is a ``Config.replace`` argument applied on top of the run's configuration,
+    with ``view.demos`` set to ``evaluation.ablation_demos``.
+    """
+    grid = {}
+    for reward in ("observed", "literal"):
+        for granularity in ("step", "demo"):
+            for beta in (0.001, 0.003, 0.01):
+                grid[f"{reward} / {granularity} / beta={beta:g}"] = {
+                    "view": {"reward": reward, "granularity": granularity, "beta": beta}}
+    extras = {
+        "default, beta=0.05 (beyond the paper)": {"view": {"beta": 0.05}},
+        "default, head fixed in the body": {"scene": {"gaze": "body"}},
+        "default, rho=1.5 (demonstrator 1.5x faster)": {"view": {"speed_ratio": 1.5}},
+        "default, starts the observer can reach": {"view": {"start_region": "observer"}},
+        "default, T in pixels": {"view": {"coords": "pixels"}},
+        "default, delta_phi=1e-4": {"view": {"delta_phi": 1e-4}},
+        "default, delta_phi=1e-2": {"view": {"delta_phi": 1e-2}},
+    }
+    return {**grid, **extras}
+
+
+def variant_config(config: Config, change: dict) -> Config:
+    merged = {section: dict(values) for section, values in change.items()}
+    merged.setdefault("view", {})["demos"] = config.evaluation.ablation_demos
+    merged["view"].setdefault("eval_every", max(config.evaluation.ablation_demos // 10, 1))
+    return config.replace(**merged)
+
+
+def is_grid_variant(name: str) -> bool:
+    return not name.startswith("default")
+
+
+def rendered_check(cache, config: Config, placement: Placement, seed: int, phi: list[float]) -> dict:
+    """Colour processing of rendered images against the projected perception, at one placement (cached).
+
+    Renders the evaluation triangle and the first ``rendered_check_demos``
+    demonstrations, compares the palm centroids with the projected ones, and
+    scores the learned T on the triangle as seen through colour processing.
+    """
+    from replication.pipeline import Run
+    from replication.value import observer_and_demonstrator_values
+
+    def compute():
+        learned = observer_and_demonstrator_values(Run(config, cache=cache))
+        q_list, objects = demonstration_set(config, seed, learned, cache)
+        n = config.evaluation.rendered_check_demos
+        subset = q_list[:n] + [triangle(config)]
+        rendered = perceive_frames(config, placement, subset, np.r_[objects[:n], -1], "rendered")
+        projected = perceive_frames(config, placement, subset, np.r_[objects[:n], -1], "projected")
+        both = rendered.visible & projected.visible
+        diff = np.linalg.norm(rendered.observed[both] - projected.observed[both], axis=-1)
+        tri = rendered.segment == len(subset) - 1
+        w, h = config.scene.image_width, config.scene.image_height
+        est = _pixels(apply_affine(np.asarray(phi), normalise(rendered.observed[tri], w, h)), w, h)
+        obs_mdp = learned["observer"][0]
+        score = score_triangle(config, obs_mdp, est, rendered.truth[tri], rendered.visible[tri])
+        return {"frames": int(len(rendered.segment)), "compared": int(both.sum()),
+                "visible_agree": float(np.mean(rendered.visible == projected.visible)),
+                "max_px": float(diff.max()) if diff.size else float("nan"),
+                "median_px": float(np.median(diff)) if diff.size else float("nan"),
+                "p99_px": float(np.percentile(diff, 99)) if diff.size else float("nan"),
+                "triangle_rendered": rendered.observed[tri], "triangle_estimate": est,
+                "td_rms_cells_rendered": score["rms_cells"], "td_success_rendered": score["success"]}
+
+    inputs = {"config": config.to_dict(), "placement": asdict(placement), "seed": seed, "phi": list(phi)}
+    return cache.get_or_compute("rendered-check", inputs, _modules(), compute)

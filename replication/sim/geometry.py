@@ -225,13 +225,11 @@ class Robot:
     @property
     def camera_axes_local(self) -> np.ndarray:
         """Camera x (image right), y (image up), z (backwards) axes as columns, in the robot frame."""
-        if self.scene.gaze == "objects":
-            target_local = (self.gaze_target - np.array([*self.base_xy, 0.0])) @ rot_z(self.yaw)
-            forward = target_local - self.camera_local
-            forward /= np.linalg.norm(forward)
-        else:
-            pitch, yaw = np.deg2rad(self.scene.camera_pitch), np.deg2rad(self.scene.camera_yaw)
-            forward = np.array([np.cos(pitch) * np.cos(yaw), np.cos(pitch) * np.sin(yaw), -np.sin(pitch)])
+        # gaze "body": the orientation the head has when fixating from the demonstrator's place
+        base_xy, yaw = (self.base_xy, self.yaw) if self.scene.gaze == "objects" else base_pose(self.scene, SELF)
+        target_local = (self.gaze_target - np.array([*base_xy, 0.0])) @ rot_z(yaw)
+        forward = target_local - self.camera_local
+        forward /= np.linalg.norm(forward)
         right = np.cross(forward, [0.0, 0.0, 1.0])
         right /= np.linalg.norm(right)
         up = np.cross(right, forward)
