@@ -117,12 +117,21 @@ def test_objects_are_reachable_by_both_robots_and_seen_by_every_camera_of_the_pa
     (Placement(angle_deg=0, back=-0.5), "inside the table"),
     (Placement(angle_deg=5), "inside the demonstrator"),
     (Placement(angle_deg=0, back=0.05, right=0.05), "inside the demonstrator"),
-    (Placement(angle_deg=0, back=0.0, right=3.0), "out of the observer's view"),
     (Placement(angle_deg=float("nan")), "finite"),
 ])
 def test_bad_placements_raise_clear_errors(placement, message):
     with pytest.raises(ValueError, match=message) as info:
         Scene(SCENE, placement)
+    assert "placement" in str(info.value)
+
+
+def test_placement_that_loses_the_table_raises():
+    """A head fixed in the body, 3 m to the side, looks past the table."""
+    import dataclasses
+
+    scene = dataclasses.replace(SCENE, gaze="body")
+    with pytest.raises(ValueError, match="out of the observer's view") as info:
+        Scene(scene, Placement(angle_deg=0, back=0.0, right=3.0))
     assert "placement" in str(info.value)
 
 

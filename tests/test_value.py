@@ -111,6 +111,7 @@ def test_vectorised_dynamics_match_the_composer_reach_task(observer_mdp):
             predicted = observer_mdp.next_state[s, a]
             if predicted == s:
                 continue  # blocked moves stay put in the model; the composer arm clips at its limits
+            env.reset()  # a touch ends the episode, and dm_env would reset instead of stepping
             task.robot.set_joint_angles(env.physics, observer_mdp.q_ref[s])
             env.step(ACTIONS[a].astype(int))
             uv, _ = camera.project_sphere(task.robot.palm_position(env.physics), task.geometry.palm_radius)

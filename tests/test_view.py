@@ -98,6 +98,18 @@ def test_trajectory_consistent_with_the_values_has_zero_td_error():
     np.testing.assert_allclose(td_errors(land, 0, x, "observed"), 0.0, atol=1e-12)
 
 
+def bilinear_gradient(land, x):
+    """dV/dx of the bilinear interpolant inside a cell, from its four corner values (normalised coordinates)."""
+    g = (np.asarray(x) * [160, 120] + [160, 120]) / GRID.cell_px - 0.5
+    c0, r0 = np.floor(g).astype(int)
+    wx, wy = g - [c0, r0]
+    v = land.values[0].reshape(30, 30)
+    dv_dgx = (1 - wy) * (v[r0, c0 + 1] - v[r0, c0]) + wy * (v[r0 + 1, c0 + 1] - v[r0 + 1, c0])
+    dv_dgy = (1 - wx) * (v[r0 + 1, c0] - v[r0, c0]) + wx * (v[r0 + 1, c0 + 1] - v[r0, c0 + 1])
+    # g = x * half / cell + const, so dg/dx = half / cell
+    return np.array([dv_dgx, dv_dgy]) * np.array([160, 120]) / GRID.cell_px
+
+
 def test_central_differences_match_the_analytic_subgradient_away_from_cell_edges():
     """Eq. (9) against d|dV|/dphi of the piecewise-linear interpolated V, at points inside cells."""
     rng = np.random.default_rng(3)
@@ -114,19 +126,12 @@ def test_central_differences_match_the_analytic_subgradient_away_from_cell_edges
         phi = IDENTITY.copy()
         grads, errors = step_gradients(land, 0, phi, obs, np.array([True, True]), config)
         # analytic: dV/dx by finite-free bilinear derivative, chain rule through T
-        h = 1e-7
-        def value(x):
-            return land.value(0, x)
-        def dvalue(x):
-            gx = (value(x + [h, 0]) - value(x - [h, 0])) / (2 * h)
-            gy = (value(x + [0, h]) - value(x - [0, h])) / (2 * h)
-            return np.stack([gx, gy], -1)
-        d0, d1 = dvalue(obs[0:1])[0], dvalue(obs[1:2])[0]
+        d0, d1 = bilinear_gradient(land, obs[0]), bilinear_gradient(land, obs[1])
         e0 = errors[0]
         if abs(e0) < 1e-6:
             continue
-        homogeneous = np.r_[obs[:, 0:1].T[0][0], obs[0, 1], 1.0]
-        homogeneous1 = np.r_[obs[1, 0], obs[1, 1], 1.0]
+        homogeneous = np.r_[obs[0], 1.0]
+        homogeneous1 = np.r_[obs[1], 1.0]
         expected = np.zeros(6)
         for p, (i, j) in enumerate(((0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2))):
             expected[p] = np.sign(e0) * (0.9 * d1[i] * homogeneous1[j] - d0[i] * homogeneous[j])
