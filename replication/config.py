@@ -162,7 +162,8 @@ class EvalConfig:
     goal_dilation: int = param(1, "cells", "a vertex is in the goal region if within this many cells of a touching cell (decision 15)", "decision 15")
     seeds: int = param(10, "seeds", "independent runs per placement (decision 16)", "decision 16")
     parallel_right: tuple[float, ...] = param(
-        (0.20, 0.25, 0.30, 0.35, 0.40), "m", "parallel series (Figs. 7a, 8a), starting where the bodies stop overlapping")
+        (0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40), "m",
+        "parallel series (Figs. 7a, 8a) in 0.05 m steps; offsets where the bodies overlap are dropped, so it starts at the first that clears")
     parallel_back: float = param(0.1, "m", "the parallel series keeps the Fig. 5 back offset", "paper")
     angles: tuple[float, ...] = param(
         tuple(float(a) for a in range(0, 181, 15)), "deg", "rotation series around the table (Figs. 7b, 8b)")
@@ -205,7 +206,7 @@ class Config:
             view=dataclasses.replace(base.view, demos=3000, eval_every=250),
             evaluation=dataclasses.replace(
                 base.evaluation, seeds=2, bootstrap=500, ablation_seeds=2, ablation_demos=1000, rendered_check_demos=20,
-                parallel_right=(0.2, 0.3, 0.4), angles=(0.0, 45.0, 90.0, 105.0, 135.0, 180.0)),
+                parallel_right=(0.15, 0.2, 0.3, 0.4), angles=(0.0, 45.0, 90.0, 105.0, 135.0, 180.0)),
             quick=True, **overrides)
 
     def replace(self, **sections: Any) -> Config:

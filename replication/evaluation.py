@@ -356,3 +356,88 @@ def rendered_check(cache, config: Config, placement: Placement, seed: int, phi: 
 
     inputs = {"config": config.to_dict(), "placement": asdict(placement), "seed": seed, "phi": list(phi)}
     return cache.get_or_compute("rendered-check", inputs, _modules(), compute)
+
+
+# --- sweeps over placements (Figs. 7-8) ------------------------------------------------------------------------
+
+def parallel_offsets(config: Config) -> list[float]:
+    """The parallel series' right offsets: ``evaluation.parallel_right``, from the first at which bodies clear."""
+    from replication.sim.geometry import Scene
+
+    offsets = []
+    for right in config.evaluation.parallel_right:
+        try:
+            Scene(config.scene, Placement(0.0, config.evaluation.parallel_back, right), allow_self=False)
+        except ValueError:
+            continue
+        offsets.append(float(right))
+    return offsets
+
+
+def sweep_placements(config: Config) -> list[tuple[str, Placement]]:
+    """Both series of Figs. 7-8: parallel translation at the Fig. 5 back offset, and rotation around the table.
+
+    Angle 0 is the observer in the demonstrator's own place: not physically
+    possible (the bodies overlap), it is the control where T = I is right.
+    """
+    series = [("parallel", Placement(0.0, config.evaluation.parallel_back, r)) for r in parallel_offsets(config)]
+    series += [("rotation", Placement(float(a))) for a in config.evaluation.angles]
+    return series
+
+
+def sweep_rows(config: Config, series: str, placement: Placement, result: dict) -> list[dict]:
+    rows = []
+    for method, score in result["scores"].items():
+        rows.append({"series": series, "back_m": placement.back, "right_m": placement.right,
+                     "angle_deg": placement.angle_deg, "seed": result["seed"], "method": method,
+                     "rms_px": score["rms_px"], "rms_cells": score["rms_cells"], "max_cells": score["max_cells"],
+                     "vertices_in_goal": score["vertices_in_goal"], "success": score["success"],
+                     "visible_fraction": score["visible_fraction"],
+                     "demos": result["demos"] if method == "td" else 0,
+                     "td_steps": result["td_steps"] if method == "td" else 0,
+                     "seconds": round(result["seconds"], 3) if method == "td" else 0.0})
+    return rows
+
+
+def run_sweep(cache, config: Config, jobs: int = 1):
+    """Every placement of both series, every seed: the TD method and the baselines, as one table."""
+    import pandas as pd
+
+    placements = sweep_placements(config)
+    specs = [(config, placement, seed, None, False) for _, placement in placements
+             for seed in range(config.evaluation.seeds)]
+    results = run_many(cache, specs, jobs=jobs, desc="sweep")
+    rows = []
+    labels = [(series, placement) for series, placement in placements for _ in range(config.evaluation.seeds)]
+    for (series, placement), result in zip(labels, results, strict=True):
+        rows += sweep_rows(config, series, placement, result)
+    return pd.DataFrame(rows), results
+
+
+def bootstrap_ci(values: np.ndarray, statistic, n: int, rng: np.random.Generator) -> tuple[float, float]:
+    """Percentile bootstrap 95% interval of ``statistic`` over ``values`` (seeded, so it reproduces)."""
+    values = np.asarray(values, float)
+    if values.size == 0:
+        return float("nan"), float("nan")
+    draws = rng.integers(0, values.size, size=(n, values.size))
+    stats = np.apply_along_axis(statistic, 1, values[draws])
+    return float(np.nanpercentile(stats, 2.5)), float(np.nanpercentile(stats, 97.5))
+
+
+def summarise_sweep(config: Config, table):
+    """Per series, placement and method: success rate and median error, each with a bootstrap 95% interval."""
+    import pandas as pd
+
+    rng = stage_rng(config, "bootstrap")
+    rows = []
+    keys = ["series", "back_m", "right_m", "angle_deg", "method"]
+    for key, group in table.groupby(keys, sort=False):
+        success = group["success"].to_numpy(float)
+        # an unseen triangle (NaN error) counts as failure and as an infinite error for the median
+        errors = group["rms_cells"].fillna(np.inf).to_numpy(float)
+        s_lo, s_hi = bootstrap_ci(success, np.mean, config.evaluation.bootstrap, rng)
+        e_lo, e_hi = bootstrap_ci(errors, np.median, config.evaluation.bootstrap, rng)
+        rows.append({**dict(zip(keys, key, strict=True)), "seeds": len(group), "success_rate": success.mean(),
+                     "success_lo": s_lo, "success_hi": s_hi, "median_rms_cells": float(np.median(errors)),
+                     "median_lo": e_lo, "median_hi": e_hi})
+    return pd.DataFrame(rows)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import base64
 import html
+import inspect
 import json
 import time
 from pathlib import Path
@@ -16,7 +17,10 @@ from pathlib import Path
 import jinja2
 import pandas as pd
 
+import replication.value as value_module
+import replication.view as view_module
 from replication.cache import Cache, atomic_write_text
+from replication.claims import DEVIATIONS, claims
 from replication.config import Config, describe
 from replication.pipeline import REPO_ROOT, Run, figure_scripts, load_script
 from replication.provenance import collect
@@ -34,6 +38,27 @@ SECTIONS = [
 CITATION = ("The view-estimation replication team (2026). Replication of Takahashi, Shimada and Asada, "
             "\"View Estimation Learning based on Value System\", FUZZ-IEEE 2009 (version 0.1.0). "
             "See CITATION.cff in the repository.")
+
+
+#: The method as implemented: each equation of the paper and the function that computes it.
+EQUATIONS = [
+    ("eq. (4)", "TD error of the state value: Delta V(s_t) = r_t + gamma V(s_{t+1}) - V(s_t)", value_module.td_error),
+    ("eq. (3)", "state-value update: V(s_t) <- V(s_t) + alpha Delta V(s_t)", value_module.td_update),
+    ("Sec. II-D, F_hash", "image position to one of 30 x 30 states", value_module.StateGrid.hash),
+    ("eq. (5), Sec. II-E", "view estimation: d_x = T o_x with the affine T", view_module.apply_affine),
+    ("eq. (8)", "state value interpolated linearly between cell centres", value_module.StateGrid.interpolate),
+    ("eq. (6)", "estimated TD error along an observed demonstration", view_module.td_errors),
+    ("eq. (9)", "central differences of |TD error| over the twelve perturbed phi_ij", view_module.step_gradients),
+    ("eq. (7)", "phi_ij <- phi_ij - beta d|Delta V|/d phi_ij", view_module.update),
+]
+
+
+def _equations() -> list[dict]:
+    rows = []
+    for ref, text, function in EQUATIONS:
+        rows.append({"ref": ref, "text": text, "name": f"{function.__module__}.{function.__qualname__}",
+                     "source": inspect.getsource(function)})
+    return rows
 
 
 def _data_uri(path: Path) -> str:
@@ -72,7 +97,8 @@ def render(run: Run, provenance: dict) -> str:
                  for row in describe(run.config)]
     return env.get_template("report.html.j2").render(
         config=run.config, provenance=provenance, sections=sections, decisions=decisions,
-        claims=run.notes.get("claims", []), citation=CITATION, config_json=run.config.to_json())
+        claims=claims(run.config, run.tables_dir), deviations=DEVIATIONS, equations=_equations(),
+        citation=CITATION, config_json=run.config.to_json())
 
 
 def build(config: Config, out_dir: Path | str = "reports", cache: Cache | None = None, jobs: int = 1,
