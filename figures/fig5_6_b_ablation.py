@@ -70,6 +70,8 @@ def make(run):
     plt.close(fig)
     grid = wide.loc[[v for v in variants if is_grid_variant(v)]]
     best = grid.mean(axis=1).idxmin()
+    at_paper_beta = grid.loc[[v for v in grid.index if v.endswith(f"beta={config.view.beta:g}")]]
+    best_at_beta = at_paper_beta.mean(axis=1).idxmin()
     literal = summary[summary.variant.str.startswith("literal")]
     observed = summary[summary.variant.str.startswith("observed")]
     step = summary[summary.variant.str.contains("/ step /")]
@@ -81,8 +83,10 @@ def make(run):
         f"mean of the two configurations' median errors is <code>{best}</code> "
         f"({grid.loc[best, 'fig5']:.2f} cells at Fig. 5, {grid.loc[best, 'fig6']:.2f} at Fig. 6; the identity: "
         f"{summary[summary.configuration == 'fig5'].identity_rms.median():.2f} and "
-        f"{summary[summary.configuration == 'fig6'].identity_rms.median():.2f}). The default is "
-        f"<code>{default_name}</code>{' (the same)' if best == default_name else ''}. "
+        f"{summary[summary.configuration == 'fig6'].identity_rms.median():.2f}); at the paper's beta = "
+        f"{config.view.beta:g}, which the default keeps, it is <code>{best_at_beta}</code>. The default is "
+        f"<code>{default_name}</code>{' (the same)' if best_at_beta == default_name else ''}. Smaller beta moves T less "
+        f"within the same number of demonstrations, which scores well only where moving hurts. "
         f"Literal reward r(F_hash(d_x)): median {literal.median_rms_cells.median():.2f} cells over its variants, "
         f"against {observed.median_rms_cells.median():.2f} with the observed touch: with the literal reading the "
         f"estimate drifts into the zero-value region, where every TD error is 0 (decision 8). Per observed step: "

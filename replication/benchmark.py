@@ -49,7 +49,26 @@ def measure(config: Config) -> dict:
     start = time.perf_counter()
     task.scene.observer.camera.project_sphere(task.scene.demonstrator.palm_position(q), 0.02)
     results["analytic_palm_projections_per_s"] = len(q) / (time.perf_counter() - start)
-    return {k: round(v, 1) for k, v in results.items()}
+    results.update(learning_times(config))
+    return {k: round(v, 3) for k, v in results.items()}
+
+
+def learning_times(config: Config) -> dict:
+    """Wall time of value learning (both robots, all objects) and of one default view-estimation run."""
+    from replication.cache import Cache
+    from replication.evaluation import run_view_estimation
+    from replication.pipeline import Run
+    from replication.value import observer_and_demonstrator_values
+
+    start = time.perf_counter()
+    learned = observer_and_demonstrator_values(Run(config, cache=Cache(enabled=False)))
+    values_s = time.perf_counter() - start
+    updates = int(sum(learned[who][1].td_updates.sum() for who in learned))
+    start = time.perf_counter()
+    result = run_view_estimation(config, FIG5, 0, learned)
+    return {"value_learning_s_both_robots": values_s, "value_td_updates_both_robots": updates,
+            "view_run_s_fig5": time.perf_counter() - start, "view_run_demos": result["demos"],
+            "view_run_td_steps": result["td_steps"]}
 
 
 def main(out: Path) -> int:

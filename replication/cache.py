@@ -9,6 +9,7 @@ an interrupted run never leaves half an entry behind.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import inspect
 import json
@@ -26,8 +27,13 @@ from replication.config import stable_hash
 DEFAULT_DIR = Path(os.environ.get("REPLICATION_CACHE", ".cache"))
 
 
+@functools.cache
 def code_version(*modules: ModuleType) -> str:
-    """Hash of the source of the modules a stage depends on."""
+    """Hash of the source of the modules a stage depends on.
+
+    Memoised: it is read once per process, so editing a file while a run is
+    going cannot file results of the old code under the new code's key.
+    """
     digest = hashlib.sha256()
     for module in sorted(modules, key=lambda m: m.__name__):
         digest.update(module.__name__.encode())

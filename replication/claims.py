@@ -105,6 +105,10 @@ DEVIATIONS = [
      "the observer's own best-aligned step at that place (view.speed_ratio = rho = 1; decision 10)."),
     ("Update granularity", "Eq. (7) is applied once per demonstration with the mean gradient of its steps; the "
      "literal per-step update random-walks into the zero-value region at beta = 0.01 (ablation)."),
+    ("Where demonstrations start", "At positions the demonstrator reaches that the observer, in its place, could "
+     "reach too (view.start_region = 'observer'): the observer has values only there; starts outside give steps "
+     "out of the zero-value region whose TD error pulls T towards it (ablation row 'starts anywhere the "
+     "demonstrator reaches')."),
     ("Number of demonstrations", "20000 per run at beta = 0.01 (decision 12); the learning curves show the error "
      "still falling slowly there."),
     ("Perception in the learning runs", "Learning uses the analytic projection, proved equal to the colour "
@@ -116,3 +120,42 @@ DEVIATIONS = [
     ("Success", "Decision 15: triangle RMS error under one grid cell and every corner in the (1-cell dilated) "
      "goal region of its object; the continuous error is always reported."),
 ]
+
+
+def discussion(tables: Path) -> list[str]:
+    """Why what does not reproduce does not, in numbers read from the stored tables (HTML paragraphs)."""
+    out = []
+    sweep, view = tables / "sweep_summary.csv", tables / "view_summary.csv"
+    if sweep.exists():
+        s = pd.read_csv(sweep)
+        control = s[(s.series == "rotation") & (s.angle_deg == 0)]
+        if not control.empty:
+            td = control[control.method == "td"].iloc[0]
+            ident = control[control.method == "identity"].iloc[0]
+            out.append(
+                f"<p><strong>The TD objective is not minimal at the true view.</strong> With the observer in the "
+                f"demonstrator's own place (the control, rotation 0 degrees) the identity is right "
+                f"({ident.median_rms_cells:.2f} cells), yet learning moves T to {td.median_rms_cells:.2f} cells "
+                f"[{td.median_lo:.2f}, {td.median_hi:.2f}] (success {td.success_rate:.0%}). Two biases remain at the "
+                "truth: the demonstrator's larger palm touches an object from farther away than the observer's, so "
+                "the observed touch often lies outside the observer's own goal cells (|1 - V| > 0 at the last step); "
+                "and the demonstrator's path, greedy in its own joint space, does not climb the observer's values by "
+                "exactly 1/gamma per frame, so interior TD errors have a systematic sign. Descending |TD error| trades "
+                "these off by shrinking and shifting the estimate.</p>")
+    if view.exists():
+        v = pd.read_csv(view)
+        for row in v.itertuples():
+            out.append(
+                f"<p><strong>{'Fig. 5' if row.configuration == 'fig5' else 'Fig. 6'} (seed {row.seed}).</strong> "
+                f"TD {row.td_rms_cells:.2f} cells after {row.demos} demonstrations ({row.td_steps} TD steps); "
+                f"identity {row.identity_rms_cells:.2f}; the best affine on the triangle {row.oracle_affine_rms_cells:.2f}; "
+                f"the best affine over the whole demonstrated region {row.region_affine_rms_cells:.2f}; the homography "
+                f"{row.oracle_homography_rms_cells:.1e}; the three-touch affine {row.three_touch_rms_cells:.2f}. "
+                + ("T moves towards the right map, which an affine can represent, but at beta = 0.01 per "
+                   "demonstration it moves slowly and it is held short of the map by the biases above."
+                   if row.td_rms_cells < row.identity_rms_cells else
+                   "T ends farther from the right map than the identity. When the right map is a large rotation "
+                   "and stretch of the image, the straight path to it from the identity passes through shrunken, "
+                   "nearly degenerate maps that lose the overlap with the valued region, and local descent from the "
+                   "identity does not find it (the notes' large-rotation trap).") + "</p>")
+    return out

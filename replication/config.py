@@ -137,7 +137,7 @@ class ViewConfig:
     granularity: str = param("demo", "-", "eq. (7) once per demonstration with the mean gradient of its steps: per observed step (the literal reading) random-walks into the zero-value region at beta = 0.01 (ablation, decision 11)", "decision 11")
     demos: int = param(20000, "demonstrations", "'many' (decision 12): at beta = 0.01 per demonstration the error still falls slowly at 20000, the most the 20-minute budget allows; see the learning curves", "decision 12")
     speed_ratio: float = param(1.0, "-", "rho: demonstrator's palm travel per frame over the observer's own step length (decision 10)", "decision 10")
-    start_region: str = param("demonstrator", "-", "demonstrations start anywhere the demonstrator can reach (Sec. III-B)", "paper")
+    start_region: str = param("observer", "-", "demonstrations start at reachable positions (Sec. III-B) that the observer could reach too: it has values only there, and starts outside pull T towards the zero-value region (ablation)")
     eval_every: int = param(500, "demonstrations", "the triangle error is recorded every so many demonstrations")
     triangle_frames: int = param(20, "frames per side", "frames along each side of the evaluation triangle")
 

@@ -139,11 +139,6 @@ def region_affine(config: Config, demos: Frames) -> np.ndarray | None:
     return fit_affine(normalise(demos.observed[both], w, h), normalise(demos.truth[both], w, h))
 
 
-def _identity(coords: str, w: int, h: int) -> np.ndarray:
-    """T starts at the identity (Sec. III-B), in either coordinate system (the identity is the same map)."""
-    return IDENTITY.copy()
-
-
 def _pixels(x: np.ndarray, w: int, h: int) -> np.ndarray:
     half = np.array([w, h]) / 2
     return x * half + half
@@ -184,7 +179,8 @@ def run_view_estimation(config: Config, placement: Placement, seed: int, learned
     to_t = (lambda uv: normalise(uv, w, h)) if coords == "normalised" else (lambda uv: np.asarray(uv, float))
     to_px = (lambda x: _pixels(x, w, h)) if coords == "normalised" else (lambda x: x)
     landscape = ValueLandscape(obs_mdp.grid, obs_values.values, obs_mdp.goals, config.value.gamma, coords)
-    estimator = ViewEstimator(landscape, config.view, _identity(coords, w, h))
+    # T starts at the identity (Sec. III-B), which is the same map in either coordinate system
+    estimator = ViewEstimator(landscape, config.view, IDENTITY.copy())
     tri_obs = to_t(tri.observed)
     curve, transit = [], []
 
@@ -303,7 +299,7 @@ def ablation_variants(config: Config) -> dict[str, dict]:
         "default, beta=0.05 (beyond the paper)": {"view": {"beta": 0.05}},
         "default, head fixed in the body": {"scene": {"gaze": "body"}},
         "default, rho=1.5 (demonstrator 1.5x faster)": {"view": {"speed_ratio": 1.5}},
-        "default, starts the observer can reach": {"view": {"start_region": "observer"}},
+        "default, starts anywhere the demonstrator reaches": {"view": {"start_region": "demonstrator"}},
         "default, T in pixels": {"view": {"coords": "pixels"}},
         "default, delta_phi=1e-4": {"view": {"delta_phi": 1e-4}},
         "default, delta_phi=1e-2": {"view": {"delta_phi": 1e-2}},

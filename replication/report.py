@@ -20,7 +20,7 @@ import pandas as pd
 import replication.value as value_module
 import replication.view as view_module
 from replication.cache import Cache, atomic_write_text
-from replication.claims import DEVIATIONS, claims
+from replication.claims import DEVIATIONS, claims, discussion
 from replication.config import Config, describe
 from replication.pipeline import REPO_ROOT, Run, figure_scripts, load_script
 from replication.provenance import collect
@@ -97,7 +97,8 @@ def render(run: Run, provenance: dict) -> str:
                  for row in describe(run.config)]
     return env.get_template("report.html.j2").render(
         config=run.config, provenance=provenance, sections=sections, decisions=decisions,
-        claims=claims(run.config, run.tables_dir), deviations=DEVIATIONS, equations=_equations(),
+        claims=claims(run.config, run.tables_dir), discussion=discussion(run.tables_dir), deviations=DEVIATIONS,
+        equations=_equations(),
         citation=CITATION, config_json=run.config.to_json())
 
 
