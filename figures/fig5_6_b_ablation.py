@@ -16,6 +16,13 @@ from replication.sim.geometry import FIG5, FIG6
 SCRIPT = "figures/fig5_6_b_ablation.py"
 
 
+def collapsed(table, pattern: str) -> str:
+    """How many grid runs whose variant contains ``pattern`` end at more than twice the identity's error."""
+    rows = table[table.variant.str.contains(pattern, regex=False) & table.variant.map(is_grid_variant)]
+    bad = (rows.final_rms_cells.fillna(np.inf) > 2 * rows.identity_rms_cells).sum()
+    return f"{bad}/{len(rows)}"
+
+
 def make(run):
     config = run.config
     variants = ablation_variants(config)
@@ -88,12 +95,12 @@ def make(run):
         f"<code>{default_name}</code>{' (the same)' if best_at_beta == default_name else ''}. Smaller beta moves T less "
         f"within the same number of demonstrations, which scores well only where moving hurts. "
         f"Literal reward r(F_hash(d_x)): median {literal.median_rms_cells.median():.2f} cells over its variants, "
-        f"against {observed.median_rms_cells.median():.2f} with the observed touch: with the literal reading the "
-        f"estimate drifts into the zero-value region, where every TD error is 0 (decision 8). Per observed step: "
-        f"median {step.median_rms_cells.median():.2f} cells, per demonstration {demo.median_rms_cells.median():.2f}: "
-        f"|TD error| has a sign-like gradient, and at these beta values per-step updates random-walk until they "
-        f"fall into the zero-value region, from which no gradient leads back; the mean over a demonstration is "
-        f"stable but slow. Success rate over the whole grid: {table[table.variant.map(is_grid_variant)].success.mean():.0%}.</p>")
+        f"against {observed.median_rms_cells.median():.2f} with the observed touch; runs that end at more than "
+        f"twice the identity's error (collapsed into the zero-value region, where every TD error is 0, decision 8): "
+        f"{collapsed(table, 'literal')} of the literal runs, {collapsed(table, 'observed')} of the observed ones. "
+        f"Per observed step: median {step.median_rms_cells.median():.2f} cells, {collapsed(table, '/ step /')} "
+        f"collapsed; per demonstration: {demo.median_rms_cells.median():.2f}, {collapsed(table, '/ demo /')} collapsed. "
+        f"Success rate over the whole grid: {table[table.variant.map(is_grid_variant)].success.mean():.0%}.</p>")
     run.notes.setdefault("text:view", []).append(text)
     run.notes["ablation_summary"] = summary.to_dict("records")
     run.notes["ablation_best"] = best

@@ -66,7 +66,7 @@ def make(run):
     run.save_figure(fig, "fig7_trajectories", section="sweeps", script=SCRIPT,
                     caption="Fig. 7 regenerated: final trajectories at every placement, the median seed of "
                             f"{seeds} (named in each title). Red: observation; green: estimation; blue: imitation "
-                            "(true self view). Image frame 320 x 240 px.")
+                            f"(true self view). Image frame 320 x 240 px. Perception: {config.perception.mode}.")
     plt.close(fig)
 
     # Fig. 8: success markers with rates, and errors with bands
@@ -104,7 +104,7 @@ def make(run):
                             f"{seeds} seeds, a cross otherwise, annotated with the success rate. Success: RMS error "
                             f"under {config.evaluation.success_rms_cells:g} cell and every corner in its goal region "
                             f"(decision 15). Bottom: median error of the TD method and the four baselines, shaded "
-                            "bootstrap 95% intervals; dotted, the success bound.")
+                            f"bootstrap 95% intervals; dotted, the success bound. Perception: {config.perception.mode}.")
     plt.close(fig)
     first = parallel_offsets(config)
     run.notes.setdefault("text:sweeps", []).append(

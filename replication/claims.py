@@ -151,8 +151,8 @@ def discussion(tables: Path) -> list[str]:
                 f"identity {row.identity_rms_cells:.2f}; the best affine on the triangle {row.oracle_affine_rms_cells:.2f}; "
                 f"the best affine over the whole demonstrated region {row.region_affine_rms_cells:.2f}; the homography "
                 f"{row.oracle_homography_rms_cells:.1e}; the three-touch affine {row.three_touch_rms_cells:.2f}. "
-                + ("T moves towards the right map, which an affine can represent, but at beta = 0.01 per "
-                   "demonstration it moves slowly and it is held short of the map by the biases above."
+                + ("T moves towards the right map, which an affine can represent, but it chatters around a level "
+                   "short of it (|TD error| has a sign-like gradient) and is held there by the biases above."
                    if row.td_rms_cells < row.identity_rms_cells else
                    "T ends farther from the right map than the identity. When the right map is a large rotation "
                    "and stretch of the image, the straight path to it from the identity passes through shrunken, "
