@@ -8,7 +8,9 @@ and its detections (right).  The observer stands at the Fig. 5(a) placement.
 import numpy as np
 from style import OBJECT_COLOURS, WIDTH, plt, standalone
 
-from replication.scene_views import viewer_frames
+import replication.perception as perception
+import replication.scene_views as scene_views
+import replication.sim.geometry as geometry
 
 SCRIPT = "figures/fig3_viewer.py"
 
@@ -25,7 +27,9 @@ def _detections(ax, frame, title):
 
 
 def make(run):
-    frames = viewer_frames(run.config)
+    inputs = {"scene": run.config.scene, "perception": run.config.perception, "seed": run.config.seed}
+    frames = run.stage("fig3-frames", inputs, (scene_views, geometry, perception),
+                       lambda: scene_views.viewer_frames(run.config))
     fig = plt.figure(figsize=(WIDTH * 1.4, WIDTH * 0.55))
     grid = fig.add_gridspec(2, 4, width_ratios=[1, 1, 1, 1])
     ax = fig.add_subplot(grid[0, 0])

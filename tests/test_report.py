@@ -59,10 +59,12 @@ def test_report_rebuilds_from_stored_results_without_recomputing(built, tmp_path
         raise AssertionError("a stage was recomputed")
 
     import replication.evaluation as evaluation
+    import replication.scene_views as scene_views
     import replication.value as value
 
     monkeypatch.setattr(evaluation, "run_view_estimation", forbidden)
     monkeypatch.setattr(value, "learn_values", forbidden)
+    monkeypatch.setattr(scene_views, "viewer_frames", forbidden)
     index = build(tiny_config(), out_dir=tmp_path, cache=cache, jobs=1)
     assert index.exists()
 
