@@ -94,6 +94,7 @@ def make(run):
                             color=METHOD_COLOURS[method], alpha=0.15, lw=0)
         ax.axhline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8)
         ax.set_yscale("log")
+        ax.set_ylim(bottom=0.01)  # the exact homography sits near 1e-4: shown on the floor
         ax.set_xlabel(xlabel)
         ax.set_ylabel("median RMS error [cells]")
         if column == 0:
@@ -104,7 +105,8 @@ def make(run):
                             f"{seeds} seeds, a cross otherwise, annotated with the success rate. Success: RMS error "
                             f"under {config.evaluation.success_rms_cells:g} cell and every corner in its goal region "
                             f"(decision 15). Bottom: median error of the TD method and the four baselines, shaded "
-                            f"bootstrap 95% intervals; dotted, the success bound. Perception: {config.perception.mode}.")
+                            f"bootstrap 95% intervals; dotted, the success bound; the oracle homography (exact up to about 1e-4 "
+                            f"cells) lies on the axis floor. Perception: {config.perception.mode}.")
     plt.close(fig)
     first = parallel_offsets(config)
     run.notes.setdefault("text:sweeps", []).append(
