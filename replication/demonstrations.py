@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from replication.config import Config
-from replication.sim.geometry import Placement, Scene, normalise
+from replication.sim.geometry import Placement, Scene
 from replication.value import ACTIONS, CellMDP, greedy_path
 
 #: Joint-space samples per greedy step when measuring the path's length in the world.
@@ -217,7 +217,3 @@ def _render_frames(config: Config, placement: Placement, q: np.ndarray) -> tuple
         percept = perceiver.perceive(env.physics, task.observer.camera, task.demonstrator.palm, {}, "rendered")
         observed[i], visible[i] = percept.palm.uv, percept.palm.visible
     return observed, visible
-
-
-def to_normalised(config: Config, uv: np.ndarray) -> np.ndarray:
-    return normalise(uv, config.scene.image_width, config.scene.image_height)

@@ -10,7 +10,7 @@ from replication.config import Config
 from replication.perception import Perceiver, colour_mask
 from replication.sim import check_gl
 from replication.sim.arena import BODY_GROUP
-from replication.sim.geometry import FIG5, FIG6, Placement, Scene
+from replication.sim.geometry import FIG5, PRESETS, Placement, Scene
 from replication.sim.props import COLOURS
 from replication.sim.tasks import ObservationTask
 
@@ -50,7 +50,7 @@ def viewer_frames(config: Config, placement: Placement = FIG5, arm_deg=FIG3_ARM_
 
 def scene_table(config: Config, placements: dict[str, Placement] | None = None) -> dict:
     """Every camera, object, arm and table dimension of the run, for ``reports/tables/scene.json``."""
-    placements = placements or {"fig5": FIG5, "fig6": FIG6}
+    placements = placements or {name: p for name, p in PRESETS.items() if not p.is_self}
     base = Scene(config.scene).as_dict()
     observers = {}
     for name, placement in placements.items():
