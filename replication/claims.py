@@ -98,9 +98,11 @@ def claims(config: Config, tables: Path) -> list[dict]:
 
 #: Where this replication departs from the paper or decides what it leaves open, beyond the configuration table.
 DEVIATIONS = [
-    ("Head gaze", "The head fixates the objects' centroid (scene.gaze). With a head fixed in the body, the "
-     "demonstrator's workspace seen from any placement but the self one falls outside the observer's valued region "
-     "under T = I, so eq. (7) has no gradient at all; see the ablation row 'head fixed in the body'."),
+    ("Head gaze", "The head fixates the objects' centroid (scene.gaze). In the scene's first design, with a head "
+     "fixed looking forward and down, no observed frame of the triangle at the placements of Figs. 5-8 fell inside "
+     "the observer's valued region under T = I, so eq. (7) had no gradient at all. With the final scene and a head "
+     "fixed in the body, the triangle is not seen from the Fig. 5 and 6 placements (ablation row 'head fixed in "
+     "the body')."),
     ("Demonstrator speed", "Frames are spaced so that the palm moves, per frame and in the true self view, as far as "
      "the observer's own best-aligned step at that place (view.speed_ratio = rho = 1; decision 10)."),
     ("Update granularity", "Eq. (7) is applied once per demonstration with the mean gradient of its steps; the "
