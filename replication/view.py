@@ -64,11 +64,16 @@ def perturbed_points(phi: np.ndarray, obs: np.ndarray, delta: float) -> np.ndarr
 
     Equal to ``apply_affine(perturbations(phi, delta), obs)`` (a test checks it): perturbing phi_ij moves
     output i by delta * o_j (o_3 = 1), so the twelve trajectories are the centre plus fixed offsets.
+    The centre is written out as multiply-adds rather than a matrix product: a BLAS product may fuse
+    them (FMA) differently on different CPUs, and the per-step descent of eq. (7) amplifies such
+    last-bit differences into different trajectories.  Elementwise arithmetic is the same everywhere,
+    and :mod:`replication.fastview` repeats it operation for operation.
     """
     n = len(obs)
+    x, y = obs[:, 0], obs[:, 1]
+    centre = np.stack([x * phi[0] + y * phi[1] + phi[2], x * phi[3] + y * phi[4] + phi[5]], axis=-1)
     homogeneous = np.ones((n, 3))
     homogeneous[:, :2] = obs
-    centre = homogeneous @ phi.reshape(2, 3).T
     offsets = np.zeros((6, n, 2))
     offsets[np.arange(6), :, _ROWS] = delta * homogeneous[:, _COLS].T
     points = np.empty((13, n, 2))
@@ -196,3 +201,70 @@ class ViewEstimator:
         if not np.all(np.isfinite(self.phi)):
             raise FloatingPointError(f"view estimation diverged: phi={self.phi.tolist()} is not finite")
         return mean_error
+
+
+#: How :func:`learn` runs eq. (7): ``reference`` calls :meth:`ViewEstimator.observe` per demonstration;
+#: ``fast`` runs the same operations compiled (:mod:`replication.fastview`), with the same phi after every one.
+ENGINES = ("fast", "reference")
+
+
+@dataclass(frozen=True)
+class LearningTrace:
+    """What eq. (7) did over a set of demonstrations, one row per demonstration."""
+
+    phis: np.ndarray  # (n_demos, 6) phi after the demonstration
+    steps: np.ndarray  # (n_demos,) its valid steps; 0: it did not update T
+    mean_abs_td: np.ndarray  # (n_demos,) its mean |TD error| before its update (NaN where it did not count)
+
+    @property
+    def counted(self) -> np.ndarray:
+        """The demonstrations that updated T."""
+        return self.steps > 0
+
+
+def learn(landscape: ValueLandscape, config: ViewConfig, obs: np.ndarray, visible: np.ndarray, starts: np.ndarray,
+          objects: np.ndarray, phi0: np.ndarray = IDENTITY, engine: str = "fast") -> LearningTrace:
+    """Learn T from a set of demonstrations, in order (eqs. 5-9), starting from ``phi0``.
+
+    ``obs`` (n, 2) and ``visible`` (n,) hold every frame in T's coordinates;
+    demonstration d is ``starts[d]:starts[d + 1]`` (its last frame the touch)
+    and shows object ``objects[d]``.
+    """
+    if engine not in ENGINES:
+        raise ValueError(f"engine={engine!r} is not allowed: expected one of {ENGINES}")
+    obs, visible = np.asarray(obs, float), np.asarray(visible, bool)
+    starts, objects = np.asarray(starts, np.int64), np.asarray(objects, np.int64)
+    if engine == "reference":
+        return _learn_reference(landscape, config, obs, visible, starts, objects, phi0)
+    from replication import fastview
+
+    if np.any(np.diff(starts) <= 0):
+        raise ValueError("demonstration is empty: expected at least one observed frame (the touch)")
+    if not np.isfinite(obs[visible]).all():
+        raise ValueError("observations contain non-finite values in frames marked visible")
+    grid = landscape.grid
+    half = np.array([grid.width, grid.height]) / 2
+    scale, offset = (np.ones(2), np.zeros(2)) if landscape.coords == "pixels" else (half, half)
+    phis, steps, means, errors, diverged = fastview.learn(
+        grid.pad(landscape.values), landscape.goals, obs, visible, starts, objects, np.array(phi0, float),
+        landscape.gamma, config.beta, config.delta_phi, *scale, *offset, *grid.cell_px, grid.grid,
+        config.reward == "literal", config.granularity == "step")
+    if diverged >= 0:
+        raise FloatingPointError(f"view estimation diverged: phi={phis[diverged].tolist()} is not finite")
+    if config.granularity == "demo":  # the reference's numpy mean (pairwise summation), demonstration by demonstration
+        for d in np.flatnonzero(steps):
+            e = errors[starts[d]:starts[d + 1]]
+            means[d] = float(np.abs(e[np.isfinite(e)]).mean())
+    return LearningTrace(phis, steps, means)
+
+
+def _learn_reference(landscape, config, obs, visible, starts, objects, phi0) -> LearningTrace:
+    estimator = ViewEstimator(landscape, config, np.array(phi0, float))
+    n = len(objects)
+    phis, steps, means = np.empty((n, 6)), np.zeros(n, np.int64), np.full(n, np.nan)
+    for d in range(n):
+        before = estimator.td_steps
+        frames = slice(starts[d], starts[d + 1])
+        means[d] = estimator.observe(int(objects[d]), obs[frames], visible[frames])
+        phis[d], steps[d] = estimator.phi, estimator.td_steps - before
+    return LearningTrace(phis, steps, means)

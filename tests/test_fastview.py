@@ -1,0 +1,120 @@
+"""The compiled loop of eq. (7) (replication.fastview) gives the reference's phi after every demonstration."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from replication.config import Config, ViewConfig
+from replication.demonstrations import demonstration_set
+from replication.perception import perceive_frames
+from replication.results import RunSpec
+from replication.runs import run_view_estimation
+from replication.sim.geometry import FIG5, FIG6, normalise
+from replication.value import StateGrid, learn_robot_values
+from replication.view import IDENTITY, ValueLandscape, learn
+
+CONFIG = Config()
+
+
+@pytest.fixture(scope="module")
+def values():
+    return learn_robot_values(CONFIG)
+
+
+@pytest.fixture(scope="module")
+def demos(values):
+    return demonstration_set(CONFIG, values, 0)
+
+
+def _inputs(config, values, demos, placement):
+    frames = perceive_frames(config, placement, demos)
+    obs = normalise(frames.observed, 320, 240) if config.view.coords == "normalised" else frames.observed
+    mdp, learned = values.observer.mdp, values.observer.learned
+    landscape = ValueLandscape(mdp.grid, learned.values, mdp.goals, config.value.gamma, config.view.coords)
+    return landscape, obs, frames.visible, frames.starts, frames.objects
+
+
+def _both(view, landscape, obs, visible, starts, objects):
+    fast = learn(landscape, view, obs, visible, starts, objects, engine="fast")
+    reference = learn(landscape, view, obs, visible, starts, objects, engine="reference")
+    return fast, reference
+
+
+@pytest.mark.slow
+def test_fast_path_equals_the_reference_over_a_whole_default_run(values, demos):
+    """The default run (per-step eq. 7, 10000 demonstrations) at Fig. 5: same phi after every demonstration."""
+    fast, reference = _both(CONFIG.view, *_inputs(CONFIG, values, demos, FIG5))
+    assert len(fast.phis) == CONFIG.view.demos
+    assert np.max(np.abs(fast.phis - reference.phis)) <= 1e-9
+    np.testing.assert_array_equal(fast.steps, reference.steps)
+    np.testing.assert_allclose(fast.mean_abs_td, reference.mean_abs_td, rtol=0, atol=1e-12)
+    assert np.max(np.abs(fast.phis[-1] - IDENTITY)) > 0.1  # T moved: the comparison is not of two idle runs
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("change", [
+    {"granularity": "demo"}, {"reward": "literal"}, {"reward": "literal", "granularity": "demo"},
+    {"coords": "pixels"}, {"beta": 0.05}, {"delta_phi": 1e-2},
+])
+def test_fast_path_equals_the_reference_in_every_reading(values, demos, change):
+    config = CONFIG.replace(view=change)
+    head = demos.head(1500)
+    for placement in (FIG5, FIG6):
+        fast, reference = _both(config.view, *_inputs(config, values, head, placement))
+        assert np.max(np.abs(fast.phis - reference.phis)) <= 1e-9, (change, placement)
+        np.testing.assert_array_equal(fast.steps, reference.steps)
+        np.testing.assert_allclose(fast.mean_abs_td, reference.mean_abs_td, rtol=0, atol=1e-12)
+
+
+GRID = StateGrid(30, 320, 240)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from(["observed", "literal"]), st.sampled_from(["step", "demo"]))
+def test_fast_path_equals_the_reference_on_random_landscapes(seed, reward, granularity):
+    """Random values, goals, visibility and paths, including frames off the grid and unseen frames."""
+    rng = np.random.default_rng(seed)
+    values = rng.random((2, GRID.n_states)) * (rng.random((2, GRID.n_states)) < 0.7)
+    goals = rng.random((2, GRID.n_states)) < 0.05
+    landscape = ValueLandscape(GRID, values, goals, 0.9)
+    lengths = rng.integers(1, 12, size=30)
+    starts = np.r_[0, np.cumsum(lengths)]
+    obs = rng.uniform(-1.3, 1.3, size=(starts[-1], 2))
+    visible = rng.random(starts[-1]) < 0.85
+    objects = rng.integers(0, 2, size=len(lengths))
+    view = ViewConfig(reward=reward, granularity=granularity, beta=0.05)
+    fast, reference = _both(view, landscape, obs, visible, starts, objects)
+    assert np.max(np.abs(fast.phis - reference.phis)) <= 1e-9
+    np.testing.assert_array_equal(fast.steps, reference.steps)
+    np.testing.assert_allclose(fast.mean_abs_td, reference.mean_abs_td, rtol=0, atol=1e-12)
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
+def test_both_engines_refuse_bad_demonstrations_alike():
+    landscape = ValueLandscape(GRID, np.ones((1, GRID.n_states)), np.zeros((1, GRID.n_states), bool), 0.9)
+    for engine in ("fast", "reference"):
+        with pytest.raises(ValueError, match="empty"):
+            learn(landscape, ViewConfig(), np.zeros((2, 2)), np.ones(2, bool), np.array([0, 2, 2]), np.zeros(2, int),
+                  engine=engine)
+        with pytest.raises(ValueError, match="non-finite"):
+            learn(landscape, ViewConfig(), np.array([[np.nan, 0.0], [0.0, 0.0]]), np.ones(2, bool),
+                  np.array([0, 2]), np.zeros(1, int), engine=engine)
+        with pytest.raises(FloatingPointError, match="not finite"):
+            learn(landscape, ViewConfig(), np.zeros((3, 2)), np.ones(3, bool), np.array([0, 3]), np.zeros(1, int),
+                  phi0=np.array([np.inf, 0, 0, 0, 1, 0]), engine=engine)
+    with pytest.raises(ValueError, match="engine='numpy'"):
+        learn(landscape, ViewConfig(), np.zeros((3, 2)), np.ones(3, bool), np.array([0, 3]), np.zeros(1, int),
+              engine="numpy")
+
+
+@pytest.mark.slow
+def test_a_run_gives_the_same_result_with_either_engine(values, demos):
+    config = CONFIG.replace(view={"demos": 600, "eval_every": 200})
+    head = demos.head(600)
+    fast = run_view_estimation(config, values, head, RunSpec(FIG6, 0, snapshots=True), engine="fast")
+    reference = run_view_estimation(config, values, head, RunSpec(FIG6, 0, snapshots=True), engine="reference")
+    np.testing.assert_array_equal(fast.phi, reference.phi)
+    assert fast.scores == reference.scores
+    np.testing.assert_array_equal(fast.curve.phi, reference.curve.phi)
+    np.testing.assert_array_equal(fast.transit, reference.transit)
