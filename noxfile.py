@@ -42,6 +42,6 @@ def lint(session):
 
 @nox.session
 def benchmark(session):
-    """Render, kinematics and learning throughput, written to reports/tables/benchmark.json."""
+    """Learning, rendering and pipeline throughput, written to reports/tables/benchmark.json (``-- --quick``)."""
     install(session)
     session.run("python", "-m", "replication", "benchmark", *session.posargs, env=ENV)

@@ -5,19 +5,15 @@ Five panels as in the paper: the demonstrator's view and its detections
 and its detections (right).  The observer stands at the Fig. 5(a) placement.
 """
 
-import numpy as np
 from style import OBJECT_COLOURS, WIDTH, plt, standalone
 
-import replication.perception as perception
-import replication.scene_views as scene_views
-import replication.sim.geometry as geometry
-
 SCRIPT = "figures/fig3_viewer.py"
+NEEDS = ("viewer-frames",)
 
 
 def _detections(ax, frame, title):
-    ax.imshow(frame["mask_image"])
-    for name, det in frame["detections"].items():
+    ax.imshow(frame.mask_image)
+    for name, det in frame.detections.items():
         if det.visible:
             colour = OBJECT_COLOURS.get(name, "#ffd700")
             ax.plot(*det.uv, marker="+", markersize=12, mew=1.5, color="white")
@@ -26,36 +22,31 @@ def _detections(ax, frame, title):
     ax.axis("off")
 
 
-def make(run):
-    inputs = {"scene": run.config.scene, "perception": run.config.perception, "seed": run.config.seed}
-    frames = run.stage("fig3-frames", inputs, (scene_views, geometry, perception),
-                       lambda: scene_views.viewer_frames(run.config))
+def make(ctx):
+    frames = ctx.result("viewer-frames")
     fig = plt.figure(figsize=(WIDTH * 1.4, WIDTH * 0.55))
     grid = fig.add_gridspec(2, 4, width_ratios=[1, 1, 1, 1])
     ax = fig.add_subplot(grid[0, 0])
-    ax.imshow(frames["demonstrator"]["image"])
+    ax.imshow(frames.demonstrator.image)
     ax.set_title("view of the demonstrator")
     ax.axis("off")
-    _detections(fig.add_subplot(grid[1, 0]), frames["demonstrator"], "detection (demonstrator)")
+    _detections(fig.add_subplot(grid[1, 0]), frames.demonstrator, "detection (demonstrator)")
     ax = fig.add_subplot(grid[:, 1:3])
-    ax.imshow(frames["overview"])
+    ax.imshow(frames.overview)
     ax.set_title("overview: demonstrator (large) and observer (2/3 size)")
     ax.axis("off")
     ax = fig.add_subplot(grid[0, 3])
-    ax.imshow(frames["observer"]["image"])
+    ax.imshow(frames.observer.image)
     ax.set_title("view of the observer")
     ax.axis("off")
-    _detections(fig.add_subplot(grid[1, 3]), frames["observer"], "detection (observer)")
+    _detections(fig.add_subplot(grid[1, 3]), frames.observer, "detection (observer)")
     fig.tight_layout()
-    run.save_figure(fig, "fig3_viewer", fmt="png", section="simulator", script=SCRIPT,
-                    caption="Fig. 3 regenerated. Left: demonstrator's head-camera view and the colour detections "
-                            "(palm yellow, objects red, green, blue; crosses mark centroids). Centre: overview. "
-                            "Right: the observer's view from the Fig. 5(a) placement and its detections. "
-                            f"Perception mode: rendered colour thresholding at {frames['size'][0]} x {frames['size'][1]}.")
+    ctx.out.figure(fig, "fig3_viewer", fmt="png", section="simulator", script=SCRIPT,
+                   caption="Fig. 3 regenerated. Left: demonstrator's head-camera view and the colour detections "
+                           "(palm yellow, objects red, green, blue; crosses mark centroids). Centre: overview. "
+                           "Right: the observer's view from the Fig. 5(a) placement and its detections. "
+                           f"Perception mode: rendered colour thresholding at {frames.size[0]} x {frames.size[1]}.")
     plt.close(fig)
-    run.notes["fig3_detections"] = {
-        who: {name: {"uv": np.round(d.uv, 2).tolist(), "visible": d.visible, "pixels": d.pixels}
-              for name, d in frames[who]["detections"].items()} for who in ("demonstrator", "observer")}
 
 
 if __name__ == "__main__":

@@ -6,38 +6,18 @@ Also writes ``reports/tables/values.csv`` and a comparison with DP.
 """
 
 import numpy as np
-import pandas as pd
 from style import OBJECT_COLOURS, WIDTH, image_axes, plt, standalone
 
 from replication.sim.geometry import Scene
-from replication.value import dynamic_programming, observer_and_demonstrator_values
 
 SCRIPT = "figures/fig4_values.py"
+NEEDS = ("values", "values-summary")
 
 
-def slope_profile(mdp, values, goal):
-    """Mean value drop per grid cell along the 8 compass directions from the goal's centre, within 6 cells."""
-    grid = mdp.grid.grid
-    v = values.reshape(grid, grid)
-    rows, cols = np.nonzero(goal.reshape(grid, grid))
-    r0, c0 = int(round(rows.mean())), int(round(cols.mean()))
-    slopes = []
-    for dr, dc in [(-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1)]:
-        drops = []
-        for k in range(1, 7):
-            r, c = r0 + k * dr, c0 + k * dc
-            if not (0 <= r < grid and 0 <= c < grid):
-                break
-            step = np.hypot(dr, dc)
-            drops.append((v[r - dr, c - dc] - v[r, c]) / step)
-        slopes.append(np.mean(drops) if drops else np.nan)
-    return np.array(slopes)
-
-
-def make(run):
-    config = run.config
-    learned = observer_and_demonstrator_values(run)
-    mdp, values = learned["observer"]
+def make(ctx):
+    config = ctx.config
+    values_result, summary = ctx.result("values"), ctx.result("values-summary")
+    mdp, values = values_result.observer.mdp, values_result.observer.learned
     scene = Scene(config.scene)
     grid = mdp.grid
     w, h = grid.width, grid.height
@@ -45,7 +25,6 @@ def make(run):
         np.array([o.position + [0, 0, o.height] for o in scene.objects]))
     fig = plt.figure(figsize=(WIDTH * 1.3, WIDTH * 0.85))
     centres = grid.centres_px().reshape(grid.grid, grid.grid, 2)
-    rows, summary = [], []
     for k, name in enumerate(mdp.object_names):
         v = values.values[k].reshape(grid.grid, grid.grid)
         ax = fig.add_subplot(2, 3, k + 1, projection="3d")
@@ -66,33 +45,21 @@ def make(run):
         for j, other in enumerate(mdp.object_names):
             ax2.plot(*obj_uv[j], "o", mfc="none", mec=OBJECT_COLOURS[other], mew=1.5 if j == k else 0.8, ms=8)
         image_axes(ax2, w, h)
-        dp = dynamic_programming(mdp, mdp.goals[k], config.value.gamma)
-        slopes = slope_profile(mdp, values.values[k], mdp.goals[k])
-        summary.append({
-            "object": name, "reachable_cells": int(mdp.reachable.sum()), "goal_cells": int(mdp.goals[k].sum()),
-            "valued_cells": int((values.values[k] > 0).sum()), "max_V": float(values.values[k].max()),
-            "sweeps": int(values.sweeps[k]), "td_updates": int(values.td_updates[k]),
-            "max_abs_diff_from_DP": float(np.abs(dp - values.values[k]).max()),
-            "gentlest_slope_per_cell": float(np.nanmin(slopes)), "steepest_slope_per_cell": float(np.nanmax(slopes)),
-        })
-        for s in range(grid.n_states):
-            rows.append({"object": name, "i": s // grid.grid, "j": s % grid.grid, "V": values.values[k][s],
-                         "reachable": bool(mdp.reachable[s])})
     fig.tight_layout()
-    run.save_figure(fig, "fig4_values", fmt="png", section="values", script=SCRIPT,
-                    caption="Fig. 4 regenerated: the observer's state values for reaching the red, green and blue "
-                            "objects over its own 30 x 30 image grid (self view). Bottom: white outline, the "
-                            "reachable area; circles, the objects (thick: the one reached).")
+    ctx.out.figure(fig, "fig4_values", fmt="png", section="values", script=SCRIPT,
+                   caption="Fig. 4 regenerated: the observer's state values for reaching the red, green and blue "
+                           "objects over its own 30 x 30 image grid (self view). Bottom: white outline, the "
+                           "reachable area; circles, the objects (thick: the one reached).")
     plt.close(fig)
-    run.save_table(pd.DataFrame(rows), "values", section="values", script=SCRIPT, show=False,
-                   caption="The observer's learned values: object, grid row i, column j, V, reachable.")
-    table = pd.DataFrame(summary)
-    run.save_table(table, "values_summary", section="values", script=SCRIPT,
-                   caption="Value learning per object: cells, sweeps, TD updates, largest difference from exact "
-                           "dynamic programming, and the gentlest and steepest mean slope around the goal.")
-    demo_mdp, demo_values = learned["demonstrator"]
+    ctx.out.table(summary.values, "values", section="values", script=SCRIPT, show=False,
+                  caption="The observer's learned values: object, grid row i, column j, V, reachable.")
+    table = summary.table
+    ctx.out.table(table, "values_summary", section="values", script=SCRIPT,
+                  caption="Value learning per object: cells, sweeps, TD updates, largest difference from exact "
+                          "dynamic programming, and the gentlest and steepest mean slope around the goal.")
+    demo_mdp = values_result.demonstrator.mdp
     ratio = table["steepest_slope_per_cell"] / table["gentlest_slope_per_cell"]
-    run.notes.setdefault("text:values", []).append(
+    ctx.out.text("values", (
         f"<p>Values are learned by TD(0), eqs. (3)-(4), with gamma = {config.value.gamma}, alpha = "
         f"{config.value.alpha}, joint increments of {np.rad2deg(mdp.step_rad):.2f} deg (about "
         f"{config.value.step_cells:g} cell per step), epsilon-greedy look-ahead decaying from "
@@ -102,11 +69,10 @@ def make(run):
         f"area covers {mdp.reachable.mean():.0%} of it. Largest difference from exact dynamic programming: "
         f"{table['max_abs_diff_from_DP'].max():.1e}. The demonstrator learns the same way in its own view "
         f"({int(demo_mdp.reachable.sum())} reachable cells; largest DP difference "
-        f"{max(np.abs(dynamic_programming(demo_mdp, g, config.value.gamma) - demo_values.values[i]).max() for i, g in enumerate(demo_mdp.goals)):.1e}).</p>"
+        f"{summary.demonstrator_dp_diff:.1e}).</p>"
         f"<p>Shape (paper: \"like a mountain with gentle and steep slopes\", limited by the reachable area): each "
         f"value function peaks at 1 on its object and falls to 0 at the edge of the reachable area; the steepest "
-        f"mean slope around the peak is {ratio.min():.1f} to {ratio.max():.1f} times the gentlest.</p>")
-    run.notes["values_summary"] = summary
+        f"mean slope around the peak is {ratio.min():.1f} to {ratio.max():.1f} times the gentlest.</p>"))
 
 
 if __name__ == "__main__":

@@ -7,16 +7,16 @@ curve with the baselines.  Writes ``fig5_learning.csv`` and ``fig6_learning.csv`
 """
 
 import numpy as np
-import pandas as pd
 from matplotlib import patches
 from style import ESTIMATION, IMITATION, METHOD_COLOURS, OBJECT_COLOURS, OBSERVATION, WIDTH, image_axes, plt, standalone
 
-from replication.evaluation import cached_run, rendered_check
-from replication.sim.geometry import FIG5, FIG6, Scene
+from replication.sim.geometry import Scene
+from replication.sweeps import FIGURE_PLACEMENTS
 
 SCRIPT = "figures/fig5_6_a_view.py"
-CASES = (("fig5", FIG5, "Fig. 5: observer 0.1 m back and 0.3 m right, same orientation"),
-         ("fig6", FIG6, "Fig. 6: observer 105 degrees around the table"))
+NEEDS = ("view-runs", "rendered-checks", "view-summary")
+TITLES = {"fig5": "Fig. 5: observer 0.1 m back and 0.3 m right, same orientation",
+          "fig6": "Fig. 6: observer 105 degrees around the table"}
 
 
 def draw_top_view(ax, scene: Scene) -> None:
@@ -43,37 +43,36 @@ def draw_top_view(ax, scene: Scene) -> None:
     ax.set_ylabel("y [m]")
 
 
-def make(run):
-    config = run.config
-    rows_summary = []
-    for key, placement, title in CASES:
-        result = cached_run(run.cache, config, placement, config.seed, snapshots=True)
-        check = rendered_check(run.cache, config, placement, config.seed, result["phi"])
-        tri = result["triangle"]
+def make(ctx):
+    config = ctx.config
+    runs, checks = ctx.result("view-runs"), ctx.result("rendered-checks")
+    for key, placement in FIGURE_PLACEMENTS:
+        result, check, title = runs[key], checks[key], TITLES[key]
+        tri = result.triangle
         w, h = config.scene.image_width, config.scene.image_height
         fig, axes = plt.subplots(1, 4, figsize=(WIDTH * 1.6, WIDTH * 0.42))
         draw_top_view(axes[0], Scene(config.scene, placement))
         axes[0].set_title("(a) configuration")
         ax = axes[1]
-        seen = tri["visible"]
-        ax.plot(*tri["observed"][seen].T, "-", color=OBSERVATION, label="observation")
-        ax.plot(*tri["estimates"]["td"][seen].T, "-", color=ESTIMATION, label="estimation (TD)")
-        ax.plot(*tri["truth"].T, "-", color=IMITATION, label="imitation (true self view)")
+        seen = tri.visible
+        ax.plot(*tri.observed[seen].T, "-", color=OBSERVATION, label="observation")
+        ax.plot(*tri.estimates["td"][seen].T, "-", color=ESTIMATION, label="estimation (TD)")
+        ax.plot(*tri.truth.T, "-", color=IMITATION, label="imitation (true self view)")
         image_axes(ax, w, h)
         ax.legend(loc="lower left", fontsize=6)
         ax.set_title("(b) final trajectories")
         ax = axes[2]
-        transit = result["transit"]
+        transit = result.transit
         for i, est in enumerate(transit):
             ax.plot(*est[seen].T, "-", color=ESTIMATION, alpha=0.15 + 0.85 * i / max(len(transit) - 1, 1), lw=0.8)
-        ax.plot(*tri["truth"].T, "-", color=IMITATION, lw=1.2)
+        ax.plot(*tri.truth.T, "-", color=IMITATION, lw=1.2)
         image_axes(ax, w, h)
         ax.set_title(f"(c) transit, every {config.view.eval_every} demos")
         ax = axes[3]
-        curve = pd.DataFrame(result["curve"])
+        curve = result.curve.table()
         ax.plot(curve["demos"], curve["rms_cells"], color=ESTIMATION, label="TD")
         for method in ("identity", "oracle_affine", "three_touch"):
-            ax.axhline(result["scores"][method]["rms_cells"], color=METHOD_COLOURS[method], ls="--", lw=0.8,
+            ax.axhline(result.scores[method].rms_cells, color=METHOD_COLOURS[method], ls="--", lw=0.8,
                        label=method.replace("_", " "))
         ax.axhline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8, label="success bound")
         ax.set_xlabel("demonstrations")
@@ -82,31 +81,18 @@ def make(run):
         ax.set_title("(c) learning curve")
         fig.suptitle(title)
         fig.tight_layout()
-        score = result["scores"]["td"]
-        run.save_figure(fig, f"{key}_view", section="view", script=SCRIPT, caption=(
-            f"{title}, seed {config.seed}, perception: {result['mode']} (demonstrations). Final RMS error "
-            f"{score['rms_cells']:.2f} cells, {score['vertices_in_goal']}/3 corners in their goal regions, "
-            f"{'success' if score['success'] else 'failure'}. With the triangle seen through colour processing of "
-            f"rendered images, the same T scores {check['td_rms_cells_rendered']:.2f} cells."))
+        score = result.scores["td"]
+        ctx.out.figure(fig, f"{key}_view", section="view", script=SCRIPT, caption=(
+            f"{title}, seed {result.spec.seed}, perception: {result.perception} (demonstrations). Final RMS error "
+            f"{score.rms_cells:.2f} cells, {score.vertices_in_goal}/3 corners in their goal regions, "
+            f"{'success' if score.success else 'failure'}. With the triangle seen through colour processing of "
+            f"rendered images, the same T scores {check.td_rms_cells_rendered:.2f} cells."))
         plt.close(fig)
-        run.save_table(curve, f"{key}_learning", section="view", script=SCRIPT, show=False,
-                       caption=f"{title}: learning curve (demonstrations seen, TD steps, RMS and max error in cells, phi_ij).")
-        rows_summary.append({
-            "configuration": key, "seed": config.seed, "perception": result["mode"],
-            "demos": result["demos"], "td_steps": result["td_steps"], "seconds": round(result["seconds"], 1),
-            "rho_median": round(result["rho_median"], 3),
-            **{f"{m}_rms_cells": result["scores"][m]["rms_cells"] for m in result["scores"]},
-            "region_affine_rms_cells": result["region_affine_rms_cells"],
-            "td_vertices_in_goal": score["vertices_in_goal"], "td_success": score["success"],
-            "rendered_frames": check["frames"], "rendered_vs_projected_max_px": check["max_px"],
-            "rendered_vs_projected_median_px": check["median_px"], "td_rms_cells_rendered_triangle": check["td_rms_cells_rendered"],
-        })
-    summary = pd.DataFrame(rows_summary)
-    run.save_table(summary, "view_summary", section="view", script=SCRIPT,
-                   caption="Figs. 5-6 runs: final errors of the TD method and the baselines on the triangle (cells), "
-                           "rho, and the check of projected against rendered colour perception.")
-    run.notes["view_summary"] = rows_summary
-
+        ctx.out.table(curve, f"{key}_learning", section="view", script=SCRIPT, show=False,
+                      caption=f"{title}: learning curve (demonstrations seen, TD steps, RMS and max error in cells, phi_ij).")
+    ctx.out.table(ctx.result("view-summary"), "view_summary", section="view", script=SCRIPT,
+                  caption="Figs. 5-6 runs: final errors of the TD method and the baselines on the triangle (cells), "
+                          "rho, and the check of projected against rendered colour perception.")
 
 if __name__ == "__main__":
     standalone(make)

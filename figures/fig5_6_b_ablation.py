@@ -1,19 +1,18 @@
 """The choices that decide whether view estimation works (Sec. II-D, decisions 3-4, 8, 10-11).
 
-Runs every variant of ``replication.evaluation.ablation_variants`` at the Fig. 5
-and Fig. 6 placements over ``evaluation.ablation_seeds`` seeds, writes
-``view_ablation.csv`` and a summary, draws the final errors per variant, and
-states which reading of the paper works, computed from the table.
+Draws the runs of every variant of ``replication.sweeps.ablation_variants`` at
+the Fig. 5 and Fig. 6 placements (the ``ablation`` stage), writes
+``view_ablation.csv`` and its summary, and states which reading of the paper
+works, computed from the table.
 """
 
 import numpy as np
-import pandas as pd
 from style import WIDTH, plt, standalone
 
-from replication.evaluation import ablation_variants, is_grid_variant, run_many, variant_config
-from replication.sim.geometry import FIG5, FIG6
+from replication.sweeps import is_grid_variant
 
 SCRIPT = "figures/fig5_6_b_ablation.py"
+NEEDS = ("ablation", "ablation-summary")
 
 
 def collapsed(table, pattern: str) -> str:
@@ -23,38 +22,18 @@ def collapsed(table, pattern: str) -> str:
     return f"{bad}/{len(rows)}"
 
 
-def make(run):
-    config = run.config
-    variants = ablation_variants(config)
-    specs, labels = [], []
-    for name, change in variants.items():
-        vconfig = variant_config(config, change)
-        for key, placement in (("fig5", FIG5), ("fig6", FIG6)):
-            for seed in range(config.evaluation.ablation_seeds):
-                specs.append((vconfig, placement, seed, None, False))
-                labels.append((name, key, seed))
-    results = run_many(run.cache, specs, jobs=run.jobs, desc="ablation")
-    rows = []
-    for (name, key, seed), result in zip(labels, results, strict=True):
-        score = result["scores"]["td"]
-        rows.append({"variant": name, "configuration": key, "seed": seed, "final_rms_cells": score["rms_cells"],
-                     "max_cells": score["max_cells"], "vertices_in_goal": score["vertices_in_goal"],
-                     "success": score["success"], "identity_rms_cells": result["scores"]["identity"]["rms_cells"],
-                     "rho_median": result["rho_median"], "demos": result["demos"], "td_steps": result["td_steps"],
-                     "seconds": result["seconds"]})
-    table = pd.DataFrame(rows)
-    run.save_table(table, "view_ablation", section="view", script=SCRIPT, show=False,
-                   caption="Ablation: one row per variant, configuration and seed.")
-    summary = (table.groupby(["variant", "configuration"], sort=False)
-               .agg(median_rms_cells=("final_rms_cells", "median"), min_rms=("final_rms_cells", "min"),
-                    max_rms=("final_rms_cells", "max"), identity_rms=("identity_rms_cells", "median"),
-                    success_rate=("success", "mean"), corners_in_goal=("vertices_in_goal", "mean"))
-               .reset_index())
-    wide = summary.pivot(index="variant", columns="configuration", values="median_rms_cells").loc[list(variants)]
-    run.save_table(summary, "view_ablation_summary", section="view", script=SCRIPT,
-                   caption=f"Ablation summary over {config.evaluation.ablation_seeds} seeds, "
-                           f"{config.evaluation.ablation_demos} demonstrations per run: median final RMS error "
-                           "(cells), range, the identity's error, success rate and corners in their goal regions.")
+def make(ctx):
+    config = ctx.config
+    ablation, summary = ctx.result("ablation"), ctx.result("ablation-summary")
+    variants = ablation.variants
+    table = ablation.table()
+    ctx.out.table(table, "view_ablation", section="view", script=SCRIPT, show=False,
+                  caption="Ablation: one row per variant, configuration and seed.")
+    wide = summary.pivot(index="variant", columns="configuration", values="median_rms_cells").loc[variants]
+    ctx.out.table(summary, "view_ablation_summary", section="view", script=SCRIPT,
+                  caption=f"Ablation summary over {config.evaluation.ablation_seeds} seeds, "
+                          f"{config.evaluation.ablation_demos} demonstrations per run: median final RMS error "
+                          "(cells), range, the identity's error, success rate and corners in their goal regions.")
     fig, ax = plt.subplots(figsize=(WIDTH, 0.22 * len(variants) + 1))
     y = np.arange(len(variants))
     for offset, key, colour in ((-0.15, "fig5", "#444444"), (0.15, "fig6", "#1f77b4")):
@@ -71,9 +50,9 @@ def make(run):
     ax.set_xlabel("final triangle RMS error [cells] (dashed: identity; dotted: success bound)")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    run.save_figure(fig, "view_ablation", section="view", script=SCRIPT,
-                    caption="Final errors of every ablation variant at the Fig. 5 (grey) and Fig. 6 (blue) "
-                            "placements, one dot per seed.")
+    ctx.out.figure(fig, "view_ablation", section="view", script=SCRIPT,
+                   caption="Final errors of every ablation variant at the Fig. 5 (grey) and Fig. 6 (blue) "
+                           "placements, one dot per seed.")
     plt.close(fig)
     grid = wide.loc[[v for v in variants if is_grid_variant(v)]]
     best = grid.mean(axis=1).idxmin()
@@ -101,9 +80,7 @@ def make(run):
         f"Per observed step: median {step.median_rms_cells.median():.2f} cells, {collapsed(table, '/ step /')} "
         f"collapsed; per demonstration: {demo.median_rms_cells.median():.2f}, {collapsed(table, '/ demo /')} collapsed. "
         f"Success rate over the whole grid: {table[table.variant.map(is_grid_variant)].success.mean():.0%}.</p>")
-    run.notes.setdefault("text:view", []).append(text)
-    run.notes["ablation_summary"] = summary.to_dict("records")
-    run.notes["ablation_best"] = best
+    ctx.out.text("view", text)
 
 
 if __name__ == "__main__":

@@ -10,31 +10,31 @@ with bootstrap 95% bands.  Writes ``sweep.csv`` and ``sweep_summary.csv``.
 import numpy as np
 from style import ESTIMATION, IMITATION, METHOD_COLOURS, OBSERVATION, WIDTH, plt, standalone
 
-from replication.evaluation import METHODS, parallel_offsets, run_sweep, summarise_sweep, sweep_placements
+from replication.results import METHODS
+from replication.sweeps import parallel_offsets
 
 SCRIPT = "figures/fig7_8_sweeps.py"
+NEEDS = ("sweep", "sweep-summary")
 
 
 def _label(series, placement):
     return f"{placement.right:.2f} m" if series == "parallel" else f"{placement.angle_deg:g} deg"
 
 
-def make(run):
-    config = run.config
-    table, results = run_sweep(run.cache, config, jobs=run.jobs)
-    summary = summarise_sweep(config, table)
-    run.save_table(table, "sweep", section="sweeps", script=SCRIPT, show=False,
-                   caption="Every placement, seed and method (sweep.csv).")
+def make(ctx):
+    config = ctx.config
+    sweep, summary = ctx.result("sweep"), ctx.result("sweep-summary")
+    ctx.out.table(sweep.table(), "sweep", section="sweeps", script=SCRIPT, show=False,
+                  caption="Every placement, seed and method (sweep.csv).")
     td = summary[summary.method == "td"]
-    run.save_table(summary, "sweep_summary", section="sweeps", script=SCRIPT, show=False,
-                   caption="Per series, placement and method: success rate and median RMS error with bootstrap 95% intervals.")
-    run.save_table(td[["series", "right_m", "angle_deg", "seeds", "success_rate", "success_lo", "success_hi",
-                       "median_rms_cells", "median_lo", "median_hi"]],
-                   "sweep_summary_td", section="sweeps", script=SCRIPT,
-                   caption="The TD method per placement (the full table, all methods, is sweep_summary.csv).")
-    placements = sweep_placements(config)
+    ctx.out.table(summary, "sweep_summary", section="sweeps", script=SCRIPT, show=False,
+                  caption="Per series, placement and method: success rate and median RMS error with bootstrap 95% intervals.")
+    ctx.out.table(td[["series", "right_m", "angle_deg", "seeds", "success_rate", "success_lo", "success_hi",
+                      "median_rms_cells", "median_lo", "median_hi"]],
+                  "sweep_summary_td", section="sweeps", script=SCRIPT,
+                  caption="The TD method per placement (the full table, all methods, is sweep_summary.csv).")
+    placements, by_placement = sweep.placements, sweep.runs
     seeds = config.evaluation.seeds
-    by_placement = [results[i * seeds:(i + 1) * seeds] for i in range(len(placements))]
 
     # Fig. 7: the median seed's trajectories
     cols = 6
@@ -43,30 +43,30 @@ def make(run):
     w, h = config.scene.image_width, config.scene.image_height
     representative = []
     for ax, (series, placement), group in zip(axes.ravel(), placements, by_placement, strict=False):
-        errors = np.array([r["scores"]["td"]["rms_cells"] for r in group])
+        errors = np.array([r.scores["td"].rms_cells for r in group])
         order = np.argsort(np.where(np.isfinite(errors), errors, np.inf))
         pick = group[order[len(order) // 2]]
-        representative.append({"series": series, "placement": _label(series, placement), "seed": pick["seed"]})
-        tri = pick["triangle"]
-        seen = tri["visible"]
-        ax.plot(*tri["observed"][seen].T, color=OBSERVATION, lw=1)
-        ax.plot(*tri["estimates"]["td"][seen].T, color=ESTIMATION, lw=1)
-        ax.plot(*tri["truth"].T, color=IMITATION, lw=1)
+        representative.append({"series": series, "placement": _label(series, placement), "seed": pick.spec.seed})
+        tri = pick.triangle
+        seen = tri.visible
+        ax.plot(*tri.observed[seen].T, color=OBSERVATION, lw=1)
+        ax.plot(*tri.estimates["td"][seen].T, color=ESTIMATION, lw=1)
+        ax.plot(*tri.truth.T, color=IMITATION, lw=1)
         ax.set_xlim(0, w)
         ax.set_ylim(h, 0)
         ax.set_aspect("equal")
         ax.set_xticks([])
         ax.set_yticks([])
-        score = pick["scores"]["td"]
-        ax.set_title(f"{series[:3]}. {_label(series, placement)}\nseed {pick['seed']}: "
-                     f"{score['rms_cells']:.1f} cells", fontsize=7)
+        score = pick.scores["td"]
+        ax.set_title(f"{series[:3]}. {_label(series, placement)}\nseed {pick.spec.seed}: "
+                     f"{score.rms_cells:.1f} cells", fontsize=7)
     for ax in axes.ravel()[len(placements):]:
         ax.axis("off")
     fig.tight_layout()
-    run.save_figure(fig, "fig7_trajectories", section="sweeps", script=SCRIPT,
-                    caption="Fig. 7 regenerated: final trajectories at every placement, the median seed of "
-                            f"{seeds} (named in each title). Red: observation; green: estimation; blue: imitation "
-                            f"(true self view). Image frame 320 x 240 px. Perception: {config.perception.mode}.")
+    ctx.out.figure(fig, "fig7_trajectories", section="sweeps", script=SCRIPT,
+                   caption="Fig. 7 regenerated: final trajectories at every placement, the median seed of "
+                           f"{seeds} (named in each title). Red: observation; green: estimation; blue: imitation "
+                           f"(true self view). Image frame {w} x {h} px. Perception: {config.perception.mode}.")
     plt.close(fig)
 
     # Fig. 8: success markers with rates, and errors with bands
@@ -100,24 +100,23 @@ def make(run):
         if column == 0:
             ax.legend(fontsize=7)
     fig.tight_layout()
-    run.save_figure(fig, "fig8_success", section="sweeps", script=SCRIPT,
-                    caption=f"Fig. 8 regenerated. Top: a circle where the TD method succeeds in at least half of "
-                            f"{seeds} seeds, a cross otherwise, annotated with the success rate. Success: RMS error "
-                            f"under {config.evaluation.success_rms_cells:g} cell and every corner in its goal region "
-                            f"(decision 15). Bottom: median error of the TD method and the four baselines, shaded "
-                            f"bootstrap 95% intervals; dotted, the success bound; the oracle homography (exact up to about 1e-4 "
-                            f"cells) lies on the axis floor. Perception: {config.perception.mode}.")
+    ctx.out.figure(fig, "fig8_success", section="sweeps", script=SCRIPT,
+                   caption=f"Fig. 8 regenerated. Top: a circle where the TD method succeeds in at least half of "
+                           f"{seeds} seeds, a cross otherwise, annotated with the success rate. Success: RMS error "
+                           f"under {config.evaluation.success_rms_cells:g} cell and every corner in its goal region "
+                           f"(decision 15). Bottom: median error of the TD method and the four baselines, shaded "
+                           f"bootstrap 95% intervals; dotted, the success bound; the oracle homography (exact up to "
+                           f"about 1e-4 cells) lies on the axis floor. Perception: {config.perception.mode}.")
     plt.close(fig)
     first = parallel_offsets(config)
-    run.notes.setdefault("text:sweeps", []).append(
-        f"<p>Parallel series: the observer 0.1 m back (Fig. 5) and {first[0]:.2f} to {first[-1]:.2f} m to the right; "
+    ctx.out.text("sweeps", (
+        f"<p>Parallel series: the observer {config.evaluation.parallel_back:g} m back (Fig. 5) and {first[0]:.2f} to {first[-1]:.2f} m to the right; "
         f"it starts at {first[0]:.2f} m because closer offsets put the two torsos (radii "
         f"{config.scene.torso_radius:g} and {config.scene.torso_radius * config.scene.observer_scale:.3f} m) "
         f"inside each other. Rotation series: {config.evaluation.angles[0]:g} to {config.evaluation.angles[-1]:g} "
         "degrees around the table at the demonstrator's distance; 0 degrees is the observer in the demonstrator's "
         "own place (not physically possible, the control where T = I is right). Representative seeds: "
-        + ", ".join(f"{r['placement']}: {r['seed']}" for r in representative) + ".</p>")
-    run.notes["sweep_summary"] = summary
+        + ", ".join(f"{r['placement']}: {r['seed']}" for r in representative) + ".</p>"))
 
 
 if __name__ == "__main__":

@@ -34,14 +34,13 @@ def image_axes(ax, width: int, height: int) -> None:
 
 
 def standalone(make) -> None:
-    """Run a figure script by itself: ``python figures/figN.py [--quick]``."""
+    """Run a figure script by itself, with the stages it needs: ``python figures/figN_*.py [--quick]``."""
+    import inspect
     import sys
+    from pathlib import Path
 
+    from replication.build import build
     from replication.config import Config
-    from replication.pipeline import Run
 
     config = Config.quick_config() if "--quick" in sys.argv else Config()
-    run = Run(config)
-    make(run)
-    for artifact in run.artifacts:
-        print(artifact.path)
+    print(build(config, only=[Path(inspect.getfile(make)).stem]))

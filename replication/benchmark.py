@@ -1,4 +1,15 @@
-"""Throughput of the expensive pieces, written to a JSON file (``nox -s benchmark``).
+"""Throughput of the expensive pieces, measured side by side in one run (``nox -s benchmark``).
+
+Writes ``reports/tables/benchmark.json``:
+
+- TD steps/s of eq. (7): the reference (:class:`replication.view.ViewEstimator`)
+  and the compiled engine (:mod:`replication.fastview`) on the same
+  demonstrations, their ratio, and the largest difference of their phi;
+- renders/s: the perception path (a head-camera render through dm_control and
+  the colour processing of :mod:`replication.perception`) against a raw
+  ``mujoco.Renderer`` of the same camera at the same size;
+- the wall time of value learning (both robots, every object);
+- the wall time of every pipeline stage, from an empty cache.
 
 Timing assertions never go into the tests; this is where speed is measured.
 """
@@ -6,73 +17,119 @@ Timing assertions never go into the tests; this is where speed is measured.
 from __future__ import annotations
 
 import json
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
-from dm_control import composer
 
-from replication.cache import atomic_write_text
+from replication.cache import Cache, atomic_write_text
 from replication.config import Config
-from replication.sim import check_gl
+from replication.executors import available_cores, make_executor
 from replication.sim.geometry import FIG5
-from replication.sim.tasks import ObservationTask
 
 
-def _rate(fn, seconds: float = 2.0) -> float:
-    fn()
-    count, start = 0, time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        fn()
-        count += 1
-    return count / (time.perf_counter() - start)
+def td_engines(config: Config) -> dict:
+    """Both engines of eq. (7) on the default run's demonstrations at the Fig. 5 placement."""
+    from replication.demonstrations import demonstration_set
+    from replication.perception import perceive_frames
+    from replication.sim.geometry import normalise
+    from replication.value import learn_robot_values
+    from replication.view import ValueLandscape, learn
+
+    start = time.perf_counter()
+    values = learn_robot_values(config)
+    value_s = time.perf_counter() - start
+    demos = demonstration_set(config, values, 0)
+    frames = perceive_frames(config, FIG5, demos)
+    mdp, learned = values.observer.mdp, values.observer.learned
+    landscape = ValueLandscape(mdp.grid, learned.values, mdp.goals, config.value.gamma, config.view.coords)
+    args = (landscape, config.view, normalise(frames.observed, config.scene.image_width, config.scene.image_height),
+            frames.visible, frames.starts, frames.objects)
+    learn(*args, engine="fast")  # compile (or load the compiled code) outside the timing
+    out = {}
+    for engine in ("reference", "fast"):
+        start = time.perf_counter()
+        trace = learn(*args, engine=engine)
+        seconds = time.perf_counter() - start
+        out[engine] = {"seconds": seconds, "td_steps": int(trace.steps.sum()),
+                       "td_steps_per_s": trace.steps.sum() / seconds, "phis": trace.phis}
+    difference = float(np.max(np.abs(out["fast"].pop("phis") - out["reference"].pop("phis"))))
+    return {"value_learning_s": value_s,
+            "value_td_updates": int(values.observer.learned.td_updates.sum() + values.demonstrator.learned.td_updates.sum()),
+            "td": {"demonstrations": len(demos), "placement": "fig5", **out,
+                   "fast_over_reference": out["fast"]["td_steps_per_s"] / out["reference"]["td_steps_per_s"],
+                   "max_abs_phi_difference": difference}}
 
 
-def measure(config: Config) -> dict:
-    check_gl()
+def renders(config: Config, frames: int = 1000) -> dict:
+    """Frames/s of the rendered perception path (:func:`replication.perception.render_palms`: render the
+    observer's head camera, find the palm by its colour) against a raw ``mujoco.Renderer`` of the same camera and
+    size that only draws and reads the pixels, over the same arm poses.
+
+    The perception path's rate is its steady one, (frames - 200) / (t(frames) - t(200)): building the scene
+    and its GL contexts (``setup_s``) happens once per call, e.g. once per rendered check.
+    """
+    import mujoco
+    from dm_control import composer
+
+    from replication.perception import render_palms
+    from replication.sim.tasks import ObservationTask
+
+    rng = np.random.default_rng(0)
     task = ObservationTask(config.scene, FIG5)
+    lim = task.scene.demonstrator.joint_limits
+    q = rng.uniform(lim[:, 0], lim[:, 1], size=(frames, 2))
+    times = {}
+    for n in (1, 200, frames):
+        start = time.perf_counter()
+        render_palms(config, FIG5, q[:n])
+        times[n] = time.perf_counter() - start
+    perception = (frames - 200) / (times[frames] - times[200])
     env = composer.Environment(task, random_state=0)
     env.reset()
     physics = env.physics
-    camera = task.observer.camera.full_identifier
-    rng = np.random.default_rng(0)
-    lim = task.scene.demonstrator.joint_limits
-    results = {}
-    for width, height in ((160, 120), (320, 240)):
-        results[f"renders_per_s_{width}x{height}"] = _rate(lambda w=width, h=height: physics.render(h, w, camera_id=camera))
-
-    def kinematic_step():
-        task.demonstrator.set_joint_angles(physics, rng.uniform(lim[:, 0], lim[:, 1]))
-
-    results["kinematic_steps_per_s_composer"] = _rate(kinematic_step)
-    q = rng.uniform(lim[:, 0], lim[:, 1], size=(100_000, 2))
+    width, height = config.scene.image_width, config.scene.image_height
+    renderer = mujoco.Renderer(physics.model.ptr, height, width)
+    camera_id = physics.bind(task.observer.camera).element_id
     start = time.perf_counter()
-    task.scene.observer.camera.project_sphere(task.scene.demonstrator.palm_position(q), 0.02)
-    results["analytic_palm_projections_per_s"] = len(q) / (time.perf_counter() - start)
-    results.update(learning_times(config))
-    return {k: round(v, 3) for k, v in results.items()}
+    for angles in q:
+        task.demonstrator.set_joint_angles(physics, angles)
+        renderer.update_scene(physics.data.ptr, camera=camera_id)
+        renderer.render()
+    plain = frames / (time.perf_counter() - start)
+    renderer.close()
+    return {"size": f"{width}x{height}", "frames": frames, "setup_s": times[1], "perception_path_per_s": perception,
+            "raw_mujoco_renderer_per_s": plain, "perception_over_raw": perception / plain}
 
 
-def learning_times(config: Config) -> dict:
-    """Wall time of value learning (both robots, all objects) and of one default view-estimation run."""
-    from replication.cache import Cache
-    from replication.evaluation import run_view_estimation
-    from replication.pipeline import Run
-    from replication.value import observer_and_demonstrator_values
+def pipeline_stages(config: Config) -> dict:
+    """Every stage of a build from an empty cache, on a local pool of every core."""
+    from replication.build import make_pipeline
 
-    start = time.perf_counter()
-    learned = observer_and_demonstrator_values(Run(config, cache=Cache(enabled=False)))
-    values_s = time.perf_counter() - start
-    updates = int(sum(learned[who][1].td_updates.sum() for who in learned))
-    start = time.perf_counter()
-    result = run_view_estimation(config, FIG5, 0, learned)
-    return {"value_learning_s_both_robots": values_s, "value_td_updates_both_robots": updates,
-            "view_run_s_fig5": time.perf_counter() - start, "view_run_demos": result["demos"],
-            "view_run_td_steps": result["td_steps"]}
+    with tempfile.TemporaryDirectory(prefix="benchmark-") as scratch:
+        with make_executor() as executor:
+            pipeline = make_pipeline(config, Path(scratch) / "reports", Cache(Path(scratch) / "cache"), executor)
+            start = time.perf_counter()
+            pipeline.result("report")
+            wall = time.perf_counter() - start
+    return {"configuration": "quick" if config.quick else "full", "workers": executor.workers, "wall_s": wall,
+            "stages": {name: {"seconds": s.seconds, "computed": s.computed, "loaded": s.loaded,
+                              "compute_seconds": s.compute_seconds} for name, s in pipeline.stats.items()}}
 
 
-def main(out: Path) -> int:
-    results = measure(Config())
-    atomic_write_text(Path(out), json.dumps(results, indent=2))
-    print(json.dumps(results, indent=2))
+def main(out: Path, quick: bool = False) -> int:
+    out = Path(out)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(out, "{}")  # fail now, not after minutes of measuring
+    except OSError as error:
+        raise SystemExit(f"benchmark --out={str(out)!r} is not writable ({error.strerror})") from error
+    from replication.provenance import cpu_name
+
+    results = {"cpu": cpu_name(), "cores": available_cores(), **td_engines(Config()), "renders": renders(Config()),
+               "pipeline": pipeline_stages(Config.quick_config() if quick else Config())}
+    text = json.dumps(results, indent=2, default=float)
+    atomic_write_text(out, text)
+    print(text)
     return 0

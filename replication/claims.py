@@ -1,4 +1,4 @@
-"""The paper's claims beside ours: verdicts computed from the stored tables by stated rules.
+"""The paper's claims beside ours: verdicts computed from this build's results by stated rules.
 
 Rules (one for every claim, fixed before any result is seen):
 
@@ -11,12 +11,10 @@ Rules (one for every claim, fixed before any result is seen):
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 
-from replication.config import Config
+from replication.summaries import ValuesSummary
 
 SUCCESS_RATE = 0.5
 SLOPE_RATIO = 1.5
@@ -52,11 +50,11 @@ def _claim_from(rows: pd.DataFrame, claim: str, paper: str, key: str, unit: str,
             "verdict": _verdict(success_ok, better), "evidence": evidence}
 
 
-def claims(config: Config, tables: Path) -> list[dict]:
+def claims(values: ValuesSummary | None, sweep: pd.DataFrame | None) -> list[dict]:
+    """The claims that this build's results cover: Fig. 4 from the value summary, Figs. 5-8 from the sweep."""
     out = []
-    values = tables / "values_summary.csv"
-    if values.exists():
-        v = pd.read_csv(values)
+    if values is not None:
+        v = values.table
         ratio = v.steepest_slope_per_cell / v.gentlest_slope_per_cell
         ok = bool((v.max_V > 0.999).all() and (ratio >= SLOPE_RATIO).all())
         out.append({
@@ -67,9 +65,8 @@ def claims(config: Config, tables: Path) -> list[dict]:
                     f"largest difference from DP {v.max_abs_diff_from_DP.max():.1e}",
             "verdict": "reproduced" if ok else "partly reproduced",
             "evidence": "Fig. 4, values_summary.csv"})
-    sweep = tables / "sweep_summary.csv"
-    if sweep.exists():
-        s = pd.read_csv(sweep)
+    if sweep is not None:
+        s = sweep
         fig5 = _placements(s, "parallel", lambda m: np.isclose(m.right_m, 0.3) & np.isclose(m.back_m, 0.1))
         fig6 = _placements(s, "rotation", lambda m: np.isclose(m.angle_deg, 105))
         both = pd.concat([fig5.assign(where="Fig. 5 (0.3 m right)"), fig6.assign(where="Fig. 6 (105 deg)")])
@@ -124,12 +121,11 @@ DEVIATIONS = [
 ]
 
 
-def discussion(tables: Path) -> list[str]:
-    """Why what does not reproduce does not, in numbers read from the stored tables (HTML paragraphs)."""
+def discussion(sweep: pd.DataFrame | None, view: pd.DataFrame | None) -> list[str]:
+    """Why what does not reproduce does not, in numbers from this build's results (HTML paragraphs)."""
     out = []
-    sweep, view = tables / "sweep_summary.csv", tables / "view_summary.csv"
-    if sweep.exists():
-        s = pd.read_csv(sweep)
+    if sweep is not None:
+        s = sweep
         control = s[(s.series == "rotation") & (s.angle_deg == 0)]
         if not control.empty:
             td = control[control.method == "td"].iloc[0]
@@ -144,9 +140,8 @@ def discussion(tables: Path) -> list[str]:
                 "and the demonstrator's path, greedy in its own joint space, does not climb the observer's values by "
                 "exactly 1/gamma per frame, so interior TD errors have a systematic sign. Descending |TD error| trades "
                 "these off by shrinking and shifting the estimate.</p>")
-    if view.exists():
-        v = pd.read_csv(view)
-        for row in v.itertuples():
+    if view is not None:
+        for row in view.itertuples():
             out.append(
                 f"<p><strong>{'Fig. 5' if row.configuration == 'fig5' else 'Fig. 6'} (seed {row.seed}).</strong> "
                 f"TD {row.td_rms_cells:.2f} cells after {row.demos} demonstrations ({row.td_steps} TD steps); "

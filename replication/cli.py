@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import os
 import time
 from pathlib import Path
 
-from replication.cache import Cache
+from replication.cache import DEFAULT_DIR, Cache
 from replication.config import Config
+from replication.executors import available_cores, make_executor
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -17,30 +17,43 @@ def _parser() -> argparse.ArgumentParser:
     figures = sub.add_parser("figures", help="run the pipeline, regenerate Figs. 3-8 and build reports/index.html")
     figures.add_argument("--quick", action="store_true", help="a smaller configuration (CI, previews); the report says so")
     figures.add_argument("--out", type=Path, default=Path("reports"), help="output directory (default: reports)")
-    figures.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes (default: all cores)")
-    figures.add_argument("--only", default="", help="comma-separated figure scripts to run, e.g. fig3,fig4")
-    figures.add_argument("--no-cache", action="store_true", help="recompute every stage")
-    figures.add_argument("--cache-dir", type=Path, default=None, help="cache directory (default: .cache)")
+    figures.add_argument("--jobs", type=int, default=None,
+                         help=f"local worker processes (default: every core, {available_cores()} here)")
+    figures.add_argument("--oversubscribe", action="store_true", help="allow --jobs above the number of cores")
+    figures.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                         help="run the batches on this Dask distributed scheduler instead of local processes")
+    figures.add_argument("--only", default=None,
+                         help="comma-separated figure scripts to make (and only the stages they need), e.g. fig3,fig4")
+    figures.add_argument("--no-cache", action="store_true", help="recompute every stage and store nothing")
+    figures.add_argument("--cache-dir", type=Path, default=DEFAULT_DIR, help=f"cache directory (default: {DEFAULT_DIR})")
     figures.add_argument("--seed", type=int, default=0, help="base seed (default: 0)")
-    bench = sub.add_parser("benchmark", help="measure render, kinematic and learning throughput")
+    bench = sub.add_parser("benchmark", help="measure learning, rendering and pipeline throughput")
     bench.add_argument("--out", type=Path, default=Path("reports/tables/benchmark.json"))
+    bench.add_argument("--quick", action="store_true", help="time the quick pipeline instead of the full one")
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
     if args.command == "benchmark":
         from replication.benchmark import main as bench
 
-        return bench(args.out)
-    if args.jobs < 1:
-        raise SystemExit(f"--jobs={args.jobs} is not allowed: expected an integer >= 1")
-    from replication.report import build
+        return bench(args.out, quick=args.quick)
+    from replication.build import make_pipeline
 
-    config = Config.quick_config(seed=args.seed) if args.quick else Config(seed=args.seed)
-    cache = Cache(args.cache_dir or Cache().directory, enabled=not args.no_cache)
-    only = [name.strip() for name in args.only.split(",") if name.strip()]
+    try:
+        config = Config.quick_config(seed=args.seed) if args.quick else Config(seed=args.seed)
+        only = args.only.split(",") if args.only is not None else None
+        cache = Cache(args.cache_dir, enabled=not args.no_cache)
+        executor = make_executor(args.jobs, args.scheduler, args.oversubscribe)
+        pipeline = make_pipeline(config, args.out, cache, executor, only)
+        pipeline.out.check_writable()
+        cache.check_writable()
+    except ValueError as error:
+        parser.error(str(error))
     start = time.perf_counter()
-    index = build(config, out_dir=args.out, cache=cache, jobs=args.jobs, only=only)
-    print(f"report written to {index} in {time.perf_counter() - start:.1f} s")
+    with executor:
+        index = pipeline.result("report")
+    print(f"report written to {index} in {time.perf_counter() - start:.1f} s on {executor.description}")
     return 0

@@ -5,10 +5,8 @@ position, then the demonstrator reaches one of the objects with the greedy
 policy of its own learned values, until it touches the object.  The palm's
 path is resampled into frames spaced ``speed_ratio`` times the observer's own
 step at each place (decision 10, :class:`OwnSteps`), counted back from the
-touch so the last frame is the touch.  Each frame is then perceived by the observer from
-its placement (``rendered`` or ``projected``), and the true "view of self
-during imitation" is the observer's own palm at the same point seen by its
-own camera in the demonstrator's place (decision 2).
+touch so the last frame is the touch.  What the observer sees of the frames is
+:func:`replication.perception.perceive_frames`.
 
 The evaluation trajectory: the palm moves to the three objects one by one,
 in straight lines (the triangle of Sec. III-B).
@@ -21,36 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from replication.config import Config
-from replication.sim.geometry import Placement, Scene
-from replication.value import ACTIONS, CellMDP, greedy_path
+from replication.seeding import stage_rng
+from replication.sim.geometry import Scene
+from replication.value import ACTIONS, CellMDP, Values, greedy_path
 
 #: Joint-space samples per greedy step when measuring the path's length in the world.
 _DENSE = 12
-
-
-@dataclass
-class Frames:
-    """Palm frames of a set of trajectories, flattened, with their perception.
-
-    ``observed`` and ``truth`` are in pixels; ``visible`` says whether the
-    observer saw the palm; ``segment`` is the index of the trajectory each
-    frame belongs to.
-    """
-
-    q: np.ndarray  # (n, 2) demonstrator joint angles
-    palm: np.ndarray  # (n, 3) world palm centres
-    observed: np.ndarray  # (n, 2) palm in the observer's image at its placement (o_x)
-    visible: np.ndarray  # (n,) bool
-    truth: np.ndarray  # (n, 2) palm in the self view (ground truth of d_x)
-    truth_visible: np.ndarray  # (n,) bool
-    segment: np.ndarray  # (n,) int
-    obj: np.ndarray  # (n_segments,) object index of each demonstration (-1: none)
-
-    def split(self) -> list[slice]:
-        bounds = np.flatnonzero(np.diff(self.segment)) + 1
-        starts = np.r_[0, bounds]
-        ends = np.r_[bounds, len(self.segment)]
-        return [slice(int(a), int(b)) for a, b in zip(starts, ends, strict=True)]
 
 
 class OwnSteps:
@@ -160,6 +134,43 @@ def generate_demonstrations(config: Config, demo_mdp: CellMDP, demo_values: np.n
     return resample_paths(scene.demonstrator, paths, steps, config.view.speed_ratio), objects
 
 
+@dataclass(frozen=True)
+class DemonstrationSet:
+    """The demonstrator's joint angles over a set of demonstrations: demonstration d is ``q[starts[d]:starts[d + 1]]``,
+    its last frame the touch of object ``objects[d]``.  They do not depend on where the observer stands."""
+
+    q: np.ndarray  # (n_frames, 2)
+    starts: np.ndarray  # (n_demos + 1,)
+    objects: np.ndarray  # (n_demos,)
+
+    @classmethod
+    def from_paths(cls, paths: list[np.ndarray], objects: np.ndarray) -> DemonstrationSet:
+        starts = np.r_[0, np.cumsum([len(p) for p in paths])].astype(np.int64)
+        q = np.concatenate(paths) if paths else np.zeros((0, 2))
+        return cls(q, starts, np.asarray(objects, np.int64))
+
+    def __len__(self) -> int:
+        return len(self.objects)
+
+    def head(self, n: int) -> DemonstrationSet:
+        """The first ``n`` demonstrations."""
+        n = min(n, len(self))
+        return DemonstrationSet(self.q[: self.starts[n]], self.starts[: n + 1], self.objects[:n])
+
+    def then(self, other: DemonstrationSet) -> DemonstrationSet:
+        """These demonstrations followed by ``other``'s."""
+        return DemonstrationSet(np.concatenate([self.q, other.q]), np.r_[self.starts, self.starts[-1] + other.starts[1:]],
+                                np.r_[self.objects, other.objects])
+
+
+def demonstration_set(config: Config, values: Values, seed: int) -> DemonstrationSet:
+    """Seed ``seed``'s ``view.demos`` demonstrations, drawn from their own Generator."""
+    rng = stage_rng(config, "demonstrations", seed)
+    paths, objects = generate_demonstrations(config, values.demonstrator.mdp, values.demonstrator.learned.values,
+                                             values.observer.mdp, config.view.demos, rng)
+    return DemonstrationSet.from_paths(paths, objects)
+
+
 def triangle(config: Config) -> np.ndarray:
     """Demonstrator joint angles along straight lines through the three objects and back (Sec. III-B)."""
     scene = Scene(config.scene)
@@ -178,42 +189,3 @@ def triangle_vertices(config: Config) -> np.ndarray:
     """Frame indices of the triangle's corners (red, green, blue)."""
     n = config.view.triangle_frames
     return np.array([0, n, 2 * n])
-
-
-def perceive_frames(config: Config, placement: Placement, q_list: list[np.ndarray], objects: np.ndarray,
-                    mode: str | None = None) -> Frames:
-    """What the observer sees of each frame, and the true self view of the same palm positions."""
-    mode = mode or config.perception.mode
-    scene = Scene(config.scene, placement)
-    q = np.concatenate(q_list)
-    segment = np.concatenate([np.full(len(f), i) for i, f in enumerate(q_list)])
-    palm = scene.demonstrator.palm_position(q)
-    if mode == "projected":
-        observed, visible = scene.observer.camera.project_sphere(palm, scene.demonstrator.palm_radius)
-    elif mode == "rendered":
-        observed, visible = _render_frames(config, placement, q)
-    else:
-        raise ValueError(f"perception.mode={mode!r} is not allowed: expected 'projected' or 'rendered'")
-    truth, truth_visible = scene.self_view.camera.project_sphere(palm, scene.self_view.palm_radius)
-    return Frames(q, palm, observed, visible, truth, truth_visible, segment, np.asarray(objects))
-
-
-def _render_frames(config: Config, placement: Placement, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    from dm_control import composer
-
-    from replication.perception import Perceiver
-    from replication.sim import check_gl
-    from replication.sim.tasks import ObservationTask
-
-    check_gl()
-    task = ObservationTask(config.scene, placement)
-    env = composer.Environment(task, random_state=0)
-    env.reset()
-    perceiver = Perceiver(config.perception, config.scene.image_width, config.scene.image_height)
-    observed = np.empty((len(q), 2))
-    visible = np.empty(len(q), bool)
-    for i, angles in enumerate(q):
-        task.demonstrator.set_joint_angles(env.physics, angles)
-        percept = perceiver.perceive(env.physics, task.observer.camera, task.demonstrator.palm, {}, "rendered")
-        observed[i], visible[i] = percept.palm.uv, percept.palm.visible
-    return observed, visible

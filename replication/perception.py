@@ -10,6 +10,10 @@ One interface, two modes (``PerceptionConfig.mode``):
     top faces through the same camera's pose and field of view.
 
 ``tests/test_perception.py`` proves the two agree to within 0.5 px on the palm.
+:func:`perceive_frames` applies either mode to a set of demonstrations seen
+from a placement, beside the true "view of self during imitation": the
+observer's own palm at the same point, seen by its own camera in the
+demonstrator's place (decision 2).
 Robot bodies sit in :data:`replication.sim.arena.BODY_GROUP`, which the
 robots' cameras do not draw, so one robot's torso never hides the other's palm.
 """
@@ -20,8 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replication.config import PerceptionConfig
-from replication.sim.geometry import Camera
+from replication.config import Config, PerceptionConfig
+from replication.demonstrations import DemonstrationSet
+from replication.sim.geometry import Camera, Placement, Scene
 from replication.sim.props import COLOURS
 
 
@@ -41,9 +46,19 @@ class Percept:
 
 
 def colour_mask(image: np.ndarray, colour: str, tolerance: float) -> np.ndarray:
-    """Pixels whose every channel is within ``tolerance`` of the flat colour (image in 0-255)."""
+    """Pixels whose every channel is within ``tolerance`` of the flat colour (an 8-bit image, 0-255).
+
+    |x - t| <= d for an integer channel value x is ceil(t - d) <= x <= floor(t + d): the test is made on the
+    8-bit image directly, without converting it to floating point.
+    """
     target = np.asarray(COLOURS[colour][:3]) * 255
-    return np.all(np.abs(image[..., :3].astype(float) - target) <= tolerance * 255, axis=-1)
+    low = np.clip(np.ceil(target - tolerance * 255), 0, 256).astype(np.int16)
+    high = np.clip(np.floor(target + tolerance * 255), -1, 255).astype(np.int16)
+    pixels = image[..., :3]
+    mask = (pixels[..., 0] >= low[0]) & (pixels[..., 0] <= high[0])
+    for channel in (1, 2):
+        mask &= (pixels[..., channel] >= low[channel]) & (pixels[..., channel] <= high[channel])
+    return mask
 
 
 def detect(image: np.ndarray, colour: str, config: PerceptionConfig) -> Detection:
@@ -77,9 +92,24 @@ class Perceiver:
         self.config = config
         self.width = width
         self.height = height
+        self._renderer = None
+        self._model = None
 
     def render(self, physics, camera_element) -> np.ndarray:
-        return physics.render(self.height, self.width, camera_id=camera_element.full_identifier)
+        """The camera's 8-bit RGB image: the pixels of ``physics.render`` (a test checks it), drawn by one
+        ``mujoco.Renderer`` kept for this model instead of a new camera and scene for every frame."""
+        import mujoco
+
+        if self._model is not physics.model.ptr:
+            self.close()
+            self._renderer, self._model = mujoco.Renderer(physics.model.ptr, self.height, self.width), physics.model.ptr
+        self._renderer.update_scene(physics.data.ptr, camera=physics.bind(camera_element).element_id)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+        self._renderer = self._model = None
 
     def perceive(self, physics, camera_element, palm_element, props: dict, mode: str | None = None) -> Percept:
         mode = mode or self.config.mode
@@ -101,3 +131,61 @@ class Perceiver:
                 objects[name] = Detection(o_uv, inside, -1)
             return Percept(Detection(uv, bool(visible), -1), objects)
         raise ValueError(f"mode={mode!r} is not allowed: expected 'projected' or 'rendered'")
+
+
+@dataclass(frozen=True)
+class Frames:
+    """Every palm frame of a set of demonstrations as the observer sees it, and as the self view would.
+
+    ``observed`` (o_x) and ``truth`` (the ground truth of d_x) are in pixels;
+    demonstration d is frames ``starts[d]:starts[d + 1]``.
+    """
+
+    q: np.ndarray  # (n, 2) demonstrator joint angles
+    palm: np.ndarray  # (n, 3) world palm centres
+    observed: np.ndarray  # (n, 2) palm in the observer's image at its placement
+    visible: np.ndarray  # (n,) bool: the observer sees the palm
+    truth: np.ndarray  # (n, 2) palm in the self view
+    truth_visible: np.ndarray  # (n,) bool
+    starts: np.ndarray  # (n_demos + 1,)
+    objects: np.ndarray  # (n_demos,) object of each demonstration (-1: none)
+
+    @property
+    def segment(self) -> np.ndarray:
+        """The demonstration each frame belongs to."""
+        return np.repeat(np.arange(len(self.objects)), np.diff(self.starts))
+
+
+def perceive_frames(config: Config, placement: Placement, demos: DemonstrationSet, mode: str | None = None) -> Frames:
+    """What the observer at ``placement`` sees of each frame (``mode``, by default ``perception.mode``), and the
+    true self view."""
+    scene = Scene(config.scene, placement)
+    palm = scene.demonstrator.palm_position(demos.q)
+    if (mode or config.perception.mode) == "projected":
+        observed, visible = scene.observer.camera.project_sphere(palm, scene.demonstrator.palm_radius)
+    else:
+        observed, visible = render_palms(config, placement, demos.q)
+    truth, truth_visible = scene.self_view.camera.project_sphere(palm, scene.self_view.palm_radius)
+    return Frames(demos.q, palm, observed, visible, truth, truth_visible, demos.starts, demos.objects)
+
+
+def render_palms(config: Config, placement: Placement, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The demonstrator's palm found by colour processing in the observer's rendered view, for each arm pose."""
+    from dm_control import composer
+
+    from replication.sim import check_gl
+    from replication.sim.tasks import ObservationTask
+
+    check_gl()
+    task = ObservationTask(config.scene, placement)
+    env = composer.Environment(task, random_state=0)
+    env.reset()
+    perceiver = Perceiver(config.perception, config.scene.image_width, config.scene.image_height)
+    observed = np.empty((len(q), 2))
+    visible = np.empty(len(q), bool)
+    for i, angles in enumerate(q):
+        task.demonstrator.set_joint_angles(env.physics, angles)
+        percept = perceiver.perceive(env.physics, task.observer.camera, task.demonstrator.palm, {}, "rendered")
+        observed[i], visible[i] = percept.palm.uv, percept.palm.visible
+    perceiver.close()
+    return observed, visible

@@ -12,7 +12,7 @@ from pathlib import Path
 
 from replication.config import Config, config_hash
 
-PACKAGES = ("dm-control", "mujoco", "numpy", "pandas", "matplotlib", "jinja2", "tqdm")
+PACKAGES = ("dm-control", "mujoco", "numpy", "numba", "pandas", "matplotlib", "jinja2", "tqdm")
 
 
 def _git(*args: str, cwd: Path) -> str | None:
@@ -22,7 +22,7 @@ def _git(*args: str, cwd: Path) -> str | None:
         return None
 
 
-def _cpu() -> str:
+def cpu_name() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
@@ -32,7 +32,11 @@ def _cpu() -> str:
     return platform.processor() or "unknown"
 
 
-def collect(config: Config, timings: dict[str, float], repo: Path) -> dict:
+def collect(config: Config, stats: dict, repo: Path, executor: str | None = None) -> dict:
+    """Everything a reader needs to know where this build's results came from.
+
+    ``stats`` are the pipeline's :class:`~replication.pipeline.StageStats` by stage name.
+    """
     versions = {}
     for name in PACKAGES:
         try:
@@ -46,7 +50,7 @@ def collect(config: Config, timings: dict[str, float], repo: Path) -> dict:
         "git_dirty": None if status is None else bool(status),
         "python": sys.version.split()[0],
         "platform": platform.platform(),
-        "cpu": _cpu(),
+        "cpu": cpu_name(),
         "cpu_count": os.cpu_count(),
         "mujoco_gl": os.environ.get("MUJOCO_GL"),
         "packages": versions,
@@ -54,5 +58,7 @@ def collect(config: Config, timings: dict[str, float], repo: Path) -> dict:
         "quick": config.quick,
         "seed": config.seed,
         "config": config.to_dict(),
-        "timings_s": {k: round(v, 2) for k, v in timings.items()},
+        "executor": executor,
+        "stages": {name: {"seconds": round(s.seconds, 2), "computed": s.computed, "loaded": s.loaded,
+                          "compute_seconds": round(s.compute_seconds, 2)} for name, s in stats.items()},
     }

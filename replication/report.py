@@ -1,8 +1,9 @@
 """The report: figures, tables, the paper's claims beside ours, decisions and provenance, in one HTML file.
 
-It only assembles what the figure scripts saved; it computes nothing.
-Figures are embedded as data URIs, so ``reports/index.html`` opens offline
-and nothing in it points outside the file.
+It assembles what this build's figure stages made, held in memory, and the
+claims computed from this build's results; it reads no file that another
+build could have left behind.  Figures are embedded as data URIs, so
+``reports/index.html`` opens offline and nothing in it points outside the file.
 """
 
 from __future__ import annotations
@@ -11,20 +12,16 @@ import base64
 import html
 import inspect
 import json
-import time
-from pathlib import Path
 
 import jinja2
 import pandas as pd
 
 import replication.value as value_module
 import replication.view as view_module
-from replication.cache import Cache, atomic_write_text
+from replication.cache import atomic_write_text
 from replication.claims import DEVIATIONS, claims, discussion
 from replication.config import Config, describe
-from replication.pipeline import REPO_ROOT, Run, figure_scripts, load_script
-from replication.provenance import collect
-from replication.scene_views import scene_table
+from replication.pipeline import Output, StageContext
 
 #: The report's sections, in the paper's order.
 SECTIONS = [
@@ -61,62 +58,51 @@ def _equations() -> list[dict]:
     return rows
 
 
-def _data_uri(path: Path) -> str:
-    mime = {"svg": "image/svg+xml", "png": "image/png"}[path.suffix.lstrip(".")]
-    return f"data:{mime};base64,{base64.b64encode(path.read_bytes()).decode()}"
+def _data_uri(data: bytes, fmt: str) -> str:
+    mime = {"svg": "image/svg+xml", "png": "image/png"}[fmt]
+    return f"data:{mime};base64,{base64.b64encode(data).decode()}"
 
 
-def _table_html(path: Path, max_rows: int = 40) -> str:
-    table = pd.read_csv(path)
+def _table_html(table: pd.DataFrame, path: str, max_rows: int = 40) -> str:
     note = ""
     if len(table) > max_rows:
-        note = f"<p class='note'>First {max_rows} of {len(table)} rows; all rows in <code>{html.escape(str(path))}</code>.</p>"
+        note = f"<p class='note'>First {max_rows} of {len(table)} rows; all rows in <code>{html.escape(path)}</code>.</p>"
         table = table.head(max_rows)
     return table.to_html(index=False, border=0, classes="data", float_format=lambda v: f"{v:.4g}", na_rep="") + note
 
 
-def render(run: Run, provenance: dict) -> str:
+def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict], paragraphs: list[str]) -> str:
     env = jinja2.Environment(loader=jinja2.PackageLoader("replication", "templates"),
                              autoescape=jinja2.select_autoescape(["html", "j2"]))
     sections = []
     for key, title in SECTIONS:
         items = []
-        for artifact in run.artifacts:
+        for artifact in out.artifacts:
             if artifact.section != key:
                 continue
             if artifact.kind == "figure":
-                items.append({"kind": "figure", "name": artifact.name, "src": _data_uri(artifact.path),
+                items.append({"kind": "figure", "name": artifact.name,
+                              "src": _data_uri(artifact.data, artifact.path.suffix.lstrip(".")),
                               "caption": artifact.caption, "script": artifact.script})
-            elif artifact.extra.get("show", True):
-                items.append({"kind": "table", "name": artifact.name, "html": _table_html(artifact.path),
-                              "caption": artifact.caption, "script": artifact.script,
-                              "path": str(artifact.path)})
-        sections.append({"key": key, "title": title, "entries": items,
-                         "texts": run.notes.get(f"text:{key}", [])})
+            elif artifact.show:
+                items.append({"kind": "table", "name": artifact.name, "html": _table_html(artifact.data, str(artifact.path)),
+                              "caption": artifact.caption, "script": artifact.script, "path": str(artifact.path)})
+        sections.append({"key": key, "title": title, "entries": items, "texts": out.texts.get(key, [])})
     decisions = [{**row, "value": json.dumps(row["value"]) if isinstance(row["value"], tuple) else row["value"]}
-                 for row in describe(run.config)]
+                 for row in describe(config)]
     return env.get_template("report.html.j2").render(
-        config=run.config, provenance=provenance, sections=sections, decisions=decisions,
-        claims=claims(run.config, run.tables_dir), discussion=discussion(run.tables_dir), deviations=DEVIATIONS,
-        equations=_equations(),
-        citation=CITATION, config_json=run.config.to_json())
+        config=config, provenance=provenance, sections=sections, decisions=decisions, claims=claim_rows,
+        discussion=paragraphs, deviations=DEVIATIONS, equations=_equations(), citation=CITATION,
+        config_json=config.to_json())
 
 
-def build(config: Config, out_dir: Path | str = "reports", cache: Cache | None = None, jobs: int = 1,
-          only: list[str] | None = None) -> Path:
-    """Run every figure script (or the ``only`` ones), then write the tables, provenance and report."""
-    run = Run(config, out_dir, cache, jobs)
-    start = time.perf_counter()
-    run.save_json(scene_table(config), "scene")
-    run.timings["scene"] = time.perf_counter() - start
-    for path in figure_scripts():
-        if only and not any(path.stem.startswith(name) for name in only):
-            continue
-        start = time.perf_counter()
-        load_script(path).make(run)
-        run.timings[f"figure:{path.stem}"] = time.perf_counter() - start
-    provenance = collect(config, run.timings, REPO_ROOT)
-    atomic_write_text(run.out_dir / "provenance.json", json.dumps(provenance, indent=2, sort_keys=True))
-    index = run.out_dir / "index.html"
-    atomic_write_text(index, render(run, provenance))
-    return index
+def write_report(ctx: StageContext, provenance) -> str:
+    """The report stage: scene.json, provenance.json and index.html from this build's results and figures."""
+    out = ctx.out
+    out.json(ctx.result("scene"), "scene")
+    values, sweep, view = (ctx.available(name) for name in ("values-summary", "sweep-summary", "view-summary"))
+    info = provenance()
+    atomic_write_text(out.out_dir / "provenance.json", json.dumps(info, indent=2, sort_keys=True))
+    index = out.out_dir / "index.html"
+    atomic_write_text(index, render(ctx.config, out, info, claims(values, sweep), discussion(sweep, view)))
+    return str(index)

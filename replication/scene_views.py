@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from dm_control import composer
 from dm_control.mujoco.wrapper.core import MjvOption
 
 from replication.config import Config
-from replication.perception import Perceiver, colour_mask
+from replication.perception import Detection, Perceiver, colour_mask
 from replication.sim import check_gl
 from replication.sim.arena import BODY_GROUP
 from replication.sim.geometry import FIG5, PRESETS, Placement, Scene
@@ -26,7 +28,26 @@ def mask_image(image: np.ndarray, tolerance: float) -> np.ndarray:
     return out
 
 
-def viewer_frames(config: Config, placement: Placement = FIG5, arm_deg=FIG3_ARM_DEG) -> dict:
+@dataclass(frozen=True)
+class RobotFrame:
+    """One robot's head-camera image, what the colour processing sees in it, and its detections."""
+
+    image: np.ndarray
+    mask_image: np.ndarray
+    detections: dict[str, Detection]
+
+
+@dataclass(frozen=True)
+class ViewerFrames:
+    """The five panels of Fig. 3: both robots' views with their detections, and the overview."""
+
+    size: tuple[int, int]
+    demonstrator: RobotFrame
+    observer: RobotFrame
+    overview: np.ndarray
+
+
+def viewer_frames(config: Config, placement: Placement = FIG5, arm_deg=FIG3_ARM_DEG) -> ViewerFrames:
     check_gl()
     scene_cfg = config.scene
     task = ObservationTask(scene_cfg, placement)
@@ -35,17 +56,19 @@ def viewer_frames(config: Config, placement: Placement = FIG5, arm_deg=FIG3_ARM_
     env.step(np.deg2rad(arm_deg))
     physics = env.physics
     perceiver = Perceiver(config.perception, scene_cfg.image_width, scene_cfg.image_height)
-    frames = {"size": (scene_cfg.image_width, scene_cfg.image_height)}
+    robots = {}
     for who, robot in (("demonstrator", task.demonstrator), ("observer", task.observer)):
         image = perceiver.render(physics, robot.camera)
         percept = perceiver.perceive(physics, robot.camera, task.demonstrator.palm, task.props, mode="rendered")
-        frames[who] = {"image": image, "mask_image": mask_image(image, config.perception.colour_tolerance),
-                       "detections": {"palm": percept.palm, **percept.objects}}
+        robots[who] = RobotFrame(image, mask_image(image, config.perception.colour_tolerance),
+                                 {"palm": percept.palm, **percept.objects})
+    perceiver.close()
     option = MjvOption()
     option.geomgroup[BODY_GROUP] = 1
-    frames["overview"] = physics.render(480, 640, camera_id=task.root_entity.overview_camera.full_identifier,
-                                        scene_option=option)
-    return frames
+    overview = physics.render(480, 640, camera_id=task.root_entity.overview_camera.full_identifier,
+                              scene_option=option)
+    return ViewerFrames((scene_cfg.image_width, scene_cfg.image_height), robots["demonstrator"], robots["observer"],
+                        overview)
 
 
 def scene_table(config: Config, placements: dict[str, Placement] | None = None) -> dict:

@@ -31,7 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from replication.config import Config, SceneConfig, ValueConfig
+from replication.config import SceneConfig, ValueConfig
+from replication.seeding import stage_rng
 from replication.sim.geometry import SELF, Robot, palm_object_distance, scene_objects
 
 #: The 8 joint increments: {-1, 0, +1}^2 without the no-op (decision 6).
@@ -95,7 +96,7 @@ class StateGrid:
         return top + wy * (bottom - top)
 
 
-@dataclass
+@dataclass(frozen=True)
 class CellMDP:
     """The discretised reaching dynamics of one robot in its own view (see the module docstring)."""
 
@@ -180,7 +181,7 @@ def dynamic_programming(mdp: CellMDP, goal: np.ndarray, gamma: float, tol: float
         v = new
 
 
-@dataclass
+@dataclass(frozen=True)
 class LearnedValues:
     """Three (or one per object) learned value functions and how learning went."""
 
@@ -247,28 +248,31 @@ def greedy_path(mdp: CellMDP, values: np.ndarray, goal: np.ndarray, start: int, 
     return path
 
 
-def stage_rng(config: Config, *names: object) -> np.random.Generator:
-    """A Generator for one stage, derived from the base seed and the stage's name."""
-    words = [config.seed] + [int.from_bytes(str(n).encode(), "little") % (2**32) for n in names]
-    return np.random.default_rng(np.random.SeedSequence(words))
+@dataclass(frozen=True)
+class RobotValues:
+    """One robot's discretised dynamics and its learned value functions, in its own view."""
+
+    mdp: CellMDP
+    learned: LearnedValues
 
 
-def observer_and_demonstrator_values(run) -> dict[str, tuple[CellMDP, LearnedValues]]:
-    """The learned values of both robots, each in its own view from the demonstrator's place (cached).
+@dataclass(frozen=True)
+class Values:
+    """Both robots' values, each learned in its own view from the demonstrator's place.
 
     The observer ("self", scale 2/3) learns where it will later estimate its
     view (decision 2); the demonstrator (scale 1) learns the policy that
     generates the demonstrations.
     """
-    import replication.sim.geometry as geometry_module
-    import replication.value as value_module
 
-    config = run.config
-    out = {}
+    observer: RobotValues
+    demonstrator: RobotValues
+
+
+def learn_robot_values(config) -> Values:
+    """Sec. III-B: each robot learns one value function per object by TD, from every reachable start."""
+    robots = {}
     for who, scale in (("observer", config.scene.observer_scale), ("demonstrator", 1.0)):
         mdp = build_mdp(config.scene, config.value, scale)
-        inputs = {"scene": config.scene, "value": config.value, "scale": scale, "seed": config.seed}
-        learned = run.stage(f"values-{who}", inputs, (value_module, geometry_module),
-                            lambda mdp=mdp, who=who: learn_values(mdp, config.value, stage_rng(config, "values", who)))
-        out[who] = (mdp, learned)
-    return out
+        robots[who] = RobotValues(mdp, learn_values(mdp, config.value, stage_rng(config, "values", who)))
+    return Values(**robots)

@@ -3,9 +3,13 @@
 import numpy as np
 import pytest
 from dm_control import composer
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 from replication.config import PerceptionConfig, SceneConfig
-from replication.perception import Perceiver, detect
+from replication.perception import Perceiver, colour_mask, detect
+from replication.sim.props import COLOURS
 from replication.sim.geometry import FIG5, FIG6, Placement, palm_object_distance
 from replication.sim.tasks import ObservationTask
 
@@ -61,3 +65,28 @@ def test_detect_ignores_near_colours_and_flags_border_blobs():
     image[0:5, 0:5] = (255, 255, 0)
     det = detect(image, "palm", PerceptionConfig())
     assert det.pixels == 25 and not det.visible
+
+
+@settings(max_examples=200, deadline=None)
+@given(hnp.arrays(np.uint8, (6, 7, 3)), st.floats(0.001, 0.499), st.sampled_from(sorted(COLOURS)))
+def test_integer_colour_thresholds_are_the_distance_test(image, tolerance, colour):
+    """The 8-bit test of colour_mask is |x - t| <= tolerance * 255 on every channel, as stated."""
+    target = np.asarray(COLOURS[colour][:3]) * 255
+    expected = np.all(np.abs(image.astype(float) - target) <= tolerance * 255, axis=-1)
+    np.testing.assert_array_equal(colour_mask(image, colour, tolerance), expected)
+
+
+@pytest.mark.parametrize("placement", [FIG5, FIG6])
+def test_the_perceivers_renderer_draws_the_pixels_of_physics_render(gl, placement):
+    task = ObservationTask(SCENE, placement)
+    env = composer.Environment(task, random_state=0)
+    env.reset()
+    perceiver = Perceiver(PerceptionConfig(), SCENE.image_width, SCENE.image_height)
+    rng = np.random.default_rng(2)
+    lim = task.scene.demonstrator.joint_limits
+    for _ in range(10):
+        task.demonstrator.set_joint_angles(env.physics, rng.uniform(lim[:, 0], lim[:, 1]))
+        expected = env.physics.render(SCENE.image_height, SCENE.image_width,
+                                      camera_id=task.observer.camera.full_identifier)
+        np.testing.assert_array_equal(perceiver.render(env.physics, task.observer.camera), expected)
+    perceiver.close()

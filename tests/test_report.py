@@ -7,29 +7,26 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from helpers import tiny_config
 
+from replication.build import build, make_pipeline
 from replication.cache import Cache
 from replication.config import Config
-from replication.evaluation import run_many, run_sweep, sweep_placements
-from replication.report import build
+from replication.pipeline import Call, Output, Pipeline
+from replication.provenance import collect
+from replication.report import render
+from replication.results import RunSpec
+from replication.stages import STAGES
+from replication.sweeps import sweep_placements
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def tiny_config(seed: int = 0) -> Config:
-    """The quick configuration made smaller still: the same code, fewer runs."""
-    quick = Config.quick_config(seed=seed)
-    return quick.replace(
-        view={"demos": 150, "eval_every": 50},
-        evaluation={"seeds": 2, "bootstrap": 200, "ablation_seeds": 1, "ablation_demos": 60,
-                    "rendered_check_demos": 2, "parallel_right": (0.15, 0.3), "angles": (0.0, 105.0)})
 
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     out = tmp_path_factory.mktemp("reports")
     cache = Cache(tmp_path_factory.mktemp("cache"))
-    index = build(tiny_config(), out_dir=out, cache=cache, jobs=1)
+    index = build(tiny_config(), out_dir=out, cache=cache)
     return index, cache, out
 
 
@@ -52,21 +49,27 @@ def test_report_has_every_figure_claim_and_provenance(built):
 
 
 @pytest.mark.slow
-def test_report_rebuilds_from_stored_results_without_recomputing(built, tmp_path, monkeypatch):
+def test_report_rebuilds_from_stored_results_without_recomputing(built, tmp_path):
     _, cache, _ = built
+    pipeline = make_pipeline(tiny_config(), tmp_path, cache)
+    assert Path(pipeline.result("report")).exists()
+    cached = {name: s for name, s in pipeline.stats.items() if STAGES.get(name) and STAGES[name].cached}
+    assert {"values", "view-run", "rendered-check", "viewer-frames"} <= set(cached)
+    assert all(s.computed == 0 and s.loaded > 0 for s in cached.values()), cached
 
-    def forbidden(*args, **kwargs):
-        raise AssertionError("a stage was recomputed")
 
-    import replication.evaluation as evaluation
-    import replication.scene_views as scene_views
-    import replication.value as value
-
-    monkeypatch.setattr(evaluation, "run_view_estimation", forbidden)
-    monkeypatch.setattr(value, "learn_values", forbidden)
-    monkeypatch.setattr(scene_views, "viewer_frames", forbidden)
-    index = build(tiny_config(), out_dir=tmp_path, cache=cache, jobs=1)
-    assert index.exists()
+@pytest.mark.slow
+def test_a_report_shows_only_what_its_own_build_made(tmp_path):
+    """A sweep built into the same folder by an earlier build, with another seed, is not in the report."""
+    out, cache = tmp_path / "R", Cache(tmp_path / "cache")
+    build(tiny_config(), out_dir=out, cache=cache, only=["fig7"])
+    assert (out / "tables" / "sweep_summary.csv").exists()
+    index = build(tiny_config(seed=7), out_dir=out, cache=cache, only=["fig4"])
+    text = index.read_text()
+    assert "Fig. 4: shape of the value functions" in text
+    assert "Rotation around the table up to 105 degrees" not in text and "fig8_success" not in text
+    provenance = (out / "provenance.json").read_text()
+    assert '"seed": 7' in provenance and '"sweep"' not in provenance
 
 
 @pytest.mark.slow
@@ -112,39 +115,36 @@ window.addEventListener('load', () => {
 
 
 def test_quick_run_is_marked_and_full_run_is_not(tmp_path):
-    from replication.pipeline import Run
-    from replication.provenance import collect
-    from replication.report import render
-
     for config, marked in ((Config.quick_config(), True), (Config(), False)):
-        run = Run(config, tmp_path)
-        html = render(run, collect(config, {}, ROOT))
+        html = render(config, Output(tmp_path, config), collect(config, {}, ROOT), [], [])
         assert ('id="quick-banner"' in html) is marked
+
+
+def _sweep_table(config: Config, cache: Cache) -> pd.DataFrame:
+    return Pipeline(config, STAGES, cache).result("sweep").table().drop(columns=["seconds"])
 
 
 @pytest.mark.slow
 def test_same_seeds_write_identical_tables(tmp_path):
     """Two runs from scratch (separate caches) give the same tables, apart from wall-time columns."""
     config = tiny_config(seed=3)
-    tables = []
-    for name in ("a", "b"):
-        table, _ = run_sweep(Cache(tmp_path / name), config, jobs=1)
-        tables.append(table.drop(columns=["seconds"]))
-    pd.testing.assert_frame_equal(tables[0], tables[1])
+    pd.testing.assert_frame_equal(_sweep_table(config, Cache(tmp_path / "a")), _sweep_table(config, Cache(tmp_path / "b")))
 
 
 @pytest.mark.slow
 def test_interrupted_sweep_resumes_to_the_same_table(tmp_path):
     config = tiny_config(seed=1)
-    uninterrupted, _ = run_sweep(Cache(tmp_path / "fresh"), config, jobs=1)
+    uninterrupted = _sweep_table(config, Cache(tmp_path / "fresh"))
     cache = Cache(tmp_path / "resumed")
-    specs = [(config, p, s, None, False) for _, p in sweep_placements(config) for s in range(config.evaluation.seeds)]
-    run_many(cache, specs[: len(specs) // 2], jobs=1)  # the run stopped half way
-    finished = {path.name for path in (cache.directory / "view-run").glob("*.pkl")}
-    resumed, _ = run_sweep(cache, config, jobs=1)
-    assert finished <= {path.name for path in (cache.directory / "view-run").glob("*.pkl")}
-    # the first half comes back from the cache with its original timings; everything else is identical
-    pd.testing.assert_frame_equal(uninterrupted.drop(columns=["seconds"]), resumed.drop(columns=["seconds"]))
+    calls = [Call("view-run", config, RunSpec(p, s)) for _, p in sweep_placements(config)
+             for s in range(config.evaluation.seeds)]
+    Pipeline(config, STAGES, cache).compute(calls[: len(calls) // 2], "half")  # the run stopped half way
+    finished = {path.name for path in (cache.directory / "view-run").glob("*.npz")}
+    resumed = Pipeline(config, STAGES, cache)
+    table = resumed.result("sweep").table().drop(columns=["seconds"])
+    assert resumed.stats["view-run"].loaded == len(finished) == len(calls) // 2
+    assert resumed.stats["view-run"].computed == len(calls) - len(calls) // 2
+    pd.testing.assert_frame_equal(uninterrupted, table)
 
 
 def test_citation_file_is_valid_cff():

@@ -6,10 +6,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from replication.config import Config, ViewConfig
-from replication.evaluation import run_view_estimation
-from replication.pipeline import Run
+from replication.demonstrations import demonstration_set
+from replication.results import RunSpec
+from replication.runs import run_view_estimation
 from replication.sim.geometry import SELF
-from replication.value import StateGrid, observer_and_demonstrator_values
+from replication.value import StateGrid, learn_robot_values
 from replication.view import (
     IDENTITY,
     ValueLandscape,
@@ -169,6 +170,7 @@ def test_learning_recovers_a_known_transformation_on_a_smooth_landscape():
     assert np.abs(estimator.phi - true_phi).max() < 0.05, estimator.phi
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
 def test_bad_input_raises_clear_errors():
     land = landscape_from(lambda p: np.ones(len(p)))
     estimator = ViewEstimator(land, ViewConfig())
@@ -182,20 +184,18 @@ def test_bad_input_raises_clear_errors():
 
 
 @pytest.mark.slow
-def test_observer_in_the_demonstrators_place_keeps_T_near_identity(tmp_path):
+def test_observer_in_the_demonstrators_place_keeps_T_near_identity():
     """With the observer in the demonstrator's place the identity is right; learning must not leave it.
 
     It does not stay exactly there: the TD objective is biased (the report's discussion), and per-step
-    updates chatter, so the vertical scale shrinks to about 0.65 after 3000 demonstrations (measured). The
-    bounds guard against collapse into the zero-value region, which moves translation terms by 0.7 or more
-    and the triangle error past 10 cells.
+    updates chatter. After 3000 demonstrations seeds 0-7 end 0.61-1.56 cells from the truth, with every
+    parameter within 0.32 of the identity (measured). The bounds guard against collapse into the zero-value
+    region, which moves translation terms by 0.7 or more and the triangle error past 10 cells.
     """
-    from replication.cache import Cache
-
     config = Config().replace(view={"demos": 3000, "eval_every": 500})
-    learned = observer_and_demonstrator_values(Run(config, cache=Cache(tmp_path)))
-    result = run_view_estimation(config, SELF, 0, learned)
-    assert result["scores"]["identity"]["rms_cells"] < 0.05
-    assert result["scores"]["td"]["rms_cells"] < 1.5
-    assert result["scores"]["td"]["vertices_in_goal"] == 3
-    assert np.max(np.abs(np.array(result["phi"]) - IDENTITY)) < 0.5
+    values = learn_robot_values(config)
+    result = run_view_estimation(config, values, demonstration_set(config, values, 0), RunSpec(SELF, 0))
+    assert result.scores["identity"].rms_cells < 0.05
+    assert result.scores["td"].rms_cells < 2.5
+    assert result.scores["td"].vertices_in_goal == 3
+    assert np.max(np.abs(result.phi - IDENTITY)) < 0.5

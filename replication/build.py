@@ -1,0 +1,77 @@
+"""A build: the figure scripts chosen, the stages they need, and the report (``python -m replication figures``)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
+from replication.cache import Cache
+from replication.config import Config
+from replication.executors import Executor
+from replication.pipeline import Output, Pipeline, Stage
+from replication.provenance import collect
+from replication.report import write_report
+from replication.stages import STAGES, figure_stage
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+FIGURES_DIR = REPO_ROOT / "figures"
+
+
+def figure_scripts(directory: Path = FIGURES_DIR) -> list[Path]:
+    """The figure scripts in the order of the paper's figures (``fig*.py``)."""
+    return sorted(directory.glob("fig*.py"))
+
+
+def select_figures(only: list[str] | None, directory: Path = FIGURES_DIR) -> list[Path]:
+    """The scripts named by ``--only`` (each name a script or the start of one, e.g. ``fig5``), or all of them."""
+    scripts = figure_scripts(directory)
+    if only is None:
+        return scripts
+    names = [name.strip() for name in only]
+    allowed = ", ".join(p.stem for p in scripts)
+    if not names or any(not name for name in names):
+        raise ValueError(f"--only={','.join(only)!r} names no figure: expected comma-separated names from {allowed}")
+    chosen = []
+    for name in names:
+        matches = [p for p in scripts if p.stem == name or p.stem.startswith(name)]
+        if not matches:
+            raise ValueError(f"--only: no figure script is named {name!r}: expected names from {allowed} "
+                             "(or their start, e.g. fig5)")
+        chosen += [p for p in matches if p not in chosen]
+    return [p for p in scripts if p in chosen]
+
+
+def load_script(path: Path) -> ModuleType:
+    if str(path.parent) not in sys.path:
+        sys.path.insert(0, str(path.parent))  # for the scripts' shared ``style`` module
+    spec = importlib.util.spec_from_file_location(f"figures.{path.stem}", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def make_pipeline(config: Config, out_dir: Path | str = "reports", cache: Cache | None = None,
+                  executor: Executor | None = None, only: list[str] | None = None,
+                  progress: bool | None = None) -> Pipeline:
+    """The pipeline of a build: every stage, the chosen figures, and the report that needs them."""
+    figures = [figure_stage(load_script(path)) for path in select_figures(only)]
+    stages = {**STAGES, **{f.name: f for f in figures}}
+    pipeline = Pipeline(config, stages, cache, executor, Output(out_dir, config), progress)
+    stages["report"] = Stage("report", lambda ctx: write_report(
+        ctx, lambda: collect(config, pipeline.stats, REPO_ROOT, pipeline.executor.description)),
+                             needs=("scene", *(f.name for f in figures)))
+    return pipeline
+
+
+def build(config: Config, out_dir: Path | str = "reports", cache: Cache | None = None,
+          executor: Executor | None = None, only: list[str] | None = None, progress: bool | None = None) -> Path:
+    """Make the chosen figures (all by default) and the report; returns ``index.html``'s path.
+
+    Runs in this process unless an ``executor`` is given (which the caller closes).
+    """
+    pipeline = make_pipeline(config, out_dir, cache, executor, only, progress)
+    pipeline.out.check_writable()
+    pipeline.cache.check_writable()
+    return Path(pipeline.result("report"))

@@ -1,0 +1,124 @@
+"""What the runs of Figs. 5-8 and the ablation are: placements, seeds and variants, and their tables.
+
+The series of Figs. 7-8 (parallel translation at the Fig. 5 back offset,
+rotation around the table), the variants of the ablation of the choices that
+decide whether view estimation works (decisions 3-4, 8, 10-11), and the
+tables that list every run.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import pandas as pd
+
+from replication.config import Config
+from replication.results import RunResult
+from replication.sim.geometry import FIG5, FIG6, Placement, Scene
+
+#: The placements of Figs. 5 and 6.
+FIGURE_PLACEMENTS = (("fig5", FIG5), ("fig6", FIG6))
+
+
+def parallel_offsets(config: Config) -> list[float]:
+    """The parallel series' right offsets: ``evaluation.parallel_right``, from the first at which bodies clear."""
+    offsets = []
+    for right in config.evaluation.parallel_right:
+        try:
+            Scene(config.scene, Placement(0.0, config.evaluation.parallel_back, right), allow_self=False)
+        except ValueError:
+            continue
+        offsets.append(float(right))
+    return offsets
+
+
+def sweep_placements(config: Config) -> list[tuple[str, Placement]]:
+    """Both series of Figs. 7-8: parallel translation at the Fig. 5 back offset, and rotation around the table.
+
+    Angle 0 is the observer in the demonstrator's own place: not physically
+    possible (the bodies overlap), it is the control where T = I is right.
+    """
+    series = [("parallel", Placement(0.0, config.evaluation.parallel_back, r)) for r in parallel_offsets(config)]
+    series += [("rotation", Placement(float(a))) for a in config.evaluation.angles]
+    return series
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """Every placement of both series (Figs. 7-8), each with its runs, one per seed."""
+
+    placements: list[tuple[str, Placement]]
+    runs: list[list[RunResult]]  # runs[i][seed] at placements[i]
+
+    def table(self) -> pd.DataFrame:
+        """One row per placement, seed and method (``sweep.csv``)."""
+        rows = []
+        for (series, placement), runs in zip(self.placements, self.runs, strict=True):
+            for result in runs:
+                for method, score in result.scores.items():
+                    td = method == "td"
+                    rows.append({"series": series, "back_m": placement.back, "right_m": placement.right,
+                                 "angle_deg": placement.angle_deg, "seed": result.spec.seed, "method": method,
+                                 "rms_px": score.rms_px, "rms_cells": score.rms_cells, "max_cells": score.max_cells,
+                                 "vertices_in_goal": score.vertices_in_goal, "success": score.success,
+                                 "visible_fraction": score.visible_fraction, "demos": result.demos if td else 0,
+                                 "td_steps": result.td_steps if td else 0,
+                                 "seconds": round(result.seconds, 3) if td else 0.0})
+        return pd.DataFrame(rows)
+
+
+def ablation_variants() -> dict[str, dict[str, dict[str, Any]]]:
+    """Named variants: the grid of final-step reward x granularity x beta, and one-at-a-time extras.
+
+    Each value is a ``Config.replace`` argument applied on top of the run's configuration,
+    with ``view.demos`` set to ``evaluation.ablation_demos`` (:func:`variant_config`).
+    """
+    grid = {}
+    for reward in ("observed", "literal"):
+        for granularity in ("step", "demo"):
+            for beta in (0.001, 0.003, 0.01):
+                grid[f"{reward} / {granularity} / beta={beta:g}"] = {
+                    "view": {"reward": reward, "granularity": granularity, "beta": beta}}
+    extras = {
+        "default, beta=0.05 (beyond the paper)": {"view": {"beta": 0.05}},
+        "default, head fixed in the body": {"scene": {"gaze": "body"}},
+        "default, rho=1.5 (demonstrator 1.5x faster)": {"view": {"speed_ratio": 1.5}},
+        "default, starts anywhere the demonstrator reaches": {"view": {"start_region": "demonstrator"}},
+        "default, T in pixels": {"view": {"coords": "pixels"}},
+        "default, delta_phi=1e-4": {"view": {"delta_phi": 1e-4}},
+        "default, delta_phi=1e-2": {"view": {"delta_phi": 1e-2}},
+    }
+    return {**grid, **extras}
+
+
+def variant_config(config: Config, change: dict[str, dict[str, Any]]) -> Config:
+    """The configuration of one ablation variant: ``change`` on top of ``config``, with the ablation's counts."""
+    merged = {section: dict(values) for section, values in change.items()}
+    merged.setdefault("view", {})["demos"] = config.evaluation.ablation_demos
+    merged["view"].setdefault("eval_every", max(config.evaluation.ablation_demos // 10, 1))
+    return config.replace(**merged)
+
+
+def is_grid_variant(name: str) -> bool:
+    return not name.startswith("default")
+
+
+@dataclass(frozen=True)
+class Ablation:
+    """Every variant's runs at the Fig. 5 and 6 placements, one per seed."""
+
+    variants: list[str]
+    runs: list[tuple[str, str, RunResult]]  # (variant, configuration, run)
+
+    def table(self) -> pd.DataFrame:
+        """One row per variant, configuration and seed (``view_ablation.csv``)."""
+        rows = []
+        for name, key, result in self.runs:
+            score = result.scores["td"]
+            rows.append({"variant": name, "configuration": key, "seed": result.spec.seed,
+                         "final_rms_cells": score.rms_cells, "max_cells": score.max_cells,
+                         "vertices_in_goal": score.vertices_in_goal, "success": score.success,
+                         "identity_rms_cells": result.scores["identity"].rms_cells, "rho_median": result.rho_median,
+                         "demos": result.demos, "td_steps": result.td_steps, "seconds": result.seconds})
+        return pd.DataFrame(rows)
