@@ -17,8 +17,10 @@ Timing assertions never go into the tests; this is where speed is measured.
 from __future__ import annotations
 
 import json
+import multiprocessing
 import tempfile
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -70,9 +72,6 @@ def renders(config: Config, frames: int = 1000) -> dict:
     The perception path's rate is its steady one, (frames - 200) / (t(frames) - t(200)): building the scene
     and its GL contexts (``setup_s``) happens once per call, e.g. once per rendered check.
     """
-    import mujoco
-    from dm_control import composer
-
     from replication.perception import render_palms
     from replication.sim.tasks import ObservationTask
 
@@ -86,21 +85,35 @@ def renders(config: Config, frames: int = 1000) -> dict:
         render_palms(config, FIG5, q[:n])
         times[n] = time.perf_counter() - start
     perception = (frames - 200) / (times[frames] - times[200])
+    # a raw renderer has a GL context of its own, which would unsettle dm_control's in this process
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as child:
+        plain = child.submit(_raw_rate, config, q).result()
+    width, height = config.scene.image_width, config.scene.image_height
+    return {"size": f"{width}x{height}", "frames": frames, "setup_s": times[1], "perception_path_per_s": perception,
+            "raw_mujoco_renderer_per_s": plain, "perception_over_raw": perception / plain}
+
+
+def _raw_rate(config: Config, q: np.ndarray) -> float:
+    """Frames/s of a bare ``mujoco.Renderer`` drawing and reading the observer's view, one arm pose a frame."""
+    import mujoco
+    from dm_control import composer
+
+    from replication.sim.tasks import ObservationTask
+
+    task = ObservationTask(config.scene, FIG5)
     env = composer.Environment(task, random_state=0)
     env.reset()
     physics = env.physics
-    width, height = config.scene.image_width, config.scene.image_height
-    renderer = mujoco.Renderer(physics.model.ptr, height, width)
+    renderer = mujoco.Renderer(physics.model.ptr, config.scene.image_height, config.scene.image_width)
     camera_id = physics.bind(task.observer.camera).element_id
     start = time.perf_counter()
     for angles in q:
         task.demonstrator.set_joint_angles(physics, angles)
         renderer.update_scene(physics.data.ptr, camera=camera_id)
         renderer.render()
-    plain = frames / (time.perf_counter() - start)
+    rate = len(q) / (time.perf_counter() - start)
     renderer.close()
-    return {"size": f"{width}x{height}", "frames": frames, "setup_s": times[1], "perception_path_per_s": perception,
-            "raw_mujoco_renderer_per_s": plain, "perception_over_raw": perception / plain}
+    return rate
 
 
 def pipeline_stages(config: Config) -> dict:

@@ -92,24 +92,18 @@ class Perceiver:
         self.config = config
         self.width = width
         self.height = height
-        self._renderer = None
-        self._model = None
+        self._camera = None
+        self._key = None
 
     def render(self, physics, camera_element) -> np.ndarray:
-        """The camera's 8-bit RGB image: the pixels of ``physics.render`` (a test checks it), drawn by one
-        ``mujoco.Renderer`` kept for this model instead of a new camera and scene for every frame."""
-        import mujoco
+        """The camera's 8-bit RGB image: the pixels of ``physics.render`` (a test checks it), from one dm_control
+        camera kept for this physics and camera instead of a new camera and scene for every frame."""
+        from dm_control.mujoco.engine import Camera
 
-        if self._model is not physics.model.ptr:
-            self.close()
-            self._renderer, self._model = mujoco.Renderer(physics.model.ptr, self.height, self.width), physics.model.ptr
-        self._renderer.update_scene(physics.data.ptr, camera=physics.bind(camera_element).element_id)
-        return self._renderer.render()
-
-    def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-        self._renderer = self._model = None
+        camera_id = physics.bind(camera_element).element_id
+        if self._key != (id(physics), camera_id):
+            self._camera, self._key = Camera(physics, self.height, self.width, camera_id), (id(physics), camera_id)
+        return self._camera.render()
 
     def perceive(self, physics, camera_element, palm_element, props: dict, mode: str | None = None) -> Percept:
         mode = mode or self.config.mode
@@ -187,5 +181,4 @@ def render_palms(config: Config, placement: Placement, q: np.ndarray) -> tuple[n
         task.demonstrator.set_joint_angles(env.physics, angles)
         percept = perceiver.perceive(env.physics, task.observer.camera, task.demonstrator.palm, {}, "rendered")
         observed[i], visible[i] = percept.palm.uv, percept.palm.visible
-    perceiver.close()
     return observed, visible

@@ -62,7 +62,6 @@ def viewer_frames(config: Config, placement: Placement = FIG5, arm_deg=FIG3_ARM_
         percept = perceiver.perceive(physics, robot.camera, task.demonstrator.palm, task.props, mode="rendered")
         robots[who] = RobotFrame(image, mask_image(image, config.perception.colour_tolerance),
                                  {"palm": percept.palm, **percept.objects})
-    perceiver.close()
     option = MjvOption()
     option.geomgroup[BODY_GROUP] = 1
     overview = physics.render(480, 640, camera_id=task.root_entity.overview_camera.full_identifier,

@@ -9,8 +9,8 @@ from hypothesis.extra import numpy as hnp
 
 from replication.config import PerceptionConfig, SceneConfig
 from replication.perception import Perceiver, colour_mask, detect
-from replication.sim.props import COLOURS
 from replication.sim.geometry import FIG5, FIG6, Placement, palm_object_distance
+from replication.sim.props import COLOURS
 from replication.sim.tasks import ObservationTask
 
 SCENE = SceneConfig()
@@ -89,4 +89,26 @@ def test_the_perceivers_renderer_draws_the_pixels_of_physics_render(gl, placemen
         expected = env.physics.render(SCENE.image_height, SCENE.image_width,
                                       camera_id=task.observer.camera.full_identifier)
         np.testing.assert_array_equal(perceiver.render(env.physics, task.observer.camera), expected)
-    perceiver.close()
+
+
+def test_fig3_overview_is_the_scene_after_the_robots_views(gl):
+    """The overview is drawn after the perceiver drew both robots' views: it must still be the scene."""
+    from dm_control.mujoco.wrapper.core import MjvOption
+
+    from replication.config import Config
+    from replication.scene_views import FIG3_ARM_DEG, viewer_frames
+    from replication.sim.arena import BODY_GROUP
+
+    config = Config()
+    task = ObservationTask(config.scene, FIG5)
+    env = composer.Environment(task, random_state=config.seed)
+    env.reset()
+    env.step(np.deg2rad(FIG3_ARM_DEG))
+    option = MjvOption()
+    option.geomgroup[BODY_GROUP] = 1
+    expected = env.physics.render(480, 640, camera_id=task.root_entity.overview_camera.full_identifier,
+                                  scene_option=option)
+    overview = viewer_frames(config).overview
+    np.testing.assert_array_equal(overview, expected)
+    r, g, b = (overview[..., i].astype(int) for i in range(3))
+    assert np.mean((r > g + 10) & (g > b + 10)) > 0.1  # the brown table top fills a good part of the view
