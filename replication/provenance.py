@@ -59,6 +59,7 @@ def collect(config: Config, stats: dict, repo: Path, executor: str | None = None
         "seed": config.seed,
         "config": config.to_dict(),
         "executor": executor,
-        "stages": {name: {"seconds": round(s.seconds, 2), "computed": s.computed, "loaded": s.loaded,
-                          "compute_seconds": round(s.compute_seconds, 2)} for name, s in stats.items()},
+        "stages": {name: {"seconds": round(s.seconds, 2), "cached": bool(s.computed or s.loaded),
+                          "computed": s.computed, "loaded": s.loaded, "compute_seconds": round(s.compute_seconds, 2)}
+                   for name, s in stats.items()},
     }
