@@ -120,33 +120,27 @@ def learn(padded, goals, obs, visible, starts, objects, phi0, gamma, beta, delta
         if n_valid == 0:
             phis[d] = phi
             continue
+        total, first = 0.0, True
+        sums = np.zeros(6)
+        for t in range(n):
+            if not valid[t]:
+                continue
+            _td(padded[k], goals[k], obs, a + t, t == n - 1, phi, gamma, delta, scale_u, scale_v, offset_u,
+                offset_v, cell_u, cell_v, grid, literal, u0, v0, u1, v1, e)
+            errors[a + t] = e[0]
+            total += abs(e[0])
+            for p in range(6):
+                g = (abs(e[1 + p]) - abs(e[7 + p])) / twodelta  # eq. (9)
+                if per_step:
+                    phi[p] = phi[p] - beta * g  # eq. (7) after this step
+                else:
+                    sums[p] = g if first else sums[p] + g
+            first = False
         if per_step:
-            total = 0.0
-            for t in range(n):
-                if not valid[t]:
-                    continue
-                _td(padded[k], goals[k], obs, a + t, t == n - 1, phi, gamma, delta, scale_u, scale_v, offset_u,
-                    offset_v, cell_u, cell_v, grid, literal, u0, v0, u1, v1, e)
-                errors[a + t] = e[0]
-                total += abs(e[0])
-                for p in range(6):
-                    phi[p] = phi[p] - beta * ((abs(e[1 + p]) - abs(e[7 + p])) / twodelta)
             means[d] = total / n_valid
         else:
-            sums = np.zeros(6)
-            first = True
-            for t in range(n):
-                if not valid[t]:
-                    continue
-                _td(padded[k], goals[k], obs, a + t, t == n - 1, phi, gamma, delta, scale_u, scale_v, offset_u,
-                    offset_v, cell_u, cell_v, grid, literal, u0, v0, u1, v1, e)
-                errors[a + t] = e[0]
-                for p in range(6):
-                    g = (abs(e[1 + p]) - abs(e[7 + p])) / twodelta
-                    sums[p] = g if first else sums[p] + g
-                first = False
             for p in range(6):
-                phi[p] = phi[p] - beta * (sums[p] / n_valid)
+                phi[p] = phi[p] - beta * (sums[p] / n_valid)  # eq. (7) with the demonstration's mean gradient
         phis[d] = phi
         finite = True
         for p in range(6):

@@ -17,13 +17,18 @@ SCENE = SceneConfig()
 POSES = 120
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("placement", [FIG5, FIG6, Placement(angle_deg=180), Placement(angle_deg=45)])
-def test_rendered_palm_centroid_matches_projection(gl, placement):
+def observing(placement):
+    """The observation task at ``placement``, reset, with a perceiver for its images."""
     task = ObservationTask(SCENE, placement)
     env = composer.Environment(task, random_state=0)
     env.reset()
-    perceiver = Perceiver(PerceptionConfig(), SCENE.image_width, SCENE.image_height)
+    return task, env, Perceiver(PerceptionConfig(), SCENE.image_width, SCENE.image_height)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("placement", [FIG5, FIG6, Placement(angle_deg=180), Placement(angle_deg=45)])
+def test_rendered_palm_centroid_matches_projection(gl, placement):
+    task, env, perceiver = observing(placement)
     rng = np.random.default_rng(7)
     lim = task.scene.demonstrator.joint_limits
     errors, compared = [], 0
@@ -78,10 +83,7 @@ def test_integer_colour_thresholds_are_the_distance_test(image, tolerance, colou
 
 @pytest.mark.parametrize("placement", [FIG5, FIG6])
 def test_the_perceivers_renderer_draws_the_pixels_of_physics_render(gl, placement):
-    task = ObservationTask(SCENE, placement)
-    env = composer.Environment(task, random_state=0)
-    env.reset()
-    perceiver = Perceiver(PerceptionConfig(), SCENE.image_width, SCENE.image_height)
+    task, env, perceiver = observing(placement)
     rng = np.random.default_rng(2)
     lim = task.scene.demonstrator.joint_limits
     for _ in range(10):
