@@ -73,7 +73,7 @@ class Stage:
 
 
 def module_source(name: str) -> str:
-    """The source text of a module of this package, read from its file (no import)."""
+    """The source text of a module of this package, read from its file (the module itself is not imported)."""
     spec = importlib.util.find_spec(name)
     if spec is None or spec.origin is None:
         raise ValueError(f"module {name!r} not found")
