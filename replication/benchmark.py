@@ -133,9 +133,10 @@ def pipeline_stages(config: Config) -> dict:
 
 def main(out: Path, quick: bool = False) -> int:
     out = Path(out)
-    try:
+    try:  # fail now, not after minutes of measuring, and leave an earlier benchmark.json alone until the end
         out.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(out, "{}")  # fail now, not after minutes of measuring
+        with tempfile.TemporaryFile(dir=out.parent):
+            pass
     except OSError as error:
         raise SystemExit(f"benchmark --out={str(out)!r} is not writable ({error.strerror})") from error
     from replication.provenance import cpu_name
