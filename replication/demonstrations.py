@@ -163,11 +163,42 @@ class DemonstrationSet:
                                 np.r_[self.objects, other.objects])
 
 
+def like_me_demonstrations(config: Config, values: Values, n: int,
+                           rng: np.random.Generator) -> tuple[list[np.ndarray], np.ndarray]:
+    """A control: the demonstrator's palm follows the observer's own greedy paths, mapped through the true geometry.
+
+    Each demonstration starts at a random state of the observer's own values and goes, one frame per step of the
+    observer's own greedy policy, to its goal: the palm centre is put where the observer's own palm would be
+    (the reference pose of each cell), by the demonstrator's inverse kinematics. So rho = 1 and, in the true view
+    of self, every frame climbs the observer's own values: the best case for the TD objective.
+    """
+    mdp, learned = values.observer.mdp, values.observer.learned.values
+    demonstrator = Scene(config.scene).demonstrator
+    q_demo, reach = demonstrator.inverse_kinematics(np.where(mdp.reachable[:, None], mdp.palm_ref, np.nan))
+    usable = []
+    for k, goal in enumerate(mdp.goals):
+        starts = [s for s in np.flatnonzero(mdp.reachable & (learned[k] > 0) & ~goal)
+                  if reach[greedy_path(mdp, learned[k], goal, int(s))].all()]
+        if not starts:
+            raise ValueError(f"object {mdp.object_names[k]!r}: no like-me start the demonstrator can follow")
+        usable.append(np.array(starts))
+    paths, objects = [], np.empty(n, int)
+    for i in range(n):
+        k = int(rng.integers(len(mdp.object_names)))
+        path = greedy_path(mdp, learned[k], mdp.goals[k], int(rng.choice(usable[k])))
+        paths.append(q_demo[path])
+        objects[i] = k
+    return paths, objects
+
+
 def demonstration_set(config: Config, values: Values, seed: int) -> DemonstrationSet:
-    """Seed ``seed``'s ``view.demos`` demonstrations, drawn from their own Generator."""
+    """Seed ``seed``'s ``view.demos`` demonstrations (``view.demonstrations``), drawn from their own Generator."""
     rng = stage_rng(config, "demonstrations", seed)
-    paths, objects = generate_demonstrations(config, values.demonstrator.mdp, values.demonstrator.learned.values,
-                                             values.observer.mdp, config.view.demos, rng)
+    if config.view.demonstrations == "like_me":
+        paths, objects = like_me_demonstrations(config, values, config.view.demos, rng)
+    else:
+        paths, objects = generate_demonstrations(config, values.demonstrator.mdp, values.demonstrator.learned.values,
+                                                 values.observer.mdp, config.view.demos, rng)
     return DemonstrationSet.from_paths(paths, objects)
 
 

@@ -97,7 +97,11 @@ def test_rotation_keeps_the_distance_to_the_table_centre():
 def test_every_length_scales_with_the_robot():
     big, small = Robot(SCENE, 1.0), Robot(SCENE, 2 / 3)
     assert small.upper_arm == pytest.approx(2 / 3 * big.upper_arm)
-    assert small.palm_radius == pytest.approx(2 / 3 * big.palm_radius)
+    import dataclasses
+
+    scaled = dataclasses.replace(SCENE, palm="scaled")
+    assert Robot(scaled, 2 / 3).palm_radius == pytest.approx(2 / 3 * Robot(scaled, 1.0).palm_radius)
+    assert small.palm_radius == big.palm_radius == pytest.approx(2 / 3 * SCENE.palm_radius)  # palm="equal"
     assert small.camera.position[2] < big.camera.position[2]
     assert small.camera.position[2] - small.arm_z == pytest.approx(2 / 3 * (big.camera.position[2] - big.arm_z))
 
@@ -142,3 +146,25 @@ def test_bad_scale_and_object_raise_clear_errors():
         Robot(SCENE, -1)
     with pytest.raises(ValueError, match="object='purple'.*red"):
         object_index(SCENE, "purple")
+
+
+def _flatten(tree, prefix=""):
+    if isinstance(tree, dict):
+        out = {}
+        for key, value in tree.items():
+            out.update(_flatten(value, f"{prefix}{key}."))
+        return out
+    return {prefix.rstrip("."): tree}
+
+
+@pytest.mark.parametrize("placement", [FIG5, FIG6, SELF])
+def test_the_equal_palm_reading_changes_only_the_palm(placement):
+    """Decision 17: 'equal' gives the demonstrator the observer's palm; nothing else in the scene moves."""
+    import dataclasses
+
+    scaled = _flatten(Scene(dataclasses.replace(SCENE, palm="scaled"), placement).as_dict())
+    equal = _flatten(Scene(dataclasses.replace(SCENE, palm="equal"), placement).as_dict())
+    changed = sorted(k for k in scaled if scaled[k] != equal[k])
+    assert changed == ["robots.demonstrator.palm_radius"]
+    assert equal["robots.demonstrator.palm_radius"] == pytest.approx(scaled["robots.observer.palm_radius"])
+    assert equal["robots.observer.palm_radius"] == scaled["robots.observer.palm_radius"]

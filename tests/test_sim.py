@@ -82,3 +82,18 @@ def test_gl_error_names_the_backends(tmp_path):
                             capture_output=True, text=True)
     assert result.returncode != 0
     assert "GLUnavailableError" in result.stderr and "egl, osmesa, glfw" in result.stderr
+
+
+def test_the_equal_palm_reading_changes_only_the_demonstrators_palm_in_the_model():
+    """The two MJCF models of the observation task differ in one attribute: the size of the demonstrator's palm."""
+    import dataclasses
+    import difflib
+
+    scaled = ObservationTask(dataclasses.replace(SCENE, palm="scaled"), FIG5).root_entity.mjcf_model.to_xml_string()
+    scaled = scaled.splitlines()
+    equal = ObservationTask(dataclasses.replace(SCENE, palm="equal"), FIG5).root_entity.mjcf_model.to_xml_string()
+    changed = [line for line in difflib.unified_diff(scaled, equal.splitlines(), lineterm="", n=0)
+               if line[:1] in "+-" and not line.startswith(("+++", "---"))]
+    assert len(changed) == 2 and all('name="demonstrator/palm"' in line for line in changed), changed
+    assert f'size="{SCENE.palm_radius}"' in changed[0]
+    assert f'size="{SCENE.palm_radius * SCENE.observer_scale!r}"' in changed[1]

@@ -174,6 +174,7 @@ class Robot:
     Every length of Sec. III-A (arm, body, head, camera height) scales with
     ``scale``; the arm plane is the table's working height for both robots,
     so the smaller robot stands on a longer stand (the stand is not body).
+    The palm, on which the paper is silent, follows ``scene.palm`` (decision 17).
     """
 
     def __init__(self, scene: SceneConfig, scale: float, placement: Placement = SELF):
@@ -196,7 +197,9 @@ class Robot:
 
     @property
     def palm_radius(self) -> float:
-        return self.scene.palm_radius * self.scale
+        """Scaled with the body (``scene.palm='scaled'``), or the observer's absolute size for both (``'equal'``)."""
+        scale = self.scene.observer_scale if self.scene.palm == "equal" else self.scale
+        return self.scene.palm_radius * scale
 
     @property
     def torso_radius(self) -> float:
