@@ -35,7 +35,7 @@ def td_engines(config: Config) -> dict:
     """Both engines of eq. (7) on the default run's demonstrations at the Fig. 5 placement."""
     from replication.demonstrations import demonstration_set
     from replication.perception import perceive_frames
-    from replication.sim.geometry import normalise
+    from replication.runs import learner_coordinates
     from replication.value import learn_robot_values
     from replication.view import ValueLandscape, learn
 
@@ -44,10 +44,12 @@ def td_engines(config: Config) -> dict:
     value_s = time.perf_counter() - start
     demos = demonstration_set(config, values, 0)
     frames = perceive_frames(config, FIG5, demos)
+    coords, watched = learner_coordinates(config, frames)
+    learning = frames.tail(watched)
     mdp, learned = values.observer.mdp, values.observer.learned
-    landscape = ValueLandscape(mdp.grid, learned.values, mdp.goals, config.value.gamma, config.view.coords)
-    args = (landscape, config.view, normalise(frames.observed, config.scene.image_width, config.scene.image_height),
-            frames.visible, frames.starts, frames.objects)
+    landscape = ValueLandscape(mdp.grid, learned.values, mdp.goals, config.value.gamma, coords)
+    args = (landscape, config.view, coords.from_pixels(learning.observed), learning.visible, learning.starts,
+            learning.objects)
     learn(*args, engine="fast")  # compile (or load the compiled code) outside the timing
     out = {}
     for engine in ("reference", "fast"):

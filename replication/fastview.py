@@ -57,37 +57,40 @@ def _goal(goals, u, v, cell_u, cell_v, grid):
 
 
 @numba.njit(cache=True)
-def _variants(phi, x, y, delta, scale_u, scale_v, offset_u, offset_v, out_u, out_v):
+def _to_pixels(x, y, m, b, full):
+    """T's coordinates to pixels, as :meth:`replication.view.Coordinates.to_pixels` computes it."""
+    if full:
+        return x * m[0, 0] + y * m[0, 1] + b[0], x * m[1, 0] + y * m[1, 1] + b[1]
+    return x * m[0, 0] + b[0], y * m[1, 1] + b[1]
+
+
+@numba.njit(cache=True)
+def _variants(phi, x, y, delta, m, b, full, out_u, out_v):
     """Eq. (5) for phi and its 12 perturbations (centre, 6 plus, 6 minus), in pixels, into ``out_u, out_v``."""
     cx = x * phi[0] + y * phi[1] + phi[2]
     cy = x * phi[3] + y * phi[4] + phi[5]
-    out_u[0] = cx * scale_u + offset_u
-    out_v[0] = cy * scale_v + offset_v
+    out_u[0], out_v[0] = _to_pixels(cx, cy, m, b, full)
     for p in range(6):
         col = _COL[p]
         step = delta * (x if col == 0 else (y if col == 1 else 1.0))
         if _ROW[p] == 0:
-            out_u[1 + p] = (cx + step) * scale_u + offset_u
-            out_v[1 + p] = (cy + 0.0) * scale_v + offset_v
-            out_u[7 + p] = (cx - step) * scale_u + offset_u
-            out_v[7 + p] = (cy - 0.0) * scale_v + offset_v
+            out_u[1 + p], out_v[1 + p] = _to_pixels(cx + step, cy + 0.0, m, b, full)
+            out_u[7 + p], out_v[7 + p] = _to_pixels(cx - step, cy - 0.0, m, b, full)
         else:
-            out_u[1 + p] = (cx + 0.0) * scale_u + offset_u
-            out_v[1 + p] = (cy + step) * scale_v + offset_v
-            out_u[7 + p] = (cx - 0.0) * scale_u + offset_u
-            out_v[7 + p] = (cy - step) * scale_v + offset_v
+            out_u[1 + p], out_v[1 + p] = _to_pixels(cx + 0.0, cy + step, m, b, full)
+            out_u[7 + p], out_v[7 + p] = _to_pixels(cx - 0.0, cy - step, m, b, full)
 
 
 @numba.njit(cache=True)
-def learn(padded, goals, obs, visible, starts, objects, phi0, gamma, beta, delta, scale_u, scale_v, offset_u,
-          offset_v, cell_u, cell_v, grid, literal, per_step):
+def learn(padded, goals, obs, visible, starts, objects, phi0, gamma, beta, delta, m, b, full, cell_u, cell_v, grid,
+          literal, per_step):
     """The reference loop of :meth:`replication.view.ViewEstimator.observe` over every demonstration.
 
     ``padded`` (n_objects, grid + 2, grid + 2) are the observer's values with a
     zero border, ``goals`` (n_objects, n_states) its goal states; ``obs`` (n, 2)
     and ``visible`` (n,) every observed frame in T's coordinates, demonstration
     d being ``starts[d]:starts[d + 1]`` and reaching ``objects[d]``.  Pixels are
-    ``x * scale + offset``.  Returns phi after each demonstration (n_demos, 6),
+    ``m x + b`` (only the diagonal of ``m`` unless ``full``).  Returns phi after each demonstration (n_demos, 6),
     the number of valid steps of each, the mean |TD error| of each (per step
     only; NaN otherwise), the TD error of every valid step before its update
     (NaN elsewhere), and the first demonstration after which phi was not
@@ -107,9 +110,9 @@ def learn(padded, goals, obs, visible, starts, objects, phi0, gamma, beta, delta
     e = np.empty(13)
     diverged = -1
     for d in range(n_demos):
-        a, b = starts[d], starts[d + 1]
+        a = starts[d]
         k = objects[d]
-        n = b - a
+        n = starts[d + 1] - a
         valid = np.empty(n, np.bool_)
         for t in range(n):
             valid[t] = visible[a + t] and (t == n - 1 or visible[a + t + 1])
@@ -125,8 +128,8 @@ def learn(padded, goals, obs, visible, starts, objects, phi0, gamma, beta, delta
         for t in range(n):
             if not valid[t]:
                 continue
-            _td(padded[k], goals[k], obs, a + t, t == n - 1, phi, gamma, delta, scale_u, scale_v, offset_u,
-                offset_v, cell_u, cell_v, grid, literal, u0, v0, u1, v1, e)
+            _td(padded[k], goals[k], obs, a + t, t == n - 1, phi, gamma, delta, m, b, full, cell_u, cell_v, grid,
+                literal, u0, v0, u1, v1, e)
             errors[a + t] = e[0]
             total += abs(e[0])
             for p in range(6):
@@ -152,12 +155,11 @@ def learn(padded, goals, obs, visible, starts, objects, phi0, gamma, beta, delta
 
 
 @numba.njit(cache=True)
-def _td(values, goals, obs, i, last, phi, gamma, delta, scale_u, scale_v, offset_u, offset_v, cell_u, cell_v, grid,
-        literal, u0, v0, u1, v1, e):
+def _td(values, goals, obs, i, last, phi, gamma, delta, m, b, full, cell_u, cell_v, grid, literal, u0, v0, u1, v1, e):
     """Eq. (6) at frame ``i`` for phi and its 12 perturbations, into ``e`` (the frame after is ``i + 1``)."""
-    _variants(phi, obs[i, 0], obs[i, 1], delta, scale_u, scale_v, offset_u, offset_v, u0, v0)
+    _variants(phi, obs[i, 0], obs[i, 1], delta, m, b, full, u0, v0)
     if not last:
-        _variants(phi, obs[i + 1, 0], obs[i + 1, 1], delta, scale_u, scale_v, offset_u, offset_v, u1, v1)
+        _variants(phi, obs[i + 1, 0], obs[i + 1, 1], delta, m, b, full, u1, v1)
     for q in range(13):
         v_now = _value(values, u0[q], v0[q], cell_u, cell_v, grid)
         if literal:
@@ -168,3 +170,48 @@ def _td(values, goals, obs, i, last, phi, gamma, delta, scale_u, scale_v, offset
             terminal = last
         v_next = 0.0 if terminal else _value(values, u1[q], v1[q], cell_u, cell_v, grid)
         e[q] = r + gamma * v_next - v_now
+
+
+#: The forms of the objective :func:`objective` can take (see :mod:`replication.objective`).
+FORM_CODES = {"abs": 0, "squared": 1, "monte_carlo": 2, "touch": 3, "interior": 4}
+
+
+@numba.njit(cache=True)
+def objective(padded, goals, obs, visible, starts, objects, phis, gamma, cell_u, cell_v, grid, literal, form):
+    """J for each map in ``phis`` (k, 6), an affine of pixels: the mean of one form of eq. (6)'s TD error over the
+    valid steps of every demonstration (the steps eq. (7) learns from), with T o_x in pixels as eq. (8)'s input."""
+    out = np.empty(len(phis))
+    v = np.empty(len(obs))
+    u_px = np.empty(len(obs))
+    v_px = np.empty(len(obs))
+    for j in range(len(phis)):
+        phi = phis[j]
+        for i in range(len(obs)):
+            u_px[i] = obs[i, 0] * phi[0] + obs[i, 1] * phi[1] + phi[2]
+            v_px[i] = obs[i, 0] * phi[3] + obs[i, 1] * phi[4] + phi[5]
+        total = 0.0
+        count = 0
+        for d in range(len(objects)):
+            a, n, k = starts[d], starts[d + 1] - starts[d], objects[d]
+            for t in range(n):
+                v[a + t] = _value(padded[k], u_px[a + t], v_px[a + t], cell_u, cell_v, grid) if visible[a + t] else 0.0
+            for t in range(n):
+                last = t == n - 1
+                if not (visible[a + t] and (last or visible[a + t + 1])):
+                    continue
+                if (form == 3 and not last) or (form == 4 and last):
+                    continue
+                if form == 2:  # Monte-Carlo target: the discounted touch, gamma^(steps to it)
+                    e = gamma ** (n - 1 - t) - v[a + t]
+                else:
+                    if literal:
+                        r = _goal(goals[k], u_px[a + t], v_px[a + t], cell_u, cell_v, grid)
+                        terminal = last or r > 0
+                    else:
+                        r = 1.0 if last else 0.0
+                        terminal = last
+                    e = r + gamma * (0.0 if terminal else v[a + t + 1]) - v[a + t]
+                total += e * e if form == 1 else abs(e)
+                count += 1
+        out[j] = total / count if count else np.nan
+    return out

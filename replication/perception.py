@@ -149,18 +149,40 @@ class Frames:
         """The demonstration each frame belongs to."""
         return np.repeat(np.arange(len(self.objects)), np.diff(self.starts))
 
+    def tail(self, k: int) -> Frames:
+        """The frames of every demonstration but the first ``k``."""
+        first = int(self.starts[k])
+        return Frames(self.q[first:], self.palm[first:], self.observed[first:], self.visible[first:],
+                      self.truth[first:], self.truth_visible[first:], self.starts[k:] - first, self.objects[k:])
 
-def perceive_frames(config: Config, placement: Placement, demos: DemonstrationSet, mode: str | None = None) -> Frames:
+
+@dataclass(frozen=True)
+class SelfView:
+    """A demonstration set as the observer would see it doing the same itself, from the demonstrator's place:
+    the ground truth of d_x (decision 2), the same wherever the observer stands."""
+
+    truth: np.ndarray  # (n, 2) the observer's own palm at the demonstrator's palm centre, in its own image
+    visible: np.ndarray  # (n,) bool
+
+
+def self_view(config: Config, demos: DemonstrationSet) -> SelfView:
+    scene = Scene(config.scene)
+    palm = scene.demonstrator.palm_position(demos.q)
+    return SelfView(*scene.self_view.camera.project_sphere(palm, scene.self_view.palm_radius))
+
+
+def perceive_frames(config: Config, placement: Placement, demos: DemonstrationSet, mode: str | None = None,
+                    truth: SelfView | None = None) -> Frames:
     """What the observer at ``placement`` sees of each frame (``mode``, by default ``perception.mode``), and the
-    true self view."""
+    true self view (``truth``, computed here when not given)."""
     scene = Scene(config.scene, placement)
     palm = scene.demonstrator.palm_position(demos.q)
     if (mode or config.perception.mode) == "projected":
         observed, visible = scene.observer.camera.project_sphere(palm, scene.demonstrator.palm_radius)
     else:
         observed, visible = render_palms(config, placement, demos.q)
-    truth, truth_visible = scene.self_view.camera.project_sphere(palm, scene.self_view.palm_radius)
-    return Frames(demos.q, palm, observed, visible, truth, truth_visible, demos.starts, demos.objects)
+    truth = truth or self_view(config, demos)
+    return Frames(demos.q, palm, observed, visible, truth.truth, truth.visible, demos.starts, demos.objects)
 
 
 def render_palms(config: Config, placement: Placement, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

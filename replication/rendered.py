@@ -15,7 +15,6 @@ from replication.demonstrations import DemonstrationSet, triangle
 from replication.metrics import score_triangle
 from replication.perception import perceive_frames
 from replication.results import RenderedCheck, RenderedCheckSpec
-from replication.sim.geometry import denormalise, normalise
 from replication.value import Values
 from replication.view import apply_affine
 
@@ -29,11 +28,7 @@ def rendered_check(config: Config, values: Values, demos: DemonstrationSet, spec
     both = rendered.visible & projected.visible
     diff = np.linalg.norm(rendered.observed[both] - projected.observed[both], axis=-1)
     tri = rendered.segment == len(subset) - 1
-    w, h = config.scene.image_width, config.scene.image_height
-    if config.view.coords == "normalised":
-        estimate = denormalise(apply_affine(np.asarray(spec.phi), normalise(rendered.observed[tri], w, h)), w, h)
-    else:
-        estimate = apply_affine(np.asarray(spec.phi), rendered.observed[tri])
+    estimate = apply_affine(np.asarray(spec.phi_px), rendered.observed[tri])
     score = score_triangle(config, values.observer.mdp, estimate, rendered.truth[tri], rendered.visible[tri])
     nan = float("nan")
     return RenderedCheck(

@@ -13,6 +13,7 @@ import numpy as np
 import pandas as pd
 
 from replication.sim.geometry import Placement
+from replication.view import Coordinates
 
 #: The TD method and the baselines that bracket it (notes, section 5), in the tables' order.
 METHODS = ("td", "identity", "oracle_affine", "oracle_homography", "three_touch")
@@ -76,7 +77,9 @@ class RunResult:
 
     spec: RunSpec
     perception: str
-    phi: np.ndarray  # (6,)
+    coords: Coordinates  # the coordinates T learned in
+    phi: np.ndarray  # (6,) in those coordinates
+    phi_px: np.ndarray  # (6,) the same map, as an affine of pixels
     demos: int
     td_steps: int
     scores: dict[str, TriangleScore]  # by method, in the order of METHODS
@@ -93,11 +96,12 @@ class RunResult:
 
 @dataclass(frozen=True)
 class RenderedCheckSpec:
-    """The check of projected against rendered perception at one placement, and the learned T it scores."""
+    """The check of projected against rendered perception at one placement, and the learned T it scores (as an
+    affine of pixels, whatever coordinates it was learned in)."""
 
     placement: Placement
     seed: int
-    phi: tuple[float, ...]
+    phi_px: tuple[float, ...]
 
 
 @dataclass(frozen=True)

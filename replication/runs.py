@@ -10,6 +10,7 @@ and the baselines are scored on the evaluation triangle
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -17,69 +18,117 @@ from replication.baselines import baseline_estimates, region_affine
 from replication.config import Config
 from replication.demonstrations import DemonstrationSet, OwnSteps, triangle
 from replication.metrics import goal_regions, score_triangle
-from replication.perception import perceive_frames
+from replication.perception import Frames, SelfView, perceive_frames, self_view
 from replication.results import LearningCurve, RunResult, RunSpec, Triangle
 from replication.sim.geometry import denormalise, normalise
 from replication.value import Values
-from replication.view import IDENTITY, ValueLandscape, apply_affine, learn
+from replication.view import IDENTITY, Coordinates, ValueLandscape, apply_affine, learn
 
 
 def curve_rows(n_demos: int, eval_every: int) -> np.ndarray:
     """The demonstrations after which the learning curve is recorded: every ``eval_every``, and the last."""
     ends = np.arange(eval_every, n_demos + 1, eval_every)
-    return ends if ends.size and ends[-1] == n_demos else np.r_[ends, n_demos].astype(int)
+    if n_demos == 0 or (ends.size and ends[-1] == n_demos):
+        return ends
+    return np.r_[ends, n_demos].astype(int)
+
+
+def learner_coordinates(config: Config, frames: Frames) -> tuple[Coordinates, int]:
+    """T's coordinates (``view.coords``), and how many demonstrations the observer watches to fix them.
+
+    Standardised coordinates use only what the observer has seen: the mean and covariance of the palm positions
+    it saw in the first ``view.standardise_demos`` demonstrations, which it watches without learning.  If those
+    do not span a region (fewer than three positions, or all on a line), it watches twice as many, and so on; if
+    no demonstration would, it watches them all and T stays the identity.
+    """
+    w, h = config.scene.image_width, config.scene.image_height
+    if config.view.coords == "normalised":
+        return Coordinates.normalised(w, h), 0
+    if config.view.coords == "pixels":
+        return Coordinates.pixels(), 0
+    n, k = len(frames.objects), config.view.standardise_demos
+    while True:
+        k = min(k, n)
+        seen = frames.observed[:frames.starts[k]][frames.visible[:frames.starts[k]]]
+        if len(seen) >= 3 and np.linalg.eigvalsh(np.cov(seen.T)).min() > 1e-9:
+            return Coordinates.standardised(seen), k
+        if k == n:
+            return Coordinates.pixels(), n
+        k *= 2
+
+
+@dataclass(frozen=True)
+class SelfViewOfSet:
+    """What a run needs of its demonstration set that does not depend on where the observer stands: the true
+    self view of every frame, and rho, the demonstrator's per-frame travel over the observer's own step there."""
+
+    view: SelfView
+    rho_median: float
+    rho_iqr: tuple[float, float]
+
+
+def self_view_of_set(config: Config, values: Values, demos: DemonstrationSet) -> SelfViewOfSet:
+    truth = self_view(config, demos)
+    segment = np.repeat(np.arange(len(demos)), np.diff(demos.starts))
+    rho = OwnSteps(config, values.observer.mdp).rho(truth.truth, segment)
+    return SelfViewOfSet(truth, float(np.median(rho)), (float(np.percentile(rho, 25)), float(np.percentile(rho, 75))))
 
 
 def run_view_estimation(config: Config, values: Values, demos: DemonstrationSet, spec: RunSpec,
-                        engine: str = "fast") -> RunResult:
-    """One view-estimation run: perception, learning of T, the triangle test and the baselines."""
+                        truth: SelfViewOfSet | None = None, engine: str = "fast") -> RunResult:
+    """One view-estimation run: perception, learning of T, the triangle test and the baselines.
+
+    ``truth`` (the set's :class:`SelfViewOfSet`) is computed here when not given.
+    """
     start = time.perf_counter()
     obs_mdp, obs_values = values.observer.mdp, values.observer.learned
-    frames = perceive_frames(config, spec.placement, demos)
+    truth = truth or self_view_of_set(config, values, demos)
+    frames = perceive_frames(config, spec.placement, demos, truth=truth.view)
     tri = perceive_frames(config, spec.placement, DemonstrationSet.from_paths([triangle(config)], [-1]))
-    w, h = config.scene.image_width, config.scene.image_height
-    normalised = config.view.coords == "normalised"
-
-    def to_t(uv: np.ndarray) -> np.ndarray:
-        return normalise(uv, w, h) if normalised else np.asarray(uv, float)
-
-    def to_px(x: np.ndarray) -> np.ndarray:
-        return denormalise(x, w, h) if normalised else x
-
-    landscape = ValueLandscape(obs_mdp.grid, obs_values.values, obs_mdp.goals, config.value.gamma, config.view.coords)
-    # T starts at the identity (Sec. III-B), which is the same map in either coordinate system
-    trace = learn(landscape, config.view, to_t(frames.observed), frames.visible, frames.starts, frames.objects,
-                  IDENTITY, engine)
+    coords, watched = learner_coordinates(config, frames)
+    learning = frames.tail(watched)
+    landscape = ValueLandscape(obs_mdp.grid, obs_values.values, obs_mdp.goals, config.value.gamma, coords)
+    # T starts at the identity (Sec. III-B), which is the same map in every coordinate system
+    trace = learn(landscape, config.view, coords.from_pixels(learning.observed), learning.visible, learning.starts,
+                  learning.objects, IDENTITY, engine)
     regions = goal_regions(obs_mdp, config.evaluation.goal_dilation)
-    tri_obs = to_t(tri.observed)
+    tri_obs = coords.from_pixels(tri.observed)
 
     def score(estimate: np.ndarray):
         return score_triangle(config, obs_mdp, estimate, tri.truth, tri.visible, regions)
 
-    ends = curve_rows(len(demos), config.view.eval_every)
+    n_learning = len(learning.objects)
+    ends = curve_rows(n_learning, config.view.eval_every)
     phis = np.concatenate([IDENTITY[None], trace.phis[ends - 1]])
-    counted, steps = np.cumsum(trace.counted), np.cumsum(trace.steps)
-    block_means = [np.nan] + [float(np.nanmean(block)) if np.isfinite(block).any() else np.nan
-                              for block in np.split(trace.mean_abs_td, ends[:-1])]
-    estimates = [to_px(apply_affine(p, tri_obs)) for p in phis]
+    counted, steps = np.r_[0, np.cumsum(trace.counted)], np.r_[0, np.cumsum(trace.steps)]
+    blocks = np.split(trace.mean_abs_td, ends[:-1]) if len(ends) else []
+    block_means = [np.nan] + [float(np.nanmean(block)) if np.isfinite(block).any() else np.nan for block in blocks]
+    estimates = [coords.to_pixels(apply_affine(p, tri_obs)) for p in phis]
     scores = [score(e) for e in estimates]
     curve = LearningCurve(
-        demos=np.r_[0, counted[ends - 1]], td_steps=np.r_[0, steps[ends - 1]], mean_abs_td=np.array(block_means),
+        demos=np.r_[0, counted[ends]], td_steps=np.r_[0, steps[ends]], mean_abs_td=np.array(block_means),
         rms_px=np.array([s.rms_px for s in scores]), rms_cells=np.array([s.rms_cells for s in scores]),
         max_cells=np.array([s.max_cells for s in scores]),
         vertices_in_goal=np.array([s.vertices_in_goal for s in scores]), phi=phis)
-    phi = trace.phis[-1] if len(demos) else IDENTITY.copy()
-    methods = {"td": to_px(apply_affine(phi, tri_obs)), **baseline_estimates(config, tri)}
-    phi_region = region_affine(config, frames)
-    region_est = to_px(apply_affine(phi_region, tri_obs)) if phi_region is not None and normalised else None
-    rho = OwnSteps(config, obs_mdp).rho(frames.truth, frames.segment)
+    phi = trace.phis[-1] if n_learning else IDENTITY.copy()
+    methods = {"td": coords.to_pixels(apply_affine(phi, tri_obs)), **baseline_estimates(config, tri)}
+    phi_region = region_affine(config, frames)  # in normalised coordinates, whatever T's are
+    w, h = config.scene.image_width, config.scene.image_height
+    region_est = (denormalise(apply_affine(phi_region, normalise(tri.observed, w, h)), w, h)
+                  if phi_region is not None else None)
     return RunResult(
-        spec=spec, perception=config.perception.mode, phi=phi, demos=int(counted[-1]) if len(demos) else 0,
-        td_steps=int(steps[-1]) if len(demos) else 0, scores={name: score(e) for name, e in methods.items()},
+        spec=spec, perception=config.perception.mode, coords=coords, phi=phi, phi_px=coords.phi_in_pixels(phi),
+        demos=int(counted[-1]), td_steps=int(steps[-1]), scores={name: score(e) for name, e in methods.items()},
         curve=curve, triangle=Triangle(tri.observed, tri.truth, tri.visible, methods),
         transit=np.array(estimates) if spec.snapshots else None,
-        rho_median=float(np.median(rho)), rho_iqr=(float(np.percentile(rho, 25)), float(np.percentile(rho, 75))),
+        rho_median=truth.rho_median, rho_iqr=truth.rho_iqr,
         region_affine_rms_cells=score(region_est).rms_cells if region_est is not None else float("nan"),
         visible_fraction_demos=float(frames.visible.mean()), frames_per_demo=float(len(frames.q) / max(len(demos), 1)),
         seconds=time.perf_counter() - start)
 
+
+
+def run_on_inputs(config: Config, values: Values, demos: DemonstrationSet, truth: SelfViewOfSet,
+                  spec: RunSpec) -> RunResult:
+    """:func:`run_view_estimation` with the pipeline's order of arguments: the stage's inputs, then its spec."""
+    return run_view_estimation(config, values, demos, spec, truth)

@@ -83,24 +83,88 @@ def perturbed_points(phi: np.ndarray, obs: np.ndarray, delta: float) -> np.ndarr
     return points
 
 
+@dataclass(frozen=True)
+class Coordinates:
+    """The coordinates T acts in: pixels u = M x + b for T's coordinates x (decisions 3 and 18).
+
+    ``normalised``: centred image coordinates in [-1, 1]; ``pixels``; ``standardised``: x = L^-1 (u - m) with m
+    and L L^T the mean and covariance of observed palm positions, so the demonstrated region is a unit disc
+    whatever its size and tilt, and the six phi_ij are equally scaled for one beta.  The identity in any of them
+    is the identity in pixels, so T starts at the same map (Sec. III-B).
+    """
+
+    kind: str
+    matrix: np.ndarray  # (2, 2) M
+    offset: np.ndarray  # (2,) b
+
+    @classmethod
+    def normalised(cls, width: int, height: int) -> Coordinates:
+        half = np.array([width, height]) / 2
+        return cls("normalised", np.diag(half), half)
+
+    @classmethod
+    def pixels(cls) -> Coordinates:
+        return cls("pixels", np.eye(2), np.zeros(2))
+
+    @classmethod
+    def standardised(cls, observed_px: np.ndarray) -> Coordinates:
+        """From observed positions (n, 2): their mean, and the Cholesky factor of their covariance."""
+        observed_px = np.asarray(observed_px, float)
+        if len(observed_px) < 3:
+            raise ValueError(f"standardised coordinates need at least 3 observed frames, got {len(observed_px)}")
+        return cls("standardised", np.linalg.cholesky(np.cov(observed_px.T)), observed_px.mean(axis=0))
+
+    def to_pixels(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, float)
+        if self.kind == "pixels":
+            return x
+        if self.kind == "normalised":
+            return x * self.offset + self.offset
+        m, b = self.matrix, self.offset
+        u = x[..., 0] * m[0, 0] + x[..., 1] * m[0, 1] + b[0]
+        v = x[..., 0] * m[1, 0] + x[..., 1] * m[1, 1] + b[1]
+        return np.stack([u, v], axis=-1)
+
+    def from_pixels(self, uv: np.ndarray) -> np.ndarray:
+        uv = np.asarray(uv, float)
+        if self.kind == "pixels":
+            return uv
+        if self.kind == "normalised":
+            return (uv - self.offset) / self.offset
+        m, b = self.matrix, self.offset
+        z0 = (uv[..., 0] - b[0]) / m[0, 0]
+        z1 = ((uv[..., 1] - b[1]) - m[1, 0] * z0) / m[1, 1]
+        return np.stack([z0, z1], axis=-1)
+
+    def phi_in_pixels(self, phi: np.ndarray) -> np.ndarray:
+        """The same map as ``phi`` (in these coordinates), as an affine of pixels."""
+        h = np.eye(3)
+        h[:2, :2], h[:2, 2] = self.matrix, self.offset
+        return (h @ affine_matrix(phi) @ np.linalg.inv(h))[:2].reshape(6)
+
+    def phi_from_pixels(self, phi_px: np.ndarray) -> np.ndarray:
+        h = np.eye(3)
+        h[:2, :2], h[:2, 2] = self.matrix, self.offset
+        return (np.linalg.inv(h) @ affine_matrix(phi_px) @ h)[:2].reshape(6)
+
+
 @dataclass
 class ValueLandscape:
-    """The observer's fixed value functions (one per object), its state grid, and how T's coordinates map to pixels."""
+    """The observer's fixed value functions (one per object), its state grid, and T's coordinates."""
 
     grid: StateGrid
     values: np.ndarray  # (n_objects, n_states)
     goals: np.ndarray  # (n_objects, n_states) bool
     gamma: float
-    coords: str = "normalised"
+    coords: Coordinates | None = None  # default: normalised image coordinates
 
     def __post_init__(self) -> None:
+        if self.coords is None:
+            self.coords = Coordinates.normalised(self.grid.width, self.grid.height)
         self._padded = [self.grid.pad(v) for v in self.values]
-        self._half = np.array([self.grid.width, self.grid.height]) / 2
 
     def to_pixels(self, x: np.ndarray) -> np.ndarray:
-        if self.coords == "pixels":
-            return x
-        return x * self._half + self._half
+        return self.coords.to_pixels(x)
 
     def value(self, k: int, x: np.ndarray) -> np.ndarray:
         """Eq. (8): V_k at estimated positions x (in T's coordinates), linearly interpolated."""
@@ -242,13 +306,11 @@ def learn(landscape: ValueLandscape, config: ViewConfig, obs: np.ndarray, visibl
         raise ValueError("demonstration is empty: expected at least one observed frame (the touch)")
     if not np.isfinite(obs[visible]).all():
         raise ValueError("observations contain non-finite values in frames marked visible")
-    grid = landscape.grid
-    half = np.array([grid.width, grid.height]) / 2
-    scale, offset = (np.ones(2), np.zeros(2)) if landscape.coords == "pixels" else (half, half)
+    grid, coords = landscape.grid, landscape.coords
     phis, steps, means, errors, diverged = fastview.learn(
         grid.pad(landscape.values), landscape.goals, obs, visible, starts, objects, np.array(phi0, float),
-        landscape.gamma, config.beta, config.delta_phi, *scale, *offset, *grid.cell_px, grid.grid,
-        config.reward == "literal", config.granularity == "step")
+        landscape.gamma, config.beta, config.delta_phi, coords.matrix, coords.offset, coords.kind == "standardised",
+        *grid.cell_px, grid.grid, config.reward == "literal", config.granularity == "step")
     if diverged >= 0:
         raise FloatingPointError(f"view estimation diverged: phi={phis[diverged].tolist()} is not finite")
     if config.granularity == "demo":  # the reference's numpy mean (pairwise summation), demonstration by demonstration

@@ -9,8 +9,9 @@ from replication.config import Config, ViewConfig
 from replication.demonstrations import demonstration_set
 from replication.perception import perceive_frames
 from replication.results import RunSpec
-from replication.runs import run_view_estimation
-from replication.sim.geometry import FIG5, FIG6, normalise
+from replication.runs import learner_coordinates, run_view_estimation
+from replication.selection import literal
+from replication.sim.geometry import FIG5, FIG6
 from replication.value import StateGrid, learn_robot_values
 from replication.view import IDENTITY, ValueLandscape, learn
 
@@ -28,11 +29,13 @@ def demos(values):
 
 
 def _inputs(config, values, demos, placement):
+    """What a run gives eq. (7): the landscape in T's coordinates and the frames it learns from."""
     frames = perceive_frames(config, placement, demos)
-    obs = normalise(frames.observed, 320, 240) if config.view.coords == "normalised" else frames.observed
+    coords, watched = learner_coordinates(config, frames)
+    learning = frames.tail(watched)
     mdp, learned = values.observer.mdp, values.observer.learned
-    landscape = ValueLandscape(mdp.grid, learned.values, mdp.goals, config.value.gamma, config.view.coords)
-    return landscape, obs, frames.visible, frames.starts, frames.objects
+    landscape = ValueLandscape(mdp.grid, learned.values, mdp.goals, config.value.gamma, coords)
+    return landscape, coords.from_pixels(learning.observed), learning.visible, learning.starts, learning.objects
 
 
 def _both(view, landscape, obs, visible, starts, objects):
@@ -42,10 +45,15 @@ def _both(view, landscape, obs, visible, starts, objects):
 
 
 @pytest.mark.slow
-def test_fast_path_equals_the_reference_over_a_whole_default_run(values, demos):
-    """The default run (per-step eq. 7, 10000 demonstrations) at Fig. 5: same phi after every demonstration."""
-    fast, reference = _both(CONFIG.view, *_inputs(CONFIG, values, demos, FIG5))
-    assert len(fast.phis) == CONFIG.view.demos
+@pytest.mark.parametrize("reading", ["default", "paper-literal"])
+def test_fast_path_equals_the_reference_over_a_whole_run(reading):
+    """A whole run (per-step eq. 7, 10000 demonstrations) at Fig. 5: the same phi after every demonstration."""
+    config = CONFIG if reading == "default" else literal(CONFIG)
+    values = learn_robot_values(config)
+    demos = demonstration_set(config, values, 0)
+    fast, reference = _both(config.view, *_inputs(config, values, demos, FIG5))
+    watched = config.view.standardise_demos if config.view.coords == "standardised" else 0
+    assert len(fast.phis) == config.view.demos - watched
     assert np.max(np.abs(fast.phis - reference.phis)) <= 1e-9
     np.testing.assert_array_equal(fast.steps, reference.steps)
     np.testing.assert_allclose(fast.mean_abs_td, reference.mean_abs_td, rtol=0, atol=1e-12)
@@ -55,7 +63,7 @@ def test_fast_path_equals_the_reference_over_a_whole_default_run(values, demos):
 @pytest.mark.slow
 @pytest.mark.parametrize("change", [
     {"granularity": "demo"}, {"reward": "literal"}, {"reward": "literal", "granularity": "demo"},
-    {"coords": "pixels"}, {"beta": 0.05}, {"delta_phi": 1e-2},
+    {"coords": "pixels"}, {"coords": "standardised", "beta": 0.003}, {"beta": 0.05}, {"delta_phi": 1e-2},
 ])
 def test_fast_path_equals_the_reference_in_every_reading(values, demos, change):
     config = CONFIG.replace(view=change)
