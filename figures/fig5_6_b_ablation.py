@@ -13,11 +13,14 @@ from replication.sweeps import is_grid_variant
 
 SCRIPT = "figures/fig5_6_b_ablation.py"
 NEEDS = ("ablation", "ablation-summary")
+FIGURES = ("fig5", "fig6")
+COLOURS = {"control": "#2ca02c", "fig5": "#444444", "fig6": "#1f77b4"}
 
 
 def collapsed(table, pattern: str) -> str:
     """How many grid runs whose variant contains ``pattern`` end at more than twice the identity's error."""
-    rows = table[table.variant.str.contains(pattern, regex=False) & table.variant.map(is_grid_variant)]
+    rows = table[table.variant.str.contains(pattern, regex=False) & table.variant.map(is_grid_variant)
+                 & table.configuration.isin(FIGURES)]
     bad = (rows.final_rms_cells.fillna(np.inf) > 2 * rows.identity_rms_cells).sum()
     return f"{bad}/{len(rows)}"
 
@@ -34,15 +37,16 @@ def make(ctx):
                   caption=f"Ablation summary over {config.evaluation.ablation_seeds} seeds, "
                           f"{config.evaluation.ablation_demos} demonstrations per run: median final RMS error "
                           "(cells), range, the identity's error, success rate and corners in their goal regions.")
-    fig, ax = plt.subplots(figsize=(WIDTH, 0.22 * len(variants) + 1))
+    fig, ax = plt.subplots(figsize=(WIDTH, 0.24 * len(variants) + 1))
     y = np.arange(len(variants))
-    for offset, key, colour in ((-0.15, "fig5", "#444444"), (0.15, "fig6", "#1f77b4")):
+    for offset, (key, colour) in zip((-0.2, 0.0, 0.2), COLOURS.items(), strict=True):
         for i, name in enumerate(variants):
             values = table[(table.variant == name) & (table.configuration == key)]["final_rms_cells"]
             ax.plot(values, np.full(len(values), i + offset), "o", ms=3, color=colour, alpha=0.7,
                     label=key if i == 0 else None)
-        ident = table[table.configuration == key]["identity_rms_cells"].median()
-        ax.axvline(ident, color=colour, ls="--", lw=0.8)
+        if key in FIGURES:
+            ident = table[table.configuration == key]["identity_rms_cells"].median()
+            ax.axvline(ident, color=colour, ls="--", lw=0.8)
     ax.axvline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8)
     ax.set_yticks(y, list(variants), fontsize=7)
     ax.invert_yaxis()
@@ -51,10 +55,11 @@ def make(ctx):
     ax.legend(fontsize=7)
     fig.tight_layout()
     ctx.out.figure(fig, "view_ablation", section="view", script=SCRIPT,
-                   caption="Final errors of every ablation variant at the Fig. 5 (grey) and Fig. 6 (blue) "
-                           "placements, one dot per seed.")
+                   caption="Final errors of every ablation variant at the control (green: the observer in the "
+                           "demonstrator's own place, where T = I is right), Fig. 5 (grey) and Fig. 6 (blue) "
+                           "placements, one dot per seed; dashed, the identity's error at Figs. 5 and 6.")
     plt.close(fig)
-    grid = wide.loc[[v for v in variants if is_grid_variant(v)]]
+    grid = wide.loc[[v for v in variants if is_grid_variant(v)], list(FIGURES)]
     best = grid.mean(axis=1).idxmin()
     at_paper_beta = grid.loc[[v for v in grid.index if v.endswith(f"beta={config.view.beta:g}")]]
     best_at_beta = at_paper_beta.mean(axis=1).idxmin()
@@ -71,16 +76,21 @@ def make(ctx):
         f"{summary[summary.configuration == 'fig5'].identity_rms.median():.2f} and "
         f"{summary[summary.configuration == 'fig6'].identity_rms.median():.2f}); at the paper's beta = "
         f"{config.view.beta:g}, which the default keeps, it is <code>{best_at_beta}</code>. The default is "
-        f"<code>{default_name}</code>{' (the same)' if best_at_beta == default_name else ''}. Smaller beta moves T less "
-        f"within the same number of demonstrations, which scores well only where moving hurts. "
+        f"<code>{default_name}</code>{' (the same)' if best_at_beta == default_name else ''}. "
         f"Literal reward r(F_hash(d_x)): median {literal.median_rms_cells.median():.2f} cells over its variants, "
         f"against {observed.median_rms_cells.median():.2f} with the observed touch; runs that end at more than "
-        f"twice the identity's error (collapsed into the zero-value region, where every TD error is 0, decision 8): "
+        f"twice the identity's error at Figs. 5 and 6 (called collapsed here): "
         f"{collapsed(table, 'literal')} of the literal runs, {collapsed(table, 'observed')} of the observed ones. "
         f"Per observed step: median {step.median_rms_cells.median():.2f} cells, {collapsed(table, '/ step /')} "
         f"collapsed; per demonstration: {demo.median_rms_cells.median():.2f}, {collapsed(table, '/ demo /')} collapsed. "
-        f"Success rate over the whole grid: {table[table.variant.map(is_grid_variant)].success.mean():.0%}.</p>")
+        f"Success rate over the whole grid at Figs. 5 and 6: "
+        f"{table[table.variant.map(is_grid_variant) & table.configuration.isin(FIGURES)].success.mean():.0%}.</p>")
     ctx.out.text("view", text)
+    controls = [name for name in variants if "like-me" in name] + [default_name]
+    ctx.out.text("view", "<p><strong>Controls.</strong> " + " ".join(
+        f"<code>{name}</code>: median {wide.loc[name, 'control']:.2f} cells with the observer in the demonstrator's "
+        f"own place (where T = I is right), {wide.loc[name, 'fig5']:.2f} at Fig. 5, {wide.loc[name, 'fig6']:.2f} "
+        "at Fig. 6." for name in controls if name in wide.index) + "</p>")
 
 
 if __name__ == "__main__":

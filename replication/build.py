@@ -20,8 +20,8 @@ FIGURES_DIR = REPO_ROOT / "figures"
 
 
 def figure_scripts(directory: Path = FIGURES_DIR) -> list[Path]:
-    """The figure scripts in the order of the paper's figures (``fig*.py``)."""
-    return sorted(directory.glob("fig*.py"))
+    """The figure scripts: the paper's figures in their order (``fig*.py``), then those beyond it (``ext_*.py``)."""
+    return sorted(directory.glob("fig*.py")) + sorted(directory.glob("ext_*.py"))
 
 
 def select_figures(only: list[str] | None, directory: Path = FIGURES_DIR) -> list[Path]:

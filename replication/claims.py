@@ -29,7 +29,7 @@ def _verdict(success_ok: bool, better_than_identity: bool) -> str:
 def _placements(summary: pd.DataFrame, series: str, select) -> pd.DataFrame:
     td = summary[(summary.series == series) & (summary.method == "td")]
     ident = summary[(summary.series == series) & (summary.method == "identity")]
-    merged = td.merge(ident, on=["series", "back_m", "right_m", "angle_deg"], suffixes=("", "_identity"))
+    merged = td.merge(ident, on=["reading", "series", "back_m", "right_m", "angle_deg"], suffixes=("", "_identity"))
     return merged[select(merged)]
 
 
@@ -65,94 +65,122 @@ def claims(values: ValuesSummary | None, sweep: pd.DataFrame | None) -> list[dic
                     f"largest difference from DP {v.max_abs_diff_from_DP.max():.1e}",
             "verdict": "reproduced" if ok else "partly reproduced",
             "evidence": "Fig. 4, values_summary.csv"})
-    if sweep is not None:
-        s = sweep
-        fig5 = _placements(s, "parallel", lambda m: np.isclose(m.right_m, 0.3) & np.isclose(m.back_m, 0.1))
-        fig6 = _placements(s, "rotation", lambda m: np.isclose(m.angle_deg, 105))
-        both = pd.concat([fig5.assign(where="Fig. 5 (0.3 m right)"), fig6.assign(where="Fig. 6 (105 deg)")])
-        if not both.empty:
-            success_ok = bool((both.success_rate >= SUCCESS_RATE).all())
-            better = bool((both.median_rms_cells < both.median_rms_cells_identity).all())
-            out.append({
-                "claim": "Figs. 5-6: estimated view correct enough",
-                "paper": "\"the parameters of the view estimation matrix become correct enough to estimate the "
-                         "trajectory\" at both placements",
-                "ours": "; ".join(f"{r.where}: success {r.success_rate:.0%} [{r.success_lo:.0%}, {r.success_hi:.0%}], "
-                                  f"median {r.median_rms_cells:.2f} [{r.median_lo:.2f}, {r.median_hi:.2f}] cells "
-                                  f"(identity {r.median_rms_cells_identity:.2f})" for r in both.itertuples()),
-                "verdict": _verdict(success_ok, better), "evidence": "Figs. 5, 6, 8; sweep_summary.csv"})
-        out.append(_claim_from(
-            _placements(s, "parallel", lambda m: m.right_m <= 0.2 + 1e-9), "Parallel translation up to 0.2 m",
-            "estimated trajectories close to the demonstrator's view up to 0.2 m (Figs. 7a, 8a)",
-            "right_m", "m", "Figs. 7a, 8a; sweep_summary.csv (offsets up to 0.2 m from where the bodies clear)"))
-        out.append(_claim_from(
-            _placements(s, "rotation", lambda m: (m.angle_deg > 0) & (m.angle_deg <= 105 + 1e-9)),
-            "Rotation around the table up to 105 degrees",
-            "success until 105 degrees (Figs. 7b, 8b)", "angle_deg", "deg",
-            "Figs. 7b, 8b; sweep_summary.csv (0 degrees, the self placement, is the control)"))
+    for reading in ([] if sweep is None else sweep.reading.unique()):
+        s = sweep[sweep.reading == reading]
+        out += _sweep_claims(s, f" ({reading} reading)")
     return out
 
 
-#: Where this replication departs from the paper or decides what it leaves open, beyond the configuration table.
-DEVIATIONS = [
-    ("Head gaze", "The head fixates the objects' centroid (scene.gaze). In the scene's first design, with a head "
-     "fixed looking forward and down, no observed frame of the triangle at the placements of Figs. 5-8 fell inside "
-     "the observer's valued region under T = I, so eq. (7) had no gradient at all. With the final scene and a head "
-     "fixed in the body, the triangle is not seen from the Fig. 5 and 6 placements (ablation row 'head fixed in "
-     "the body')."),
-    ("Demonstrator speed", "Frames are spaced so that the palm moves, per frame and in the true self view, as far as "
-     "the observer's own best-aligned step at that place (view.speed_ratio = rho = 1; decision 10)."),
-    ("Update granularity", "Eq. (7) is applied once per demonstration with the mean gradient of its steps; the "
-     "literal per-step update random-walks into the zero-value region at beta = 0.01 (ablation)."),
-    ("Where demonstrations start", "At positions the demonstrator reaches that the observer, in its place, could "
-     "reach too (view.start_region = 'observer'): the observer has values only there; starts outside give steps "
-     "out of the zero-value region whose TD error pulls T towards it (ablation row 'starts anywhere the "
-     "demonstrator reaches')."),
-    ("Number of demonstrations", "20000 per run at beta = 0.01 (decision 12); the learning curves show the error "
-     "still falling slowly there."),
-    ("Perception in the learning runs", "Learning uses the analytic projection, proved equal to the colour "
-     "processing of rendered images within 0.5 px (tests). At the Fig. 5 and 6 placements a subset of "
-     "demonstrations and the triangle are rendered and colour-processed as a check (view_summary.csv)."),
-    ("Oracle baselines", "The oracle affine and homography are fitted to the evaluated triangle's true "
-     "correspondences: the best any such map can do on it. The best single affine over the whole demonstrated "
-     "region is reported beside them (region_affine_rms_cells)."),
-    ("Success", "Decision 15: triangle RMS error under one grid cell and every corner in the (1-cell dilated) "
-     "goal region of its object; the continuous error is always reported."),
-]
+def _sweep_claims(s: pd.DataFrame, label: str) -> list[dict]:
+    """The claims of Figs. 5-8 for one reading's sweep summary; ``label`` names the reading."""
+    out = []
+    fig5 = _placements(s, "parallel", lambda m: np.isclose(m.right_m, 0.3) & np.isclose(m.back_m, 0.1))
+    fig6 = _placements(s, "rotation", lambda m: np.isclose(m.angle_deg, 105))
+    both = pd.concat([fig5.assign(where="Fig. 5 (0.3 m right)"), fig6.assign(where="Fig. 6 (105 deg)")])
+    if not both.empty:
+        success_ok = bool((both.success_rate >= SUCCESS_RATE).all())
+        better = bool((both.median_rms_cells < both.median_rms_cells_identity).all())
+        out.append({
+            "claim": "Figs. 5-6: estimated view correct enough" + label,
+            "paper": "\"the parameters of the view estimation matrix become correct enough to estimate the "
+                     "trajectory\" at both placements",
+            "ours": "; ".join(f"{r.where}: success {r.success_rate:.0%} [{r.success_lo:.0%}, {r.success_hi:.0%}], "
+                              f"median {r.median_rms_cells:.2f} [{r.median_lo:.2f}, {r.median_hi:.2f}] cells "
+                              f"(identity {r.median_rms_cells_identity:.2f})" for r in both.itertuples()),
+            "verdict": _verdict(success_ok, better), "evidence": "Figs. 5, 6, 8; sweep_summary.csv"})
+    out.append(_claim_from(
+        _placements(s, "parallel", lambda m: m.right_m <= 0.2 + 1e-9), "Parallel translation up to 0.2 m" + label,
+        "estimated trajectories close to the demonstrator's view up to 0.2 m (Figs. 7a, 8a)",
+        "right_m", "m", "Figs. 7a, 8a; sweep_summary.csv (offsets up to 0.2 m from where the bodies clear)"))
+    out.append(_claim_from(
+        _placements(s, "rotation", lambda m: (m.angle_deg > 0) & (m.angle_deg <= 105 + 1e-9)),
+        "Rotation around the table up to 105 degrees" + label,
+        "success until 105 degrees (Figs. 7b, 8b)", "angle_deg", "deg",
+        "Figs. 7b, 8b; sweep_summary.csv (0 degrees, the self placement, is the control)"))
+    return out
 
 
-def discussion(sweep: pd.DataFrame | None, view: pd.DataFrame | None) -> list[str]:
-    """Why what does not reproduce does not, in numbers from this build's results (HTML paragraphs)."""
+def deviations(config) -> list[tuple[str, str]]:
+    """Where this replication departs from the paper or decides what it leaves open, beyond the parameter table."""
+    v, sc = config.view, config.scene
+    return [
+        ("Head gaze", "The head fixates the objects' centroid (scene.gaze). In the scene's first design, with a head "
+         "fixed looking forward and down, no observed frame of the triangle at the placements of Figs. 5-8 fell "
+         "inside the observer's valued region under T = I, so eq. (7) had no gradient at all. With the final scene "
+         "and a head fixed in the body, the triangle is not seen from the Fig. 5 and 6 placements (ablation row "
+         "'head fixed in the body')."),
+        ("Contact geometry (decision 17)", f"scene.palm = '{sc.palm}'. The paper scales the arm, body and head and "
+         "says nothing of the palm; the default was chosen by rule (i) of the readings section, and the "
+         "paper-literal reading (palms scaled with the body) is swept beside it."),
+        ("Coordinates of T (decisions 3, 18)", f"view.coords = '{v.coords}' with beta = {v.beta:g}: chosen by rule "
+         "(ii) of the readings section; the paper-literal reading (normalised coordinates, beta = 0.01) is swept "
+         "beside it."),
+        ("Demonstrator speed", f"Frames are spaced so that the palm moves, per frame and in the true self view, "
+         f"view.speed_ratio = {v.speed_ratio:g} times as far as the observer's own best-aligned step at that place "
+         "(decision 10)."),
+        ("Update granularity", f"view.granularity = '{v.granularity}': eq. (7) "
+         + ("after every observed step, as the paper writes it" if v.granularity == "step" else
+            "once per demonstration with the mean gradient of its steps")
+         + " (decision 11); the ablation runs both."),
+        ("Where demonstrations start", f"view.start_region = '{v.start_region}': at positions the demonstrator "
+         "reaches" + (" that the observer, in its place, could reach too" if v.start_region == "observer" else "")
+         + " (ablation row 'starts anywhere the demonstrator reaches')."),
+        ("Number of demonstrations", f"view.demos = {v.demos} per run (decision 12); the learning curves of Figs. 5 "
+         "and 6 show the error along the way."),
+        ("Perception in the learning runs", f"perception.mode = '{config.perception.mode}'. The analytic projection "
+         "is proved equal to the colour processing of rendered images within 0.5 px (tests); at the Fig. 5 and 6 "
+         "placements a subset of demonstrations and the triangle are rendered and colour-processed as a check "
+         "(view_summary.csv)."),
+        ("Oracle baselines", "The oracle affine and homography are fitted to the evaluated triangle's true "
+         "correspondences: the best any such map can do on it. The best single affine over the whole demonstrated "
+         "region is reported beside them (region_affine_rms_cells)."),
+        ("Success", f"Decision 15: triangle RMS error under {config.evaluation.success_rms_cells:g} grid cell and "
+         f"every corner in the ({config.evaluation.goal_dilation}-cell dilated) goal region of its object; the "
+         "continuous error is always reported."),
+    ]
+
+
+def discussion(sweep: pd.DataFrame | None, view: pd.DataFrame | None, minima: pd.DataFrame | None = None,
+               terms: pd.DataFrame | None = None) -> list[str]:
+    """What the results say about why the claims hold or fail, every number from this build's tables (HTML).
+
+    ``minima`` and ``terms`` are :func:`replication.summaries.minimiser_summary` and ``terms_summary`` of the
+    mechanism section; without them, only the measurements of the sweep and of Figs. 5-6 are stated.
+    """
     out = []
     if sweep is not None:
-        s = sweep
-        control = s[(s.series == "rotation") & (s.angle_deg == 0)]
-        if not control.empty:
-            td = control[control.method == "td"].iloc[0]
-            ident = control[control.method == "identity"].iloc[0]
-            out.append(
-                f"<p><strong>The TD objective is not minimal at the true view.</strong> With the observer in the "
-                f"demonstrator's own place (the control, rotation 0 degrees) the identity is right "
-                f"({ident.median_rms_cells:.2f} cells), yet learning moves T to {td.median_rms_cells:.2f} cells "
-                f"[{td.median_lo:.2f}, {td.median_hi:.2f}] (success {td.success_rate:.0%}). Two biases remain at the "
-                "truth: the demonstrator's larger palm touches an object from farther away than the observer's, so "
-                "the observed touch often lies outside the observer's own goal cells (|1 - V| > 0 at the last step); "
-                "and the demonstrator's path, greedy in its own joint space, does not climb the observer's values by "
-                "exactly 1/gamma per frame, so interior TD errors have a systematic sign. Descending |TD error| trades "
-                "these off by shrinking and shifting the estimate.</p>")
+        control = sweep[(sweep.series == "rotation") & (sweep.angle_deg == 0)]
+        rows = []
+        for reading in control.reading.unique():
+            td = control[(control.reading == reading) & (control.method == "td")]
+            ident = control[(control.reading == reading) & (control.method == "identity")]
+            if not td.empty and not ident.empty:
+                td, ident = td.iloc[0], ident.iloc[0]
+                rows.append(f"{reading} reading: learning ends {td.median_rms_cells:.2f} cells "
+                            f"[{td.median_lo:.2f}, {td.median_hi:.2f}] from the truth (success {td.success_rate:.0%}), "
+                            f"the identity {ident.median_rms_cells:.2f}")
+        if rows:
+            out.append("<p><strong>The control.</strong> With the observer in the demonstrator's own place "
+                       "(rotation 0 degrees) the identity is right; " + "; ".join(rows) + ".</p>")
+    if minima is not None and terms is not None:
+        parts = []
+        for reading in minima.reading.unique():
+            m = minima[minima.reading == reading].set_index("configuration")
+            t = terms[(terms.reading == reading) & (terms.configuration == "control") & (terms["at"] == "truth")]
+            parts.append(
+                f"{reading}: J's minimiser lies {m.loc['control', 'minimiser_rms_cells']:.2f}, "
+                f"{m.loc['fig5', 'minimiser_rms_cells']:.2f} and {m.loc['fig6', 'minimiser_rms_cells']:.2f} cells "
+                f"from the truth at the control, Fig. 5 and Fig. 6; at the truth the touch steps make "
+                f"{t.touch_share.iloc[0]:.0%} of J (mean V at the observed touch {t.v_touch_mean.iloc[0]:.3f})")
+        out.append("<p><strong>The objective (measured in the mechanism section).</strong> Medians over the "
+                   "selection sets; " + "; ".join(parts) + ".</p>")
     if view is not None:
         for row in view.itertuples():
             out.append(
-                f"<p><strong>{'Fig. 5' if row.configuration == 'fig5' else 'Fig. 6'} (seed {row.seed}).</strong> "
-                f"TD {row.td_rms_cells:.2f} cells after {row.demos} demonstrations ({row.td_steps} TD steps); "
-                f"identity {row.identity_rms_cells:.2f}; the best affine on the triangle {row.oracle_affine_rms_cells:.2f}; "
-                f"the best affine over the whole demonstrated region {row.region_affine_rms_cells:.2f}; the homography "
-                f"{row.oracle_homography_rms_cells:.1e}; the three-touch affine {row.three_touch_rms_cells:.2f}. "
-                + ("T moves towards the right map, which an affine can represent, but it chatters around a level "
-                   "short of it (|TD error| has a sign-like gradient) and is held there by the biases above."
-                   if row.td_rms_cells < row.identity_rms_cells else
-                   "T ends farther from the right map than the identity. When the right map is a large rotation "
-                   "and stretch of the image, the straight path to it from the identity passes through shrunken, "
-                   "nearly degenerate maps that lose the overlap with the valued region, and local descent from the "
-                   "identity does not find it (the notes' large-rotation trap).") + "</p>")
+                f"<p><strong>{'Fig. 5' if row.configuration == 'fig5' else 'Fig. 6'} (seed {row.seed}, default "
+                f"reading).</strong> TD {row.td_rms_cells:.2f} cells after {row.demos} demonstrations "
+                f"({row.td_steps} TD steps); identity {row.identity_rms_cells:.2f}; the best affine on the triangle "
+                f"{row.oracle_affine_rms_cells:.2f}; the best affine over the whole demonstrated region "
+                f"{row.region_affine_rms_cells:.2f}; the homography {row.oracle_homography_rms_cells:.1e}; the "
+                f"three-touch affine {row.three_touch_rms_cells:.2f}.</p>")
     return out

@@ -53,7 +53,8 @@ class SceneConfig:
     shoulder_lateral: float = param(0.12, "m", "right shoulder to torso axis")
     upper_arm: float = param(0.24, "m", "shoulder-to-elbow length")
     forearm: float = param(0.24, "m", "elbow-to-palm length")
-    palm_radius: float = param(0.02, "m", "palm sphere; 2.5-3 grid cells wide in the images")
+    palm_radius: float = param(0.02, "m", "the demonstrator's palm sphere; 2.5-3 grid cells wide in the images")
+    palm: str = param("equal", "-", "contact geometry, on which the paper is silent (it scales 'the length of the arm, body and head'): 'equal', both palms have the observer's absolute size, so an observed touch is one the observer's own palm would make; 'scaled', each palm scales with its robot (the paper-literal reading). Chosen by rule (i) of replication.selection on the selection sets (decision 17)", "decision 17")
     shoulder_range: tuple[float, float] = param((-100.0, 60.0), "deg", "shoulder yaw limits, 0 = straight ahead, + = towards the left")
     elbow_range: tuple[float, float] = param((5.0, 150.0), "deg", "one elbow branch (bends inwards) so inverse kinematics is unique")
     head_radius: float = param(0.08, "m", "visual only")
@@ -84,6 +85,7 @@ class SceneConfig:
                "one (x, y) per object name")
         _check(self.observer_scale > 0, "scene.observer_scale", self.observer_scale, "a scale > 0")
         _check(self.gaze in ("objects", "body"), "scene.gaze", self.gaze, "'objects' or 'body'")
+        _check(self.palm in ("scaled", "equal"), "scene.palm", self.palm, "'scaled' or 'equal'")
         _check(self.object_height < self.arm_clearance + self.palm_radius, "scene.object_height",
                self.object_height, "pucks that the palm can touch")
 
@@ -130,19 +132,29 @@ class ValueConfig:
 class ViewConfig:
     """View estimation by the TD error, eqs. (5)-(9), Sec. II-C to II-E."""
 
-    coords: str = param("normalised", "-", "T acts on centred image coordinates in [-1, 1], so one beta suits all six phi (decision 3)", "decision 3")
-    beta: float = param(0.01, "-", "update ratio of eq. (7) (Sec. III-B)", "paper")
+    coords: str = param("standardised", "-", "the coordinates T acts in: 'standardised', by the mean and covariance of the palm positions observed in the first view.standardise_demos demonstrations, so the six phi are equally scaled for one beta; 'normalised', centred image coordinates in [-1, 1] (the paper-literal reading, decision 3); 'pixels'. Chosen with beta by rule (ii) of replication.selection (decision 18)", "decisions 3, 18")
+    standardise_demos: int = param(100, "demonstrations", "with coords='standardised': demonstrations watched, without learning, to fix the statistics; the learner uses only what it has observed (decision 18)", "decision 18")
+    beta: float = param(0.01, "-", "update ratio of eq. (7) (Sec. III-B); its scale depends on view.coords, and rule (ii) of replication.selection chose it with them", "paper")
     delta_phi: float = param(1e-3, "normalised units", "central-difference step of eq. (9), well under a cell (decision 4)", "decision 4")
     reward: str = param("observed", "-", "final-step reward: the demonstrator's observed touch (footnote 2) or the literal r(F_hash(d_x)) (decision 8)", "decision 8")
     granularity: str = param("step", "-", "eq. (7) after every observed step, the literal reading; the best reading in the ablation (decision 11)", "decision 11")
     demos: int = param(10000, "demonstrations", "'many' (decision 12): the Fig. 6 learning curve levels off by about 8000; at Fig. 5 the error chatters around its level from about 1000 on", "decision 12")
     speed_ratio: float = param(1.0, "-", "rho: demonstrator's palm travel per frame over the observer's own step length (decision 10)", "decision 10")
+    demonstrations: str = param("own", "-", "'own': the demonstrator reaches with the greedy policy of its own values (Sec. III-B); 'like_me': it follows the observer's own greedy paths, mapped through the true geometry, one frame per step: a control, the best case for the TD objective")
     start_region: str = param("observer", "-", "demonstrations start at reachable positions (Sec. III-B) that the observer could reach too: it has values only there, and starts outside pull T towards the zero-value region (ablation)")
     eval_every: int = param(500, "demonstrations", "the triangle error is recorded every so many demonstrations")
     triangle_frames: int = param(20, "frames per side", "frames along each side of the evaluation triangle")
 
     def validate(self) -> None:
-        _check(self.coords in ("normalised", "pixels"), "view.coords", self.coords, "'normalised' or 'pixels'")
+        _check(self.coords in ("normalised", "pixels", "standardised"), "view.coords", self.coords,
+               "'normalised', 'pixels' or 'standardised'")
+        _check(isinstance(self.standardise_demos, int) and self.standardise_demos >= 2, "view.standardise_demos",
+               self.standardise_demos, "an integer >= 2")
+        if self.coords == "standardised":
+            _check(self.standardise_demos < self.demos, "view.standardise_demos", self.standardise_demos,
+                   f"fewer than view.demos = {self.demos}, so some demonstrations are left to learn from")
+        _check(self.demonstrations in ("own", "like_me"), "view.demonstrations", self.demonstrations,
+               "'own' or 'like_me'")
         _check(self.beta > 0, "view.beta", self.beta, "a positive update ratio")
         _check(self.delta_phi > 0, "view.delta_phi", self.delta_phi, "a positive step")
         _check(self.reward in ("observed", "literal"), "view.reward", self.reward, "'observed' or 'literal'")
@@ -169,12 +181,50 @@ class EvalConfig:
         tuple(float(a) for a in range(0, 181, 15)), "deg", "rotation series around the table (Figs. 7b, 8b)")
     bootstrap: int = param(2000, "resamples", "bootstrap resamples for 95% intervals (decision 16)", "decision 16")
     ablation_seeds: int = param(5, "seeds", "seeds per variant and configuration in the ablation of Sec. II-D choices")
-    ablation_demos: int = param(5000, "demonstrations", "demonstrations per ablation run (fewer than the default run, to fit the time budget)")
+    ablation_demos: int = param(10000, "demonstrations", "demonstrations per ablation run: as many as the default run, whose demonstration sets the ablation then shares")
     rendered_check_demos: int = param(300, "demonstrations", "demonstrations rendered and colour-processed to check the projected perception at the Fig. 5 and 6 placements")
+    map_back: tuple[float, ...] = param((0.0, 0.1, 0.2, 0.3), "m", "success map beyond the paper, parallel series: back offsets")
+    map_right: tuple[float, ...] = param((0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5), "m",
+                                         "success map beyond the paper, parallel series: right offsets (overlapping bodies dropped)")
+    map_angles: tuple[float, ...] = param(tuple(float(a) for a in range(0, 181, 15)), "deg",
+                                          "success map beyond the paper, rotation series: angles around the table")
+    map_distance: tuple[float, ...] = param((0.0, 0.1, 0.2), "m",
+                                            "success map beyond the paper, rotation series: how much farther from the table than the demonstrator the observer stands")
 
     def validate(self) -> None:
         _check(self.success_rms_cells > 0, "evaluation.success_rms_cells", self.success_rms_cells, "a positive number of cells")
         _check(self.seeds >= 1, "evaluation.seeds", self.seeds, "an integer >= 1")
+
+
+@dataclass(frozen=True)
+class MechanismConfig:
+    """Why view estimation falls short or works: the objective J that eq. (7) descends, and the rules that choose
+    the default reading (what the paper leaves open: decisions 17 and 18)."""
+
+    seeds: tuple[int, ...] = param((100, 101, 102, 103, 104), "seeds", "demonstration sets for the objective tables and the selection rules; disjoint from the sweep's seeds, so the rules are judged on other data")
+    demos: int = param(2000, "demonstrations", "demonstrations of each set (the first ones) over which J is evaluated")
+    starts: int = param(8, "starts", "starts of the search for J's minimiser: the identity, T*, the region affine, then T* perturbed")
+    start_spread_cells: float = param(1.5, "cells", "perturbed starts: standard deviation of the shift, and of the linear part's displacement at the triangle's edge")
+    max_evaluations: int = param(2000, "evaluations", "Nelder-Mead's budget of J evaluations per start")
+    slice_points: int = param(41, "points", "points along each one-dimensional slice of J")
+    map_points: int = param(21, "points", "points along each axis of the two-dimensional maps of J")
+    translation_cells: float = param(4.0, "cells", "the slices and maps of J shift T* by up to this much")
+    scale_range: tuple[float, float] = param((0.5, 1.5), "-", "the slices and maps of J scale T* about the triangle's centre within this range")
+    rotation_deg: float = param(30.0, "deg", "the rotation slice of J turns T* by up to this much")
+    coords_candidates: tuple[str, ...] = param(("normalised", "pixels", "standardised"), "-", "coordinates of T among which rule (ii) chooses")
+    beta_candidates: tuple[float, ...] = param((0.001, 0.003, 0.01), "-", "values of beta among which rule (ii) chooses (decision 4)", "decision 4")
+
+    def validate(self) -> None:
+        _check(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), "mechanism.seeds", self.seeds,
+               "distinct seeds")
+        _check(self.demos >= 1, "mechanism.demos", self.demos, "an integer >= 1")
+        _check(self.starts >= 3, "mechanism.starts", self.starts, "at least 3 (the identity, T*, the region affine)")
+        _check(self.slice_points >= 3 and self.map_points >= 3, "mechanism.slice_points",
+               (self.slice_points, self.map_points), "at least 3 points per slice and map axis")
+        _check(set(self.coords_candidates) <= {"normalised", "pixels", "standardised"}, "mechanism.coords_candidates",
+               self.coords_candidates, "coordinates among 'normalised', 'pixels', 'standardised'")
+        _check(all(b > 0 for b in self.beta_candidates), "mechanism.beta_candidates", self.beta_candidates,
+               "positive update ratios")
 
 
 @dataclass(frozen=True)
@@ -186,6 +236,7 @@ class Config:
     value: ValueConfig = field(default_factory=ValueConfig)
     view: ViewConfig = field(default_factory=ViewConfig)
     evaluation: EvalConfig = field(default_factory=EvalConfig)
+    mechanism: MechanismConfig = field(default_factory=MechanismConfig)
     seed: int = param(0, "-", "base seed; every Generator is derived from it and a stage name")
     quick: bool = param(False, "-", "a smaller run for CI and previews; the report shows a banner")
 
@@ -193,9 +244,16 @@ class Config:
         self.validate()
 
     def validate(self) -> None:
-        for section in (self.scene, self.perception, self.value, self.view, self.evaluation):
+        for section in (self.scene, self.perception, self.value, self.view, self.evaluation, self.mechanism):
             section.validate()
         _check(isinstance(self.seed, int) and self.seed >= 0, "seed", self.seed, "an integer >= 0")
+        _check(self.evaluation.ablation_demos > self.view.standardise_demos, "evaluation.ablation_demos",
+               self.evaluation.ablation_demos,
+               f"more than view.standardise_demos = {self.view.standardise_demos} (the ablation learns in every "
+               "coordinate system)")
+        overlap = set(self.mechanism.seeds) & set(range(max(self.evaluation.seeds, self.evaluation.ablation_seeds)))
+        _check(not overlap, "mechanism.seeds", self.mechanism.seeds,
+               f"seeds disjoint from the sweep's and the ablation's (0 to {max(self.evaluation.seeds, self.evaluation.ablation_seeds) - 1})")
 
     @classmethod
     def quick_config(cls, **overrides: Any) -> Config:
@@ -205,8 +263,11 @@ class Config:
             base,
             view=dataclasses.replace(base.view, demos=3000, eval_every=250),
             evaluation=dataclasses.replace(
-                base.evaluation, seeds=2, bootstrap=500, ablation_seeds=2, ablation_demos=1000, rendered_check_demos=20,
-                parallel_right=(0.15, 0.2, 0.3, 0.4), angles=(0.0, 45.0, 90.0, 105.0, 135.0, 180.0)),
+                base.evaluation, seeds=2, bootstrap=500, ablation_seeds=2, ablation_demos=3000, rendered_check_demos=20,
+                parallel_right=(0.15, 0.2, 0.3, 0.4), angles=(0.0, 45.0, 90.0, 105.0, 135.0, 180.0),
+                map_back=(0.1, 0.3), map_right=(0.15, 0.3, 0.5), map_angles=(0.0, 90.0, 180.0), map_distance=(0.0, 0.2)),
+            mechanism=dataclasses.replace(base.mechanism, seeds=(100, 101), demos=500, max_evaluations=600,
+                                          slice_points=21, map_points=11),
             quick=True, **overrides)
 
     def replace(self, **sections: Any) -> Config:
@@ -233,7 +294,7 @@ class Config:
             if name not in sections:
                 raise ValueError(f"unknown configuration key {name!r}: expected one of {sorted(sections)}")
             section_cls = {"scene": SceneConfig, "perception": PerceptionConfig, "value": ValueConfig,
-                           "view": ViewConfig, "evaluation": EvalConfig}.get(name)
+                           "view": ViewConfig, "evaluation": EvalConfig, "mechanism": MechanismConfig}.get(name)
             if section_cls is not None:
                 known = {f.name for f in dataclasses.fields(section_cls)}
                 unknown = set(value) - known

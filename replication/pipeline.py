@@ -61,6 +61,7 @@ class Stage:
     result: Any = None  # the result type of a cached stage; None: computed here, once per build, not cached
     params: Any = None  # the type of a cached stage's parameters (None: it has none)
     inputs: Callable[[Any], list[tuple[str, Any]]] | None = None  # the (stage, params) each call needs
+    given_params: bool = True  # False: the parameters only choose the inputs, and fn does not take them
 
     @property
     def cached(self) -> bool:
@@ -337,7 +338,8 @@ class Pipeline:
             stage = self.stages[call.stage]
             needed = [self._memo[self.key(Call(name, call.config, params))[0]]
                       for name, params in stage.calls_needed(call.params)]
-            jobs.append((stage.fn, stage.name, stage.reads, call.config, needed, call.params, stage.params is not None))
+            jobs.append((stage.fn, stage.name, stage.reads, call.config, needed, call.params,
+                         stage.params is not None and stage.given_params))
         from tqdm import tqdm
 
         entries = list(missing.items())

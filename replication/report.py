@@ -19,17 +19,21 @@ import pandas as pd
 import replication.value as value_module
 import replication.view as view_module
 from replication.cache import atomic_write_text
-from replication.claims import DEVIATIONS, claims, discussion
+from replication.claims import claims, deviations, discussion
 from replication.config import Config, describe
 from replication.pipeline import Output, StageContext
+from replication.summaries import minimiser_summary, terms_summary
 
-#: The report's sections, in the paper's order.
+#: The report's sections, in the paper's order, then what goes beyond it.
 SECTIONS = [
     ("method", "The method as implemented (Sec. II)"),
     ("simulator", "Humanoid simulator (Sec. III-A, Fig. 3)"),
     ("values", "State values learned by TD (Sec. II-B, III-B, Fig. 4)"),
+    ("readings", "What the paper leaves open: two readings, and the rules that chose the default"),
     ("view", "View estimation (Sec. II-C to II-E, III-B, Figs. 5-6)"),
     ("sweeps", "Placements around the table (Figs. 7-8)"),
+    ("map", "Beyond the paper: success over a grid of placements"),
+    ("mechanism", "Beyond the paper: why TD view estimation falls short, and under which reading it works"),
 ]
 
 CITATION = ("The view-estimation replication team (2026). Replication of Takahashi, Shimada and Asada, "
@@ -92,7 +96,7 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
                  for row in describe(config)]
     return env.get_template("report.html.j2").render(
         config=config, provenance=provenance, sections=sections, decisions=decisions, claims=claim_rows,
-        discussion=paragraphs, deviations=DEVIATIONS, equations=_equations(), citation=CITATION,
+        discussion=paragraphs, deviations=deviations(config), equations=_equations(), citation=CITATION,
         config_json=config.to_json())
 
 
@@ -101,8 +105,11 @@ def write_report(ctx: StageContext, provenance) -> str:
     out = ctx.out
     out.json(ctx.result("scene"), "scene")
     values, sweep, view = (ctx.available(name) for name in ("values-summary", "sweep-summary", "view-summary"))
+    tables = ctx.available("mechanism-tables")
+    minima, terms = (None, None) if tables is None else (minimiser_summary(tables), terms_summary(tables))
     info = provenance()
     atomic_write_text(out.out_dir / "provenance.json", json.dumps(info, indent=2, sort_keys=True))
     index = out.out_dir / "index.html"
-    atomic_write_text(index, render(ctx.config, out, info, claims(values, sweep), discussion(sweep, view)))
+    atomic_write_text(index, render(ctx.config, out, info, claims(values, sweep),
+                                    discussion(sweep, view, minima, terms)))
     return str(index)

@@ -19,17 +19,30 @@ A figure script in ``figures/`` is a stage too: it declares ``NEEDS`` and its
 
 from __future__ import annotations
 
-from replication import demonstrations, rendered, runs, scene_views, summaries, sweeps, value
+import numpy as np
+
+from replication import demonstrations, mechanism, rendered, runs, scene_views, selection, summaries, sweeps, value
 from replication.pipeline import Stage, StageContext
 from replication.results import RenderedCheck, RenderedCheckSpec, RunResult, RunSpec
 
 #: What one view-estimation run reads beyond the values and demonstrations it is given.
 RUN_READS = ("scene", "perception", "value.gamma", "view", "evaluation.success_rms_cells",
              "evaluation.goal_dilation")
+#: What J at given maps reads (:func:`replication.mechanism.objective_at`).
+J_READS = ("scene", "perception", "value.gamma", "view.reward", "view.triangle_frames",
+           "evaluation.success_rms_cells", "evaluation.goal_dilation", "mechanism.demos")
+#: What the landscape of J reads beyond that: the search and the slices.
+LANDSCAPE_READS = J_READS + ("mechanism.starts", "mechanism.start_spread_cells", "mechanism.max_evaluations",
+                             "mechanism.slice_points", "mechanism.map_points", "mechanism.translation_cells",
+                             "mechanism.scale_range", "mechanism.rotation_deg", "seed")
 
 
-def _values_and_demonstrations(spec: RunSpec | RenderedCheckSpec) -> list[tuple[str, object]]:
+def _values_and_demonstrations(spec) -> list[tuple[str, object]]:
     return [("values", None), ("demonstrations", spec.seed)]
+
+
+def _run_inputs(spec: RunSpec) -> list[tuple[str, object]]:
+    return [("values", None), ("demonstrations", spec.seed), ("self-view", spec.seed)]
 
 
 def _view_runs(ctx: StageContext) -> dict[str, RunResult]:
@@ -42,20 +55,23 @@ def _view_runs(ctx: StageContext) -> dict[str, RunResult]:
 
 def _rendered_checks(ctx: StageContext) -> dict[str, RenderedCheck]:
     view_runs = ctx.result("view-runs")
-    calls = [(ctx.config, RenderedCheckSpec(placement, ctx.config.seed, tuple(view_runs[key].phi.tolist())))
+    calls = [(ctx.config, RenderedCheckSpec(placement, ctx.config.seed, tuple(view_runs[key].phi_px.tolist())))
              for key, placement in sweeps.FIGURE_PLACEMENTS]
     results = ctx.compute("rendered-check", calls, "rendered check")
     return {key: check for (key, _), check in zip(sweeps.FIGURE_PLACEMENTS, results, strict=True)}
 
 
 def _ablation(ctx: StageContext) -> sweeps.Ablation:
-    """Every ablation variant at the Fig. 5 and 6 placements, ``evaluation.ablation_seeds`` seeds each."""
+    """Every ablation variant at the control and the Figs. 5-6 placements, ``evaluation.ablation_seeds`` seeds
+    each; a one-at-a-time variant that is the default itself is left out."""
     config = ctx.config
-    variants = sweeps.ablation_variants()
+    plain = sweeps.variant_config(config, {})
+    variants = {name: change for name, change in sweeps.ablation_variants().items()
+                if sweeps.is_grid_variant(name) or sweeps.variant_config(config, change) != plain}
     calls, labels = [], []
     for name, change in variants.items():
         variant = sweeps.variant_config(config, change)
-        for key, placement in sweeps.FIGURE_PLACEMENTS:
+        for key, placement in sweeps.CONTROL_AND_FIGURES:
             for seed in range(config.evaluation.ablation_seeds):
                 calls.append((variant, RunSpec(placement, seed)))
                 labels.append((name, key))
@@ -64,29 +80,160 @@ def _ablation(ctx: StageContext) -> sweeps.Ablation:
 
 
 def _sweep(ctx: StageContext) -> sweeps.Sweep:
-    """Every placement of both series (Figs. 7-8), ``evaluation.seeds`` seeds each."""
-    config = ctx.config
-    placements = sweeps.sweep_placements(config)
-    seeds = range(config.evaluation.seeds)
-    results = ctx.compute("view-run", [(config, RunSpec(p, s)) for _, p in placements for s in seeds], "sweep")
-    n = len(seeds)
-    return sweeps.Sweep(placements, [results[i * n:(i + 1) * n] for i in range(len(placements))])
+    """Every placement of both series (Figs. 7-8), ``evaluation.seeds`` seeds each, under both readings."""
+    return _runs_at(ctx, sweeps.sweep_placements(ctx.config), sweeps.readings(ctx.config), "sweep")
+
+
+def _map(ctx: StageContext) -> sweeps.Sweep:
+    """The success map beyond the paper: the default reading on a grid of placements."""
+    return _runs_at(ctx, sweeps.map_placements(ctx.config), {"default": ctx.config}, "success map")
+
+
+def _runs_at(ctx: StageContext, placements, configs: dict, desc: str) -> sweeps.Sweep:
+    seeds = range(ctx.config.evaluation.seeds)
+    calls = [(config, RunSpec(p, s)) for config in configs.values() for _, p in placements for s in seeds]
+    results = iter(ctx.compute("view-run", calls, desc))
+    return sweeps.Sweep(placements, {name: [[next(results) for _ in seeds] for _ in placements] for name in configs})
+
+
+def _objectives(ctx: StageContext) -> dict[tuple[str, str, int], mechanism.ObjectiveResult]:
+    """The landscape of J for each objective reading, at the control and the Figs. 5-6 placements."""
+    keys, calls = [], []
+    for name, change in selection.OBJECTIVE_READINGS.items():
+        config = selection.reading(ctx.config, change)
+        for label, placement in sweeps.CONTROL_AND_FIGURES:
+            for seed in ctx.config.mechanism.seeds:
+                keys.append((name, label, seed))
+                calls.append((config, mechanism.ObjectiveSpec(label, placement, seed)))
+    return dict(zip(keys, ctx.compute("objective", calls, "objective landscapes"), strict=True))
+
+
+#: Variants of the objective, to test whether another form or demonstrator speed would move its minimiser to the
+#: truth: under the paper-literal palm, at Figs. 5 and 6, searched from the identity, T* and the region affine.
+OBJECTIVE_VARIANTS = {
+    **{f"form: {form}": ({}, form) for form in ("squared", "monte_carlo", "touch", "interior")},
+    **{f"rho = {rho:g}": ({"view": {"speed_ratio": rho}}, "abs") for rho in (0.8, 0.87)},
+}
+
+
+def _objective_variants(ctx: StageContext) -> dict[tuple[str, str, int], mechanism.ObjectiveResult]:
+    keys, calls = [], []
+    base = selection.reading(ctx.config, selection.OBJECTIVE_READINGS["palm scaled"])
+    for name, (change, form) in OBJECTIVE_VARIANTS.items():
+        # only J's first mechanism.demos demonstrations are used: a set of that size is their beginning
+        config = base.replace(view={**change.get("view", {}), "demos": ctx.config.mechanism.demos})
+        for label, placement in sweeps.FIGURE_PLACEMENTS:
+            for seed in ctx.config.mechanism.seeds:
+                keys.append((name, label, seed))
+                calls.append((config, mechanism.ObjectiveSpec(label, placement, seed, form, landscape=False)))
+    return dict(zip(keys, ctx.compute("objective", calls, "objective variants"), strict=True))
+
+
+def _learners(ctx: StageContext) -> dict[str, dict]:
+    """The learners marked on J's landscapes: the default's and the paper-literal coordinates and beta."""
+    learners = {"default": {"coords": ctx.config.view.coords, "beta": ctx.config.view.beta},
+                "paper-literal": {"coords": "normalised", "beta": 0.01}}
+    return learners if learners["default"] != learners["paper-literal"] else {"default": learners["default"]}
+
+
+def _learned_markers(ctx: StageContext) -> dict[tuple[str, str, int], dict[str, mechanism.Marker]]:
+    """Each learner's final T on each objective reading's landscape, with J there (same sets, same placements)."""
+    learners = _learners(ctx)
+    runs_calls, keys = [], []
+    for name, change in selection.OBJECTIVE_READINGS.items():
+        for learner, view in learners.items():
+            config = selection.reading(ctx.config, change).replace(view=view)
+            for label, placement in sweeps.CONTROL_AND_FIGURES:
+                for seed in ctx.config.mechanism.seeds:
+                    keys.append((name, learner, label, seed))
+                    runs_calls.append((config, RunSpec(placement, seed)))
+    learned = dict(zip(keys, ctx.compute("view-run", runs_calls, "learned T on the mechanism's sets"), strict=True))
+    calls, marker_keys = [], []
+    for name, change in selection.OBJECTIVE_READINGS.items():
+        for label, placement in sweeps.CONTROL_AND_FIGURES:
+            for seed in ctx.config.mechanism.seeds:
+                maps = tuple((f"learned, {learner}", tuple(learned[name, learner, label, seed].phi_px.tolist()))
+                             for learner in learners)
+                marker_keys.append((name, label, seed))
+                calls.append((selection.reading(ctx.config, change), mechanism.MapsSpec(label, placement, seed, maps)))
+    return dict(zip(marker_keys, ctx.compute("objective-at", calls, "J at the learned T"), strict=True))
+
+
+def _condition(coords, half: np.ndarray) -> float:
+    """For a standardised learner: the condition number of the observed frames' second moments
+    E[(x, y, 1)(x, y, 1)^T] in normalised coordinates (in standardised ones it is 1); NaN for other learners."""
+    if coords.kind != "standardised":
+        return float("nan")
+    mean = (coords.offset - half) / half
+    cov = coords.matrix @ coords.matrix.T / np.outer(half, half)
+    moments = np.block([[cov + np.outer(mean, mean), mean[:, None]], [mean[None], np.ones((1, 1))]])
+    return float(np.linalg.cond(moments))
+
+
+def _selection(ctx: StageContext) -> selection.Selection:
+    """The rules of :mod:`replication.selection`, on the mechanism's demonstration sets."""
+    config, objectives = ctx.config, ctx.result("objectives")
+    palms = ("scaled", "equal")
+    palm_rows = [{"palm": palm, "seed": seed,
+                  "minimiser_rms_cells": objectives[f"palm {palm}", "control", seed].markers["minimiser"].rms_cells,
+                  "j_min": objectives[f"palm {palm}", "control", seed].markers["minimiser"].j}
+                 for palm in palms for seed in config.mechanism.seeds]
+    palm_table = summaries.pd.DataFrame(palm_rows)
+    palm = selection.choose_palm(palm_table, palms)
+    candidates = [(c, b) for c in config.mechanism.coords_candidates for b in config.mechanism.beta_candidates]
+    under = config.replace(scene={"palm": palm})
+    keys, calls = [], []
+    for coords, beta in candidates:
+        for label, placement in sweeps.FIGURE_PLACEMENTS:
+            for seed in config.mechanism.seeds:
+                keys.append((coords, beta, label, seed))
+                calls.append((under.replace(view={"coords": coords, "beta": beta}), RunSpec(placement, seed)))
+    learned = dict(zip(keys, ctx.compute("view-run", calls, "rule (ii): learning"), strict=True))
+    half = np.array([config.scene.image_width, config.scene.image_height]) / 2
+    j_calls, j_keys = [], []
+    for label, placement in sweeps.FIGURE_PLACEMENTS:
+        for seed in config.mechanism.seeds:
+            maps = tuple((f"{c} / {b:g}", tuple(learned[c, b, label, seed].phi_px.tolist())) for c, b in candidates)
+            j_keys.append((label, seed))
+            j_calls.append((under, mechanism.MapsSpec(label, placement, seed, maps)))
+    at = dict(zip(j_keys, ctx.compute("objective-at", j_calls, "rule (ii): J at the learned T"), strict=True))
+    rows = []
+    for coords, beta in candidates:
+        for label, _ in sweeps.FIGURE_PLACEMENTS:
+            for seed in config.mechanism.seeds:
+                final = at[label, seed][f"{coords} / {beta:g}"]
+                j_min = objectives[f"palm {palm}", label, seed].markers["minimiser"].j
+                run = learned[coords, beta, label, seed]
+                rows.append({"coords": coords, "beta": beta, "configuration": label, "seed": seed,
+                             "j_final": final.j, "j_min": min(j_min, final.j), "gap": selection.gap(final.j, j_min),
+                             "learned_rms_cells": final.rms_cells,
+                             "normalised_condition": _condition(run.coords, half)})
+    learning_table = summaries.pd.DataFrame(rows)
+    coords, beta = selection.choose_learner(learning_table, candidates)
+    return selection.Selection(palm_table, learning_table, palm, coords, beta)
 
 
 STAGES: dict[str, Stage] = {stage.name: stage for stage in (
     Stage("values", value.learn_robot_values, reads=("scene", "value", "seed"), result=value.Values),
     Stage("demonstrations", demonstrations.demonstration_set,
-          reads=("scene", "value", "view.demos", "view.speed_ratio", "view.start_region", "seed"),
+          reads=("scene", "value", "view.demos", "view.demonstrations", "view.speed_ratio", "view.start_region", "seed"),
           needs=("values",), result=demonstrations.DemonstrationSet, params=int),
-    Stage("view-run", runs.run_view_estimation, reads=RUN_READS, needs=("values", "demonstrations"),
-          result=RunResult, params=RunSpec, inputs=_values_and_demonstrations),
+    Stage("self-view", runs.self_view_of_set, reads=("scene",), needs=("values", "demonstrations"),
+          result=runs.SelfViewOfSet, params=int, inputs=lambda seed: [("values", None), ("demonstrations", seed)],
+          given_params=False),
+    Stage("view-run", runs.run_on_inputs, reads=RUN_READS, needs=("values", "demonstrations", "self-view"),
+          result=RunResult, params=RunSpec, inputs=_run_inputs),
     Stage("rendered-check", rendered.rendered_check,
-          reads=("scene", "perception", "view.coords", "view.triangle_frames", "evaluation.rendered_check_demos",
+          reads=("scene", "perception", "view.triangle_frames", "evaluation.rendered_check_demos",
                  "evaluation.success_rms_cells", "evaluation.goal_dilation"),
           needs=("values", "demonstrations"), result=RenderedCheck, params=RenderedCheckSpec,
           inputs=_values_and_demonstrations),
     Stage("viewer-frames", scene_views.viewer_frames, reads=("scene", "perception", "seed"),
           result=scene_views.ViewerFrames),
+    Stage("objective", mechanism.objective_landscape, reads=LANDSCAPE_READS, needs=("values", "demonstrations"),
+          result=mechanism.ObjectiveResult, params=mechanism.ObjectiveSpec, inputs=_values_and_demonstrations),
+    Stage("objective-at", mechanism.objective_at, reads=J_READS, needs=("values", "demonstrations"),
+          result=dict[str, mechanism.Marker], params=mechanism.MapsSpec, inputs=_values_and_demonstrations),
     Stage("scene", lambda ctx: scene_views.scene_table(ctx.config), reads=("scene",)),
     Stage("values-summary", lambda ctx: summaries.values_summary(ctx.config, ctx.result("values")),
           reads=("value.gamma",), needs=("values",)),
@@ -101,6 +248,21 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
                                   "evaluation.angles"), needs=("view-run",)),
     Stage("sweep-summary", lambda ctx: summaries.sweep_summary(ctx.config, ctx.result("sweep")),
           reads=("evaluation.bootstrap", "seed"), needs=("sweep",)),
+    Stage("map", _map, reads=("evaluation.seeds", "evaluation.map_back", "evaluation.map_right",
+                              "evaluation.map_angles", "evaluation.map_distance"), needs=("view-run",)),
+    Stage("map-summary", lambda ctx: summaries.sweep_summary(ctx.config, ctx.result("map"), "bootstrap-map"),
+          reads=("evaluation.bootstrap", "seed"), needs=("map",)),
+    Stage("objectives", _objectives, reads=("mechanism.seeds",), needs=("objective",)),
+    Stage("objective-variants", _objective_variants, reads=("mechanism.seeds", "mechanism.demos"),
+          needs=("objective",)),
+    Stage("learned-markers", _learned_markers, reads=("mechanism.seeds", "view.coords", "view.beta"),
+          needs=("view-run", "objective-at")),
+    Stage("selection", _selection, reads=("mechanism.seeds", "mechanism.coords_candidates",
+                                          "mechanism.beta_candidates"),
+          needs=("objectives", "view-run", "objective-at")),
+    Stage("mechanism-tables", lambda ctx: summaries.mechanism_tables(
+        ctx.result("objectives"), ctx.result("learned-markers"), ctx.result("objective-variants")),
+          needs=("objectives", "learned-markers", "objective-variants")),
 )}
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from replication.mechanism import MAPS, SHAPE, SLICES, Marker, ObjectiveResult
 from replication.results import RenderedCheck, RunResult
 from replication.seeding import stage_rng
 from replication.sweeps import Ablation, Sweep
@@ -108,12 +109,12 @@ def bootstrap_ci(values: np.ndarray, statistic, n: int, rng: np.random.Generator
     return float(np.nanpercentile(stats, 2.5)), float(np.nanpercentile(stats, 97.5))
 
 
-def sweep_summary(config, sweep: Sweep) -> pd.DataFrame:
-    """Per series, placement and method: success rate and median error, each with a bootstrap 95% interval."""
+def sweep_summary(config, sweep: Sweep, name: str = "bootstrap") -> pd.DataFrame:
+    """Per reading, series, placement and method: success rate and median error, with bootstrap 95% intervals."""
     table = sweep.table()
-    rng = stage_rng(config, "bootstrap")
+    rng = stage_rng(config, name)
     rows = []
-    keys = ["series", "back_m", "right_m", "angle_deg", "method"]
+    keys = ["reading", "series", "back_m", "right_m", "angle_deg", "method"]
     for key, group in table.groupby(keys, sort=False):
         success = group["success"].to_numpy(float)
         # an unseen triangle (NaN error) counts as failure and as an infinite error for the median
@@ -124,3 +125,91 @@ def sweep_summary(config, sweep: Sweep) -> pd.DataFrame:
                      "success_lo": s_lo, "success_hi": s_hi, "median_rms_cells": float(np.median(errors)),
                      "median_lo": e_lo, "median_hi": e_hi})
     return pd.DataFrame(rows)
+
+
+@dataclass(frozen=True)
+class MechanismTables:
+    """The tables of the mechanism section (``objective_*.csv``), one row per set and placement and reading."""
+
+    slices: pd.DataFrame  # reading, configuration, seed, slice, value, j
+    maps: pd.DataFrame  # reading, configuration, map, first, second, j_median (over the sets)
+    minima: pd.DataFrame  # reading, configuration, seed, start, j_start, evaluations, j, rms_cells, shape
+    markers: pd.DataFrame  # reading, configuration, seed, marker, j, rms_cells, shape
+    terms: pd.DataFrame  # reading, configuration, seed, at, the parts of J and what V does along the paths
+    variants: pd.DataFrame  # variant, configuration, seed, j_min, rms_cells (best start), oracle j and error
+
+
+def _shape(marker: Marker) -> dict:
+    return {"j": marker.j, "rms_cells": marker.rms_cells, **dict(zip(SHAPE, marker.shape.tolist(), strict=True))}
+
+
+def mechanism_tables(objectives: dict[tuple, ObjectiveResult], learned: dict[tuple, dict[str, Marker]],
+                     variants: dict[tuple, ObjectiveResult]) -> MechanismTables:
+    slices, maps, minima, markers, terms = [], [], [], [], []
+    grids: dict[tuple, list] = {}
+    for (reading, label, seed), result in objectives.items():
+        where = {"reading": reading, "configuration": label, "seed": seed}
+        for name, values, js in zip(SLICES, result.slice_values, result.slice_j, strict=True):
+            slices += [{**where, "slice": name, "value": v, "j": j} for v, j in zip(values, js, strict=True)]
+        for (a, b), (first, second), j in zip(MAPS, result.map_values, result.map_j, strict=True):
+            grids.setdefault((reading, label, f"{a} x {b}"), []).append((first, second, j))
+        minima += [{**where, "start": m.start, "j_start": m.j_start, "evaluations": m.evaluations, **_shape(m.end)}
+                   for m in result.minima]
+        named = {**result.markers, **learned.get((reading, label, seed), {})}
+        markers += [{**where, "marker": name, **_shape(marker)} for name, marker in named.items()]
+        for at, t in result.terms.items():
+            terms.append({**where, "at": at, "j": t.j, "j_touch": t.j_touch, "j_interior": t.j_interior,
+                          "touch_share": t.touch_share, "steps": t.steps, "touches": t.touches,
+                          "v_touch_mean": t.v_touch_mean, "v_touch_p10": t.v_touch_quantiles[0],
+                          "v_touch_p50": t.v_touch_quantiles[1], "v_touch_p90": t.v_touch_quantiles[2],
+                          "v_touch_at_one": t.v_touch_at_one, "rise_median": t.rise_median,
+                          "rise_mean": t.rise_mean})
+    for (reading, label, name), per_set in grids.items():
+        first, second = per_set[0][0], per_set[0][1]
+        median = np.median(np.stack([j for _, _, j in per_set]), axis=0)
+        maps += [{"reading": reading, "configuration": label, "map": name, "first": x, "second": y, "j_median": median[i, k]}
+                 for i, x in enumerate(first) for k, y in enumerate(second)]
+    variant_rows = []
+    for (variant, label, seed), result in variants.items():
+        best = result.markers["minimiser"]
+        variant_rows.append({"variant": variant, "configuration": label, "seed": seed, "j_min": best.j,
+                             "rms_cells": best.rms_cells, "j_oracle": result.markers["oracle"].j,
+                             "oracle_rms_cells": result.markers["oracle"].rms_cells})
+    return MechanismTables(*(pd.DataFrame(rows) for rows in (slices, maps, minima, markers, terms, variant_rows)))
+
+
+def minimiser_summary(tables: MechanismTables) -> pd.DataFrame:
+    """Per reading and placement, over the sets: where J's best minimiser lies against the truth, and its shape,
+    beside T*, the identity and each learner's final T."""
+    m = tables.markers
+    rows = []
+    for (reading, label), group in m.groupby(["reading", "configuration"], sort=False):
+        at = {name: g for name, g in group.groupby("marker", sort=False)}
+        best = at["minimiser"]
+        row = {"reading": reading, "configuration": label, "sets": len(best),
+               "minimiser_rms_cells": best.rms_cells.median(), "minimiser_rms_min": best.rms_cells.min(),
+               "minimiser_rms_max": best.rms_cells.max(), "minimiser_ty": best.ty.median(),
+               "minimiser_sy": best.sy.median(), "minimiser_tx": best.tx.median(), "minimiser_sx": best.sx.median(),
+               "j_min": best.j.median(), "j_oracle": at["oracle"].j.median(), "j_identity": at["identity"].j.median(),
+               "oracle_rms_cells": at["oracle"].rms_cells.median(),
+               "identity_rms_cells": at["identity"].rms_cells.median()}
+        for name in at:
+            if name.startswith("learned, "):
+                learner = name.removeprefix("learned, ")
+                row[f"learned_{learner}_rms_cells"] = at[name].rms_cells.median()
+                row[f"learned_{learner}_j"] = at[name].j.median()
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def terms_summary(tables: MechanismTables) -> pd.DataFrame:
+    """Per reading, placement and where J is taken (the truth, T*): medians over the sets of J's parts."""
+    columns = ["j", "j_touch", "j_interior", "touch_share", "v_touch_mean", "v_touch_at_one", "rise_median"]
+    return tables.terms.groupby(["reading", "configuration", "at"], sort=False)[columns].median().reset_index()
+
+
+def variants_summary(tables: MechanismTables) -> pd.DataFrame:
+    """Per objective variant and placement: the median (and largest) error of J's minimiser over the sets."""
+    return (tables.variants.groupby(["variant", "configuration"], sort=False)
+            .agg(minimiser_rms_cells=("rms_cells", "median"), minimiser_rms_max=("rms_cells", "max"),
+                 sets=("seed", "size")).reset_index())

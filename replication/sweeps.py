@@ -15,10 +15,22 @@ import pandas as pd
 
 from replication.config import Config
 from replication.results import RunResult
-from replication.sim.geometry import FIG5, FIG6, Placement, Scene
+from replication.selection import LITERAL, literal
+from replication.sim.geometry import FIG5, FIG6, SELF, Placement, Scene
 
 #: The placements of Figs. 5 and 6.
 FIGURE_PLACEMENTS = (("fig5", FIG5), ("fig6", FIG6))
+#: The placements of the mechanism and of the ablation: the control (the observer in the demonstrator's own
+#: place, where T = I is right) and those of Figs. 5 and 6.
+CONTROL_AND_FIGURES = (("control", SELF),) + FIGURE_PLACEMENTS
+
+
+def readings(config: Config) -> dict[str, Config]:
+    """The readings swept: the run's configuration (the default), and the paper-literal one beside it if it differs."""
+    out = {"default": config}
+    if literal(config) != config:
+        out["paper-literal"] = literal(config)
+    return out
 
 
 def parallel_offsets(config: Config) -> list[float]:
@@ -44,28 +56,51 @@ def sweep_placements(config: Config) -> list[tuple[str, Placement]]:
     return series
 
 
+def map_placements(config: Config) -> list[tuple[str, Placement]]:
+    """The success map beyond the paper: a grid of back x right offsets (parallel) and of angles x extra distance
+    from the table (rotation); placements where the bodies overlap are dropped (the control, angle 0 at the
+    demonstrator's distance, is kept)."""
+    e = config.evaluation
+    grid = [("parallel", Placement(0.0, back, right)) for back in e.map_back for right in e.map_right]
+    grid += [("rotation", Placement(angle, back, 0.0)) for back in e.map_distance for angle in e.map_angles]
+    out = []
+    for series, placement in grid:
+        try:
+            Scene(config.scene, placement, allow_self=True)
+        except ValueError:
+            continue
+        out.append((series, placement))
+    return out
+
+
 @dataclass(frozen=True)
 class Sweep:
-    """Every placement of both series (Figs. 7-8), each with its runs, one per seed."""
+    """Every placement of a set (both series of Figs. 7-8, or the map), each with its runs, under each reading."""
 
     placements: list[tuple[str, Placement]]
-    runs: list[list[RunResult]]  # runs[i][seed] at placements[i]
+    runs: dict[str, list[list[RunResult]]]  # runs[reading][i][seed] at placements[i]
 
     def table(self) -> pd.DataFrame:
-        """One row per placement, seed and method (``sweep.csv``)."""
+        """One row per reading, placement, seed and method (``sweep.csv``)."""
         rows = []
-        for (series, placement), runs in zip(self.placements, self.runs, strict=True):
-            for result in runs:
-                for method, score in result.scores.items():
-                    td = method == "td"
-                    rows.append({"series": series, "back_m": placement.back, "right_m": placement.right,
-                                 "angle_deg": placement.angle_deg, "seed": result.spec.seed, "method": method,
-                                 "rms_px": score.rms_px, "rms_cells": score.rms_cells, "max_cells": score.max_cells,
-                                 "vertices_in_goal": score.vertices_in_goal, "success": score.success,
-                                 "visible_fraction": score.visible_fraction, "demos": result.demos if td else 0,
-                                 "td_steps": result.td_steps if td else 0,
-                                 "seconds": round(result.seconds, 3) if td else 0.0})
+        for name, by_placement in self.runs.items():
+            for (series, placement), runs in zip(self.placements, by_placement, strict=True):
+                rows += _rows(name, series, placement, runs)
         return pd.DataFrame(rows)
+
+
+def _rows(name: str, series: str, placement: Placement, runs: list[RunResult]) -> list[dict]:
+    rows = []
+    for result in runs:
+        for method, score in result.scores.items():
+            td = method == "td"
+            rows.append({"reading": name, "series": series, "back_m": placement.back, "right_m": placement.right,
+                         "angle_deg": placement.angle_deg, "seed": result.spec.seed, "method": method,
+                         "rms_px": score.rms_px, "rms_cells": score.rms_cells, "max_cells": score.max_cells,
+                         "vertices_in_goal": score.vertices_in_goal, "success": score.success,
+                         "visible_fraction": score.visible_fraction, "demos": result.demos if td else 0,
+                         "td_steps": result.td_steps if td else 0, "seconds": round(result.seconds, 3) if td else 0.0})
+    return rows
 
 
 def ablation_variants() -> dict[str, dict[str, dict[str, Any]]]:
@@ -88,6 +123,12 @@ def ablation_variants() -> dict[str, dict[str, dict[str, Any]]]:
         "default, T in pixels": {"view": {"coords": "pixels"}},
         "default, delta_phi=1e-4": {"view": {"delta_phi": 1e-4}},
         "default, delta_phi=1e-2": {"view": {"delta_phi": 1e-2}},
+        "default, like-me demonstrations (control)": {"view": {"demonstrations": "like_me"}},
+        "default, palm scaled with the body": {"scene": {"palm": "scaled"}},
+        "default, palms of the observer's size": {"scene": {"palm": "equal"}},
+        "default, T in normalised coordinates": {"view": {"coords": "normalised"}},
+        "default, T standardised": {"view": {"coords": "standardised"}},
+        "the paper-literal reading": LITERAL,
     }
     return {**grid, **extras}
 
@@ -101,7 +142,8 @@ def variant_config(config: Config, change: dict[str, dict[str, Any]]) -> Config:
 
 
 def is_grid_variant(name: str) -> bool:
-    return not name.startswith("default")
+    """A variant of the grid (final-step reward / granularity / beta), not one of the one-at-a-time extras."""
+    return name.count(" / ") == 2
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,10 @@ def tiny_config(seed: int = 0, **evaluation) -> Config:
     """The quick configuration made smaller still."""
     quick = Config.quick_config(seed=seed)
     return quick.replace(
-        view={"demos": 150, "eval_every": 50},
-        evaluation={"seeds": 2, "bootstrap": 200, "ablation_seeds": 1, "ablation_demos": 60,
-                    "rendered_check_demos": 2, "parallel_right": (0.15, 0.3), "angles": (0.0, 105.0), **evaluation})
+        view={"demos": 150, "eval_every": 50, "standardise_demos": 20},
+        evaluation={"seeds": 2, "bootstrap": 200, "ablation_seeds": 1, "ablation_demos": 150,
+                    "rendered_check_demos": 2, "parallel_right": (0.15, 0.3), "angles": (0.0, 105.0),
+                    "map_back": (0.1,), "map_right": (0.3, 0.5), "map_angles": (0.0, 105.0), "map_distance": (0.0,),
+                    **evaluation},
+        mechanism={"seeds": (100,), "demos": 100, "starts": 3, "max_evaluations": 60, "slice_points": 5,
+                   "map_points": 3, "coords_candidates": ("normalised", "standardised"), "beta_candidates": (0.01,)})

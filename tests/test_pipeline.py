@@ -8,7 +8,7 @@ import pytest
 from helpers import tiny_config
 
 import replication.pipeline as pipeline_module
-from replication import summaries
+from replication import summaries, sweeps
 from replication.build import make_pipeline
 from replication.cache import Cache, CacheEntryWarning
 from replication.config import Config, ConfigView, UndeclaredRead, field_value
@@ -116,7 +116,7 @@ def test_adding_one_sweep_angle_recomputes_only_that_angles_runs(tmp_path):
     wider = tiny_config(angles=(0.0, 45.0, 105.0))
     second = Pipeline(wider, STAGES, cache)
     sweep = second.result("sweep")
-    assert second.stats["view-run"].computed == wider.evaluation.seeds
+    assert second.stats["view-run"].computed == wider.evaluation.seeds * len(sweeps.readings(wider))
     assert second.stats["view-run"].loaded == runs
     assert second.stats["demonstrations"].computed == 0 and second.stats["values"].computed == 0
     assert [p.angle_deg for s, p in sweep.placements if s == "rotation"] == [0.0, 45.0, 105.0]

@@ -17,7 +17,7 @@ from replication.provenance import collect
 from replication.report import render
 from replication.results import RunSpec
 from replication.stages import STAGES
-from replication.sweeps import sweep_placements
+from replication.sweeps import readings, sweep_placements
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -136,7 +136,7 @@ def test_interrupted_sweep_resumes_to_the_same_table(tmp_path):
     config = tiny_config(seed=1)
     uninterrupted = _sweep_table(config, Cache(tmp_path / "fresh"))
     cache = Cache(tmp_path / "resumed")
-    calls = [Call("view-run", config, RunSpec(p, s)) for _, p in sweep_placements(config)
+    calls = [Call("view-run", c, RunSpec(p, s)) for c in readings(config).values() for _, p in sweep_placements(config)
              for s in range(config.evaluation.seeds)]
     Pipeline(config, STAGES, cache).compute(calls[: len(calls) // 2], "half")  # the run stopped half way
     finished = {path.name for path in (cache.directory / "view-run").glob("*.npz")}
@@ -152,3 +152,14 @@ def test_citation_file_is_valid_cff():
                             capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "Takahashi" in (ROOT / "CITATION.cff").read_text()
+
+
+@pytest.mark.slow
+def test_the_learned_T_scores_alike_on_rendered_and_projected_triangles(built):
+    """Perception agrees within 0.5 px, so the learned T's triangle error must agree within a small fraction of a
+    cell whether the triangle is rendered or projected (it did not when the check misread T's coordinates)."""
+    _, _, out = built
+    summary = pd.read_csv(out / "tables" / "view_summary.csv")
+    assert len(summary) == 2
+    gap = (summary.td_rms_cells_rendered_triangle - summary.td_rms_cells).abs()
+    assert (gap < 0.1).all(), summary[["configuration", "td_rms_cells", "td_rms_cells_rendered_triangle"]]

@@ -1,0 +1,60 @@
+"""Beyond the paper: success of the TD method, the oracle affine and the identity over a grid of placements.
+
+Parallel series: back x right offsets; rotation series: angle around the table x how much farther from the table
+than the demonstrator the observer stands. The default reading, ``evaluation.seeds`` seeds per placement.
+"""
+
+import numpy as np
+from style import WIDTH, plt, standalone
+
+SCRIPT = "figures/ext_map.py"
+NEEDS = ("map", "map-summary")
+METHODS = {"td": "TD (default reading)", "oracle_affine": "oracle affine", "identity": "identity"}
+GRIDS = (("parallel", "right_m", "back_m", "right offset [m]", "back offset [m]"),
+         ("rotation", "angle_deg", "back_m", "angle around the table [deg]", "farther from the table [m]"))
+
+
+def make(ctx):
+    config = ctx.config
+    sweep, summary = ctx.result("map"), ctx.result("map-summary")
+    ctx.out.table(sweep.table(), "map", section="map", script=SCRIPT, show=False,
+                  caption="The success map's every placement, seed and method.")
+    ctx.out.table(summary, "map_summary", section="map", script=SCRIPT, show=False,
+                  caption="The success map per placement and method: success rate and median error with bootstrap "
+                          "95% intervals.")
+    fig, axes = plt.subplots(len(GRIDS), len(METHODS), figsize=(WIDTH * 1.5, WIDTH * 0.75), squeeze=False)
+    counts = {}
+    for r, (series, xname, yname, xlabel, ylabel) in enumerate(GRIDS):
+        sub = summary[summary.series == series]
+        xs, ys = np.unique(sub[xname]), np.unique(sub[yname])
+        for c, (method, title) in enumerate(METHODS.items()):
+            ax = axes[r, c]
+            rate = np.full((len(ys), len(xs)), np.nan)
+            m = sub[sub.method == method]
+            for row in m.itertuples():
+                rate[np.searchsorted(ys, getattr(row, yname)), np.searchsorted(xs, getattr(row, xname))] = row.success_rate
+            ax.pcolormesh(np.arange(len(xs)), np.arange(len(ys)), rate, vmin=0, vmax=1, cmap="RdYlGn", shading="nearest")
+            for (i, j), value in np.ndenumerate(rate):
+                if np.isfinite(value):
+                    ax.text(j, i, f"{value:.0%}", ha="center", va="center", fontsize=5.5)
+            ax.set_xticks(np.arange(len(xs)), [f"{x:g}" for x in xs], fontsize=6)
+            ax.set_yticks(np.arange(len(ys)), [f"{y:g}" for y in ys], fontsize=6)
+            ax.set_xlabel(xlabel, fontsize=7)
+            ax.set_ylabel(ylabel, fontsize=7)
+            ax.set_title(f"{series}: {title}", fontsize=8)
+            counts[series, method] = (int((m.success_rate >= 0.5).sum()), len(m))
+    fig.tight_layout()
+    ctx.out.figure(fig, "map_success", section="map", script=SCRIPT, caption=(
+        f"Success rate over {config.evaluation.seeds} seeds at each placement of the map (green: all seeds "
+        "succeed; red: none), for the TD method under the default reading, the oracle affine (the best any affine "
+        "map can do on the triangle) and the identity. Empty cells: placements where the bodies overlap."))
+    plt.close(fig)
+    ctx.out.text("map", "<p>" + " ".join(
+        f"{series.capitalize()} grid: the TD method succeeds in at least half of the seeds at "
+        f"{counts[series, 'td'][0]} of {counts[series, 'td'][1]} placements, the oracle affine at "
+        f"{counts[series, 'oracle_affine'][0]}, the identity at {counts[series, 'identity'][0]}."
+        for series, *_ in GRIDS) + "</p>")
+
+
+if __name__ == "__main__":
+    standalone(make)
