@@ -1,13 +1,16 @@
 """One configuration object for the whole replication.
 
 Every parameter the paper gives and every choice it leaves open lives here,
-with its default, its unit, a one-line reason and where it comes from
-(``paper`` for values the paper states, ``decision N`` for the numbered
-decisions of ``shared/notes/replication-decisions.md``, ``ours`` for scene
-dimensions the paper does not give).  The configuration serialises to JSON and
-has a stable hash (:func:`config_hash`) that keys every cache and stamps every
-output.  ``Config.quick()`` is the same code with smaller counts, never
-different code.
+with its default, its unit, a one-line reason, where it comes from (``paper``
+for values the paper states, ``decision N`` for the numbered decisions of
+``docs/decisions.md``, ``ours`` for dimensions and counts the paper does not
+give) and what it may be: every field's type comes from its annotation and its
+range or choices from :func:`param`, and :meth:`Config.validate` checks them
+all, and the fields against each other, before anything runs.  A bad value
+gives one line naming the field, the value and what is allowed.  The
+configuration serialises to JSON and has a stable hash (:func:`config_hash`)
+that stamps every output.  ``Config.quick_config()`` is the same code with
+smaller counts, never different code.
 """
 
 from __future__ import annotations
@@ -16,21 +19,129 @@ import dataclasses
 import hashlib
 import json
 import math
+import typing
 from dataclasses import dataclass, field
 from typing import Any
 
 
-def param(default: Any, unit: str, reason: str, source: str = "ours") -> Any:
-    """A dataclass field carrying its unit, reason and source as metadata."""
-    kwargs = {"metadata": {"unit": unit, "reason": reason, "source": source}}
+@dataclass(frozen=True)
+class Within:
+    """A closed or open interval of numbers, as a parameter's allowed range."""
+
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+
+    def __contains__(self, value: float) -> bool:
+        if self.low is not None and (value < self.low or (self.low_open and value == self.low)):
+            return False
+        return not (self.high is not None and (value > self.high or (self.high_open and value == self.high)))
+
+    def __str__(self) -> str:
+        low = "-inf" if self.low is None else _number(self.low)
+        high = "inf" if self.high is None else _number(self.high)
+        return f"{'(' if self.low_open or self.low is None else '['}{low}, {high}{')' if self.high_open or self.high is None else ']'}"
+
+
+def _number(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
+
+
+def between(low: float | None, high: float | None, *, low_open: bool = False, high_open: bool = False) -> Within:
+    return Within(low, high, low_open, high_open)
+
+
+POSITIVE = between(0, None, low_open=True)
+
+
+def param(default: Any, unit: str, reason: str, source: str = "ours", *, within: Within | None = None,
+          choices: tuple | None = None, count: int | None = None, evidence: str | None = None) -> Any:
+    """A dataclass field with its unit, reason, source, allowed values and (for open choices) evidence.
+
+    ``within`` bounds every number (a scalar, or each element of a tuple); ``choices`` lists the allowed values
+    (of a scalar, or of each element); ``count`` fixes a tuple's length; ``evidence`` says where the report
+    shows what a choice of this field does.
+    """
     if isinstance(default, (list, dict)):
         raise TypeError("use tuples for sequence defaults so configs stay hashable")
-    return field(default=default, **kwargs)
+    metadata = {"unit": unit, "reason": reason, "source": source, "within": within, "choices": choices,
+                "count": count, "evidence": evidence}
+    return field(default=default, metadata=metadata)
 
 
 def _check(condition: bool, name: str, value: Any, allowed: str) -> None:
     if not condition:
         raise ValueError(f"{name}={value!r} is not allowed: expected {allowed}")
+
+
+def _kind(annotation: Any) -> str:
+    """What a value of this annotation is, in words."""
+    if annotation is float:
+        return "a finite number"
+    if annotation is int:
+        return "an integer"
+    if annotation is str:
+        return "a string"
+    if annotation is bool:
+        return "true or false"
+    args = typing.get_args(annotation)
+    if typing.get_origin(annotation) is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {_kind(args[0]).split(' ', 1)[1]}s"
+        return f"a list of {len(args)} {_kind(args[0]).split(' ', 1)[1]}s"
+    return str(annotation)
+
+
+def _is(value: Any, annotation: Any) -> bool:
+    """Whether ``value`` has the annotated type (bools are not numbers; integers are numbers)."""
+    if annotation is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if annotation is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if annotation in (str, bool):
+        return isinstance(value, annotation)
+    if typing.get_origin(annotation) is tuple:
+        args = typing.get_args(annotation)
+        if not isinstance(value, tuple):
+            return False
+        if len(args) == 2 and args[1] is Ellipsis:
+            return all(_is(v, args[0]) for v in value)
+        return len(value) == len(args) and all(_is(v, a) for v, a in zip(value, args, strict=True))
+    return True
+
+
+def _scalars(value: Any) -> list:
+    if isinstance(value, tuple):
+        return [x for v in value for x in _scalars(v)]
+    return [value]
+
+
+def check_fields(section: str, obj: Any) -> None:
+    """Every field of a configuration section against its annotated type and its declared range or choices."""
+    hints = typing.get_type_hints(type(obj))
+    for f in dataclasses.fields(obj):
+        value, meta, name = getattr(obj, f.name), f.metadata, f"{section}.{f.name}" if section else f.name
+        if dataclasses.is_dataclass(value):  # a section of Config: checked by its own validate()
+            continue
+        within, choices, count = meta.get("within"), meta.get("choices"), meta.get("count")
+        kind = _kind(hints[f.name])
+        allowed = kind + (f" in {within}" if within else "") + (
+            f" among {', '.join(repr(c) for c in choices)}" if choices else "") + (
+            f", exactly {count} of them" if count else "")
+        _check(_is(value, hints[f.name]), name, value, allowed)
+        _check(count is None or len(value) == count, name, value, allowed)
+        if isinstance(value, tuple) and not value:
+            _check(False, name, value, allowed + ", at least one")
+        scalars = _scalars(value)
+        _check(within is None or all(x in within for x in scalars), name, value, allowed)
+        _check(choices is None or all(x in choices for x in scalars), name, value, allowed)
+
+
+#: The colours objects can have (the palm is yellow); the same as :data:`replication.sim.props.COLOURS`.
+OBJECT_COLOURS = ("red", "green", "blue")
+LENGTH = between(0, 5, low_open=True)
+OFFSET = between(-2, 2)
 
 
 @dataclass(frozen=True)
@@ -42,158 +153,150 @@ class SceneConfig:
     for the demonstrator (scale 1) and scale with ``Robot.scale``.
     """
 
-    table_radius: float = param(0.55, "m", "round table, so every angle around it is a valid placement (Figs. 6-8)")
-    table_height: float = param(0.70, "m", "table-top height; a typical table")
-    table_thickness: float = param(0.04, "m", "visual only")
-    arm_clearance: float = param(0.03, "m", "arm plane height above the table top; the palm sweeps just above it (Sec. III-A)")
-    stand_distance: float = param(0.66, "m", "table centre to each robot's base axis; torso clears the table edge")
-    torso_radius: float = param(0.10, "m", "torso is a capsule; its footprint is used to detect overlapping robots")
-    torso_height: float = param(0.40, "m", "torso length below the shoulders")
-    shoulder_forward: float = param(0.06, "m", "shoulder joint ahead of the torso axis, so the arm reaches over the table")
-    shoulder_lateral: float = param(0.12, "m", "right shoulder to torso axis")
-    upper_arm: float = param(0.24, "m", "shoulder-to-elbow length")
-    forearm: float = param(0.24, "m", "elbow-to-palm length")
-    palm_radius: float = param(0.02, "m", "the demonstrator's palm sphere; 2.5-3 grid cells wide in the images")
-    palm: str = param("equal", "-", "contact geometry, on which the paper is silent (it scales 'the length of the arm, body and head'): 'equal', both palms have the observer's absolute size, so an observed touch is one the observer's own palm would make; 'scaled', each palm scales with its robot (the paper-literal reading). Chosen by rule (i) of replication.selection on the selection sets (decision 17)", "decision 17")
-    shoulder_range: tuple[float, float] = param((-100.0, 60.0), "deg", "shoulder yaw limits, 0 = straight ahead, + = towards the left")
-    elbow_range: tuple[float, float] = param((5.0, 150.0), "deg", "one elbow branch (bends inwards) so inverse kinematics is unique")
-    head_radius: float = param(0.08, "m", "visual only")
-    camera_height: float = param(0.30, "m", "camera above the arm plane (scales with the robot, so the child's camera is lower)")
-    camera_forward: float = param(0.06, "m", "camera ahead of the torso axis (the face)")
-    gaze: str = param("objects", "-", "'objects': the head fixates the objects' centroid (the observer watches the demonstration, Sec. II-A); 'body': the head keeps, relative to the body, the orientation it has in the demonstrator's place")
-    fovy: float = param(60.0, "deg", "vertical field of view (decision 14)", "decision 14")
-    image_width: int = param(320, "px", "camera image width (decision 14)", "decision 14")
-    image_height: int = param(240, "px", "camera image height (decision 14)", "decision 14")
-    object_names: tuple[str, ...] = param(("red", "green", "blue"), "-", "three coloured objects (Sec. III-A)", "paper")
+    table_radius: float = param(0.55, "m", "round table, so every angle around it is a valid placement (Figs. 6-8)", within=LENGTH)
+    table_height: float = param(0.70, "m", "table-top height; a typical table", within=LENGTH)
+    table_thickness: float = param(0.04, "m", "visual only", within=between(0, 0.5, low_open=True))
+    arm_clearance: float = param(0.03, "m", "arm plane height above the table top; the palm sweeps just above it (Sec. III-A)", within=between(0, 0.5, low_open=True))
+    stand_distance: float = param(0.66, "m", "table centre to each robot's base axis; torso clears the table edge", within=LENGTH)
+    torso_radius: float = param(0.10, "m", "torso is a capsule; its footprint is used to detect overlapping robots", within=between(0, 1, low_open=True))
+    torso_height: float = param(0.40, "m", "torso length below the shoulders", within=LENGTH)
+    shoulder_forward: float = param(0.06, "m", "shoulder joint ahead of the torso axis, so the arm reaches over the table", within=between(-0.5, 0.5))
+    shoulder_lateral: float = param(0.12, "m", "right shoulder to torso axis", within=between(-0.5, 0.5))
+    upper_arm: float = param(0.24, "m", "shoulder-to-elbow length", within=between(0, 2, low_open=True))
+    forearm: float = param(0.24, "m", "elbow-to-palm length", within=between(0, 2, low_open=True))
+    palm_radius: float = param(0.02, "m", "the demonstrator's palm sphere; 2.5-3 grid cells wide in the images", within=between(0, 0.2, low_open=True))
+    palm: str = param("equal", "-", "contact geometry, on which the paper is silent (it scales 'the length of the arm, body and head'): 'equal', both palms have the observer's absolute size, so an observed touch is one the observer's own palm would make; 'scaled', each palm scales with its robot (the paper-literal reading). Chosen by rule (i) of replication.selection on the selection sets (decision 17)", "decision 17",
+                      choices=("equal", "scaled"), evidence="rule (i): selection_palm.csv; objective_minimiser_summary.csv")
+    shoulder_range: tuple[float, float] = param((-100.0, 60.0), "deg", "shoulder yaw limits, 0 = straight ahead, + = towards the left", within=between(-180, 180))
+    elbow_range: tuple[float, float] = param((5.0, 150.0), "deg", "one elbow branch (bends inwards) so inverse kinematics is unique", within=between(0, 180))
+    head_radius: float = param(0.08, "m", "visual only", within=between(0, 0.5, low_open=True))
+    camera_height: float = param(0.30, "m", "camera above the arm plane (scales with the robot, so the child's camera is lower)", within=LENGTH)
+    camera_forward: float = param(0.06, "m", "camera ahead of the torso axis (the face)", within=between(-0.5, 0.5))
+    gaze: str = param("objects", "-", "'objects': the head fixates the objects' centroid (the observer watches the demonstration, Sec. II-A); 'body': the head keeps, relative to the body, the orientation it has in the demonstrator's place", choices=("objects", "body"), evidence="ablation: 'head fixed in the body'")
+    fovy: float = param(60.0, "deg", "vertical field of view (decision 14)", "decision 14", within=between(1, 179))
+    image_width: int = param(320, "px", "camera image width (decision 14); MuJoCo's offscreen framebuffer is 640 x 480", "decision 14", within=between(16, 640))
+    image_height: int = param(240, "px", "camera image height (decision 14); MuJoCo's offscreen framebuffer is 640 x 480", "decision 14", within=between(16, 480))
+    object_names: tuple[str, ...] = param(("red", "green", "blue"), "-", "three coloured objects (Sec. III-A); the evaluation triangle has a corner on each", "paper", choices=OBJECT_COLOURS, count=3)
     object_xy: tuple[tuple[float, float], ...] = param(
         ((-0.03, -0.46), (0.06, -0.41), (0.16, -0.47)), "m",
         "well inside (3-8 cells from the edge of) the child's reachable area in its own view, and in the demonstrator's reach (decision 1)",
-        "decision 1")
-    object_radius: float = param(0.03, "m", "pucks, about 3 grid cells wide in the self view")
-    object_height: float = param(0.02, "m", "lower than the arm plane, so pucks do not hide the palm")
-    observer_scale: float = param(2.0 / 3.0, "-", "the observer is 2/3 the demonstrator's size (Sec. III-A)", "paper")
+        "decision 1", within=between(-5, 5), count=3)
+    object_radius: float = param(0.03, "m", "pucks, about 3 grid cells wide in the self view", within=between(0, 0.2, low_open=True))
+    object_height: float = param(0.02, "m", "lower than the arm plane, so pucks do not hide the palm", within=between(0, 0.2, low_open=True))
+    observer_scale: float = param(2.0 / 3.0, "-", "the observer is 2/3 the demonstrator's size (Sec. III-A)", "paper", within=between(0, 2, low_open=True))
 
     def validate(self) -> None:
-        for name in ("table_radius", "table_height", "stand_distance", "torso_radius", "upper_arm",
-                     "forearm", "palm_radius", "camera_height", "object_radius", "object_height"):
-            value = getattr(self, name)
-            _check(value > 0, f"scene.{name}", value, "a positive length in metres")
-        _check(0 < self.fovy < 180, "scene.fovy", self.fovy, "degrees in (0, 180)")
-        _check(self.image_width >= 16 and self.image_height >= 16, "scene.image_size",
-               (self.image_width, self.image_height), "at least 16 x 16 pixels")
-        _check(len(self.object_names) == len(self.object_xy) >= 1, "scene.object_xy", self.object_xy,
-               "one (x, y) per object name")
-        _check(self.observer_scale > 0, "scene.observer_scale", self.observer_scale, "a scale > 0")
-        _check(self.gaze in ("objects", "body"), "scene.gaze", self.gaze, "'objects' or 'body'")
-        _check(self.palm in ("scaled", "equal"), "scene.palm", self.palm, "'scaled' or 'equal'")
-        _check(self.object_height < self.arm_clearance + self.palm_radius, "scene.object_height",
-               self.object_height, "pucks that the palm can touch")
+        check_fields("scene", self)
+        for name in ("shoulder_range", "elbow_range"):
+            low, high = getattr(self, name)
+            _check(low < high, f"scene.{name}", (low, high), "a (low, high) pair of joint limits with low < high")
+        _check(len(set(self.object_names)) == len(self.object_names), "scene.object_names", self.object_names,
+               "distinct colours")
+        xy = self.object_xy
+        on_table = all(math.hypot(x, y) + self.object_radius <= self.table_radius for x, y in xy)
+        _check(on_table, "scene.object_xy", xy, f"positions on the table: within table_radius - object_radius = "
+               f"{self.table_radius - self.object_radius:g} m of its centre")
+        apart = all(math.dist(a, b) > 2 * self.object_radius for k, a in enumerate(xy) for b in xy[k + 1:])
+        _check(apart, "scene.object_xy", xy, f"objects that do not overlap: centres more than 2 * object_radius = "
+               f"{2 * self.object_radius:g} m apart")
+        smallest_palm = self.palm_radius * min(1.0, self.observer_scale)
+        _check(self.object_height < self.arm_clearance + smallest_palm, "scene.object_height", self.object_height,
+               f"pucks that the palm can touch: below arm_clearance + the smaller palm's radius = "
+               f"{self.arm_clearance + smallest_palm:g} m")
 
 
 @dataclass(frozen=True)
 class PerceptionConfig:
     """Simple colour image processing (Sec. III-A) or its analytic twin."""
 
-    mode: str = param("projected", "-", "projected is the tested-equivalent fast path; rendered is the paper's colour processing")
-    colour_tolerance: float = param(0.1, "-", "a pixel matches a flat colour when every channel is within this of it (0-1 scale)")
-    min_pixels: int = param(4, "px", "fewer matching pixels than this means not seen")
+    mode: str = param("projected", "-", "projected is the tested-equivalent fast path; rendered is the paper's colour processing", choices=("projected", "rendered"), evidence="the rendered check (view_summary.csv)")
+    colour_tolerance: float = param(0.1, "-", "a pixel matches a flat colour when every channel is within this of it (0-1 scale)", within=between(0, 0.5, low_open=True, high_open=True))
+    min_pixels: int = param(4, "px", "fewer matching pixels than this means not seen", within=between(1, 10000))
 
     def validate(self) -> None:
-        _check(self.mode in ("projected", "rendered"), "perception.mode", self.mode, "'projected' or 'rendered'")
-        _check(0 < self.colour_tolerance < 0.5, "perception.colour_tolerance", self.colour_tolerance, "a level in (0, 0.5)")
+        check_fields("perception", self)
 
 
 @dataclass(frozen=True)
 class ValueConfig:
     """State-value learning by TD, eqs. (1)-(4), Sec. III-B."""
 
-    grid: int = param(30, "slots", "each image coordinate is cut into 30 slots (Sec. III-B)", "paper")
-    grid_span: str = param("image", "-", "the 30 x 30 grid spans the whole image, the literal reading of Sec. III-B", "decision 14")
-    gamma: float = param(0.9, "-", "discount rate; the paper gives none (decision 5)", "decision 5")
-    alpha: float = param(0.5, "-", "update ratio of eq. (3), 0 < alpha <= 1", "decision 6")
-    step_cells: float = param(1.0, "cells", "joint increment sized so one step moves the palm about one grid cell", "decision 6")
-    epsilon: float = param(0.3, "-", "exploration rate at the start of learning; decays linearly to 0")
-    explore_sweeps: int = param(30, "sweeps", "sweeps with decaying exploration before the greedy sweeps")
-    max_sweeps: int = param(400, "sweeps", "upper bound on sweeps; learning stops earlier once V stops changing")
-    tolerance: float = param(1e-6, "-", "V has converged when no entry changes more than this in one sweep", "decision 6")
-    max_episode_steps: int = param(200, "steps", "episode cap; far more than the longest path")
+    grid: int = param(30, "slots", "each image coordinate is cut into 30 slots (Sec. III-B); at most 100, and cells at least 2 px", "paper", within=between(2, 100))
+    grid_span: str = param("image", "-", "the 30 x 30 grid spans the whole image, the literal reading of Sec. III-B", "decision 14", choices=("image",))
+    gamma: float = param(0.9, "-", "discount rate; the paper gives none (decision 5)", "decision 5", within=between(0, 1, low_open=True, high_open=True))
+    alpha: float = param(0.5, "-", "update ratio of eq. (3), 0 < alpha <= 1", "decision 6", within=between(0, 1, low_open=True))
+    step_cells: float = param(1.0, "cells", "joint increment sized so one step moves the palm about one grid cell", "decision 6", within=between(0, 5, low_open=True))
+    epsilon: float = param(0.3, "-", "exploration rate at the start of learning; decays linearly to 0", within=between(0, 1))
+    explore_sweeps: int = param(30, "sweeps", "sweeps with decaying exploration before the greedy sweeps", within=between(1, 100000))
+    max_sweeps: int = param(400, "sweeps", "upper bound on sweeps; learning stops earlier once V stops changing; more than explore_sweeps", within=between(2, 100000))
+    tolerance: float = param(1e-6, "-", "V has converged when no entry changes more than this in one sweep", "decision 6", within=between(0, 0.01, low_open=True))
+    max_episode_steps: int = param(200, "steps", "episode cap; far more than the longest path", within=between(1, 100000))
 
     def validate(self) -> None:
-        _check(isinstance(self.grid, int) and self.grid >= 2, "value.grid", self.grid, "an integer >= 2")
-        _check(self.grid_span == "image", "value.grid_span", self.grid_span, "'image'")
-        _check(0 < self.gamma < 1, "value.gamma", self.gamma, "0 < gamma < 1 (eq. 1)")
-        _check(0 < self.alpha <= 1, "value.alpha", self.alpha, "0 < alpha <= 1 (eq. 3)")
-        _check(self.step_cells > 0, "value.step_cells", self.step_cells, "a positive number of cells")
-        _check(0 <= self.epsilon <= 1, "value.epsilon", self.epsilon, "a probability in [0, 1]")
-        _check(self.tolerance > 0, "value.tolerance", self.tolerance, "a positive number")
+        check_fields("value", self)
+        _check(self.max_sweeps > self.explore_sweeps, "value.max_sweeps", self.max_sweeps,
+               f"more than value.explore_sweeps = {self.explore_sweeps}, so greedy sweeps can follow")
 
 
 @dataclass(frozen=True)
 class ViewConfig:
     """View estimation by the TD error, eqs. (5)-(9), Sec. II-C to II-E."""
 
-    coords: str = param("standardised", "-", "the coordinates T acts in: 'standardised', by the mean and covariance of the palm positions observed in the first view.standardise_demos demonstrations, so the six phi are equally scaled for one beta; 'normalised', centred image coordinates in [-1, 1] (the paper-literal reading, decision 3); 'pixels'. Chosen with beta by rule (ii) of replication.selection (decision 18)", "decisions 3, 18")
-    standardise_demos: int = param(100, "demonstrations", "with coords='standardised': demonstrations watched, without learning, to fix the statistics; the learner uses only what it has observed (decision 18)", "decision 18")
-    beta: float = param(0.01, "-", "update ratio of eq. (7) (Sec. III-B); its scale depends on view.coords, and rule (ii) of replication.selection chose it with them", "paper")
-    delta_phi: float = param(1e-3, "normalised units", "central-difference step of eq. (9), well under a cell (decision 4)", "decision 4")
-    reward: str = param("observed", "-", "final-step reward: the demonstrator's observed touch (footnote 2) or the literal r(F_hash(d_x)) (decision 8)", "decision 8")
-    granularity: str = param("step", "-", "eq. (7) after every observed step, the literal reading; the best reading in the ablation (decision 11)", "decision 11")
-    demos: int = param(10000, "demonstrations", "'many' (decision 12): the Fig. 6 learning curve levels off by about 8000; at Fig. 5 the error chatters around its level from about 1000 on", "decision 12")
-    speed_ratio: float = param(1.0, "-", "rho: demonstrator's palm travel per frame over the observer's own step length (decision 10)", "decision 10")
-    demonstrations: str = param("own", "-", "'own': the demonstrator reaches with the greedy policy of its own values (Sec. III-B); 'like_me': it follows the observer's own greedy paths, mapped through the true geometry, one frame per step: a control, the best case for the TD objective")
-    start_region: str = param("observer", "-", "demonstrations start at reachable positions (Sec. III-B) that the observer could reach too: it has values only there, and starts outside pull T towards the zero-value region (ablation)")
-    eval_every: int = param(500, "demonstrations", "the triangle error is recorded every so many demonstrations")
-    triangle_frames: int = param(20, "frames per side", "frames along each side of the evaluation triangle")
+    coords: str = param("standardised", "-", "the coordinates T acts in: 'standardised', by the mean and covariance of the palm positions observed in the first view.standardise_demos demonstrations, so the six phi are equally scaled for one beta; 'normalised', centred image coordinates in [-1, 1] (the paper-literal reading, decision 3); 'pixels'. Chosen with beta by rule (ii) of replication.selection (decision 18)", "decisions 3, 18",
+                        choices=("standardised", "normalised", "pixels"), evidence="rule (ii): selection_learning.csv; ablation: 'T in normalised coordinates', 'T in pixels'")
+    standardise_demos: int = param(100, "demonstrations", "with coords='standardised': demonstrations watched, without learning, to fix the statistics; the learner uses only what it has observed (decision 18)", "decision 18", within=between(2, 10**6))
+    beta: float = param(0.01, "-", "update ratio of eq. (7) (Sec. III-B); its scale depends on view.coords, and rule (ii) of replication.selection chose it with them; above 0.05 per-step learning collapsed in the ablation, 1 bounds it", "paper", within=between(0, 1, low_open=True),
+                        evidence="rule (ii): selection_learning.csv; ablation: the beta grid, 'beta=0.05'")
+    delta_phi: float = param(1e-3, "T's units", "central-difference step of eq. (9), well under a cell (decision 4): a grid cell is 0.067 normalised units, 8-11 px and about 0.5 standardised units", "decision 4", within=between(1e-8, 0.01),
+                             evidence="ablation: 'delta_phi=1e-4', 'delta_phi=1e-2'")
+    reward: str = param("observed", "-", "final-step reward: the demonstrator's observed touch (footnote 2) or the literal r(F_hash(d_x)) (decision 8)", "decision 8", choices=("observed", "literal"), evidence="ablation: the 'literal' rows")
+    granularity: str = param("step", "-", "eq. (7) after every observed step, the literal reading; the best reading in the ablation (decision 11)", "decision 11", choices=("step", "demo"), evidence="ablation: the '/ demo /' rows")
+    demos: int = param(10000, "demonstrations", "'many' (decision 12): the Fig. 6 learning curve levels off by about 8000; at Fig. 5 the error chatters around its level from about 1000 on", "decision 12", within=between(1, 10**6), evidence="the learning curves of Figs. 5-6")
+    speed_ratio: float = param(1.0, "-", "rho: demonstrator's palm travel per frame over the observer's own step length (decision 10)", "decision 10", within=between(0, 5, low_open=True), evidence="ablation: 'rho=1.5'; objective_variants.csv: rho 0.8, 0.87")
+    demonstrations: str = param("own", "-", "'own': the demonstrator reaches with the greedy policy of its own values (Sec. III-B); 'like_me': it follows the observer's own greedy paths, mapped through the true geometry, one frame per step: a control, the best case for the TD objective", choices=("own", "like_me"), evidence="ablation: 'like-me demonstrations'")
+    start_region: str = param("observer", "-", "demonstrations start at reachable positions (Sec. III-B) that the observer could reach too: it has values only there, and starts outside pull T towards the zero-value region (ablation)", choices=("observer", "demonstrator"), evidence="ablation: 'starts anywhere the demonstrator reaches'")
+    eval_every: int = param(500, "demonstrations", "the triangle error is recorded every so many demonstrations", within=between(1, 10**6))
+    triangle_frames: int = param(20, "frames per side", "frames along each side of the evaluation triangle", within=between(1, 1000))
 
     def validate(self) -> None:
-        _check(self.coords in ("normalised", "pixels", "standardised"), "view.coords", self.coords,
-               "'normalised', 'pixels' or 'standardised'")
-        _check(isinstance(self.standardise_demos, int) and self.standardise_demos >= 2, "view.standardise_demos",
-               self.standardise_demos, "an integer >= 2")
+        check_fields("view", self)
         if self.coords == "standardised":
             _check(self.standardise_demos < self.demos, "view.standardise_demos", self.standardise_demos,
                    f"fewer than view.demos = {self.demos}, so some demonstrations are left to learn from")
-        _check(self.demonstrations in ("own", "like_me"), "view.demonstrations", self.demonstrations,
-               "'own' or 'like_me'")
-        _check(self.beta > 0, "view.beta", self.beta, "a positive update ratio")
-        _check(self.delta_phi > 0, "view.delta_phi", self.delta_phi, "a positive step")
-        _check(self.reward in ("observed", "literal"), "view.reward", self.reward, "'observed' or 'literal'")
-        _check(self.granularity in ("step", "demo"), "view.granularity", self.granularity, "'step' or 'demo'")
-        _check(isinstance(self.demos, int) and self.demos >= 1, "view.demos", self.demos, "an integer >= 1")
-        _check(self.speed_ratio > 0, "view.speed_ratio", self.speed_ratio, "a positive ratio")
-        _check(self.start_region in ("demonstrator", "observer"), "view.start_region", self.start_region,
-               "'demonstrator' or 'observer'")
-        _check(self.eval_every >= 1, "view.eval_every", self.eval_every, "an integer >= 1")
+
+
+SEEDS = between(0, 2**32 - 1)
+PLACEMENT_OFFSETS = OFFSET
+ANGLES = between(-360, 360)
 
 
 @dataclass(frozen=True)
 class EvalConfig:
     """Evaluation of Sec. III-B and Figs. 7-8."""
 
-    success_rms_cells: float = param(1.0, "cells", "success: RMS error of the estimated triangle under one grid cell (decision 15)", "decision 15")
-    goal_dilation: int = param(1, "cells", "a vertex is in the goal region if within this many cells of a touching cell (decision 15)", "decision 15")
-    seeds: int = param(10, "seeds", "independent runs per placement (decision 16)", "decision 16")
+    success_rms_cells: float = param(1.0, "cells", "success: RMS error of the estimated triangle under one grid cell (decision 15)", "decision 15", within=between(0, 100, low_open=True))
+    goal_dilation: int = param(1, "cells", "a vertex is in the goal region if within this many cells of a touching cell (decision 15)", "decision 15", within=between(0, 10))
+    seeds: int = param(10, "seeds", "independent runs per placement (decision 16)", "decision 16", within=between(1, 1000))
     parallel_right: tuple[float, ...] = param(
         (0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40), "m",
-        "parallel series (Figs. 7a, 8a) in 0.05 m steps; offsets where the bodies overlap are dropped, so it starts at the first that clears")
-    parallel_back: float = param(0.1, "m", "the parallel series keeps the Fig. 5 back offset", "paper")
+        "parallel series (Figs. 7a, 8a) in 0.05 m steps; offsets where the bodies overlap are dropped, so it starts at the first that clears", within=OFFSET)
+    parallel_back: float = param(0.1, "m", "the parallel series keeps the Fig. 5 back offset", "paper", within=OFFSET)
     angles: tuple[float, ...] = param(
-        tuple(float(a) for a in range(0, 181, 15)), "deg", "rotation series around the table (Figs. 7b, 8b)")
-    bootstrap: int = param(2000, "resamples", "bootstrap resamples for 95% intervals (decision 16)", "decision 16")
-    ablation_seeds: int = param(5, "seeds", "seeds per variant and configuration in the ablation of Sec. II-D choices")
-    ablation_demos: int = param(10000, "demonstrations", "demonstrations per ablation run: as many as the default run, whose demonstration sets the ablation then shares")
-    rendered_check_demos: int = param(300, "demonstrations", "demonstrations rendered and colour-processed to check the projected perception at the Fig. 5 and 6 placements")
-    map_back: tuple[float, ...] = param((0.0, 0.1, 0.2, 0.3), "m", "success map beyond the paper, parallel series: back offsets")
+        tuple(float(a) for a in range(0, 181, 15)), "deg", "rotation series around the table (Figs. 7b, 8b)", within=ANGLES)
+    bootstrap: int = param(2000, "resamples", "bootstrap resamples for 95% intervals (decision 16)", "decision 16", within=between(1, 10**6))
+    ablation_seeds: int = param(5, "seeds", "seeds per variant and configuration in the ablation of Sec. II-D choices", within=between(1, 1000))
+    ablation_demos: int = param(10000, "demonstrations", "demonstrations per ablation run: as many as the default run, whose demonstration sets the ablation then shares", within=between(1, 10**6))
+    rendered_check_demos: int = param(300, "demonstrations", "demonstrations rendered and colour-processed to check the projected perception at the Fig. 5 and 6 placements", within=between(1, 10**6))
+    map_back: tuple[float, ...] = param((0.0, 0.1, 0.2, 0.3), "m", "success map beyond the paper, parallel series: back offsets", within=OFFSET)
     map_right: tuple[float, ...] = param((0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5), "m",
-                                         "success map beyond the paper, parallel series: right offsets (overlapping bodies dropped)")
+                                         "success map beyond the paper, parallel series: right offsets (overlapping bodies dropped)", within=OFFSET)
     map_angles: tuple[float, ...] = param(tuple(float(a) for a in range(0, 181, 15)), "deg",
-                                          "success map beyond the paper, rotation series: angles around the table")
+                                          "success map beyond the paper, rotation series: angles around the table", within=ANGLES)
     map_distance: tuple[float, ...] = param((0.0, 0.1, 0.2), "m",
-                                            "success map beyond the paper, rotation series: how much farther from the table than the demonstrator the observer stands")
+                                            "success map beyond the paper, rotation series: how much farther from the table than the demonstrator the observer stands", within=OFFSET)
 
     def validate(self) -> None:
-        _check(self.success_rms_cells > 0, "evaluation.success_rms_cells", self.success_rms_cells, "a positive number of cells")
-        _check(self.seeds >= 1, "evaluation.seeds", self.seeds, "an integer >= 1")
+        check_fields("evaluation", self)
 
 
 @dataclass(frozen=True)
@@ -201,30 +304,24 @@ class MechanismConfig:
     """Why view estimation falls short or works: the objective J that eq. (7) descends, and the rules that choose
     the default reading (what the paper leaves open: decisions 17 and 18)."""
 
-    seeds: tuple[int, ...] = param((100, 101, 102, 103, 104), "seeds", "demonstration sets for the objective tables and the selection rules; disjoint from the sweep's seeds, so the rules are judged on other data")
-    demos: int = param(2000, "demonstrations", "demonstrations of each set (the first ones) over which J is evaluated")
-    starts: int = param(8, "starts", "starts of the search for J's minimiser: the identity, T*, the region affine, then T* perturbed")
-    start_spread_cells: float = param(1.5, "cells", "perturbed starts: standard deviation of the shift, and of the linear part's displacement at the triangle's edge")
-    max_evaluations: int = param(2000, "evaluations", "Nelder-Mead's budget of J evaluations per start")
-    slice_points: int = param(41, "points", "points along each one-dimensional slice of J")
-    map_points: int = param(21, "points", "points along each axis of the two-dimensional maps of J")
-    translation_cells: float = param(4.0, "cells", "the slices and maps of J shift T* by up to this much")
-    scale_range: tuple[float, float] = param((0.5, 1.5), "-", "the slices and maps of J scale T* about the triangle's centre within this range")
-    rotation_deg: float = param(30.0, "deg", "the rotation slice of J turns T* by up to this much")
-    coords_candidates: tuple[str, ...] = param(("normalised", "pixels", "standardised"), "-", "coordinates of T among which rule (ii) chooses")
-    beta_candidates: tuple[float, ...] = param((0.001, 0.003, 0.01), "-", "values of beta among which rule (ii) chooses (decision 4)", "decision 4")
+    seeds: tuple[int, ...] = param((100, 101, 102, 103, 104), "seeds", "demonstration sets for the objective tables and the selection rules; disjoint from the sweep's seeds, so the rules are judged on other data", within=SEEDS)
+    demos: int = param(2000, "demonstrations", "demonstrations of each set (the first ones, or all if the set has fewer) over which J is evaluated", within=between(1, 10**6))
+    starts: int = param(8, "starts", "starts of the search for J's minimiser: the identity, T*, the region affine, then T* perturbed", within=between(3, 100))
+    start_spread_cells: float = param(1.5, "cells", "perturbed starts: standard deviation of the shift, and of the linear part's displacement at the triangle's edge", within=between(0, 10, low_open=True))
+    max_evaluations: int = param(2000, "evaluations", "Nelder-Mead's budget of J evaluations per start", within=between(10, 10**6))
+    slice_points: int = param(41, "points", "points along each one-dimensional slice of J", within=between(3, 1000))
+    map_points: int = param(21, "points", "points along each axis of the two-dimensional maps of J", within=between(3, 200))
+    translation_cells: float = param(4.0, "cells", "the slices and maps of J shift T* by up to this much", within=between(0, 30, low_open=True))
+    scale_range: tuple[float, float] = param((0.5, 1.5), "-", "the slices and maps of J scale T* about the triangle's centre within this range", within=between(0, 10, low_open=True))
+    rotation_deg: float = param(30.0, "deg", "the rotation slice of J turns T* by up to this much", within=between(0, 180, low_open=True))
+    coords_candidates: tuple[str, ...] = param(("normalised", "pixels", "standardised"), "-", "coordinates of T among which rule (ii) chooses", choices=("normalised", "pixels", "standardised"))
+    beta_candidates: tuple[float, ...] = param((0.001, 0.003, 0.01), "-", "values of beta among which rule (ii) chooses (decision 4)", "decision 4", within=between(0, 1, low_open=True))
 
     def validate(self) -> None:
-        _check(len(self.seeds) >= 1 and len(set(self.seeds)) == len(self.seeds), "mechanism.seeds", self.seeds,
-               "distinct seeds")
-        _check(self.demos >= 1, "mechanism.demos", self.demos, "an integer >= 1")
-        _check(self.starts >= 3, "mechanism.starts", self.starts, "at least 3 (the identity, T*, the region affine)")
-        _check(self.slice_points >= 3 and self.map_points >= 3, "mechanism.slice_points",
-               (self.slice_points, self.map_points), "at least 3 points per slice and map axis")
-        _check(set(self.coords_candidates) <= {"normalised", "pixels", "standardised"}, "mechanism.coords_candidates",
-               self.coords_candidates, "coordinates among 'normalised', 'pixels', 'standardised'")
-        _check(all(b > 0 for b in self.beta_candidates), "mechanism.beta_candidates", self.beta_candidates,
-               "positive update ratios")
+        check_fields("mechanism", self)
+        _check(len(set(self.seeds)) == len(self.seeds), "mechanism.seeds", self.seeds, "distinct seeds")
+        low, high = self.scale_range
+        _check(low < high, "mechanism.scale_range", self.scale_range, "a (low, high) pair with low < high")
 
 
 @dataclass(frozen=True)
@@ -237,23 +334,34 @@ class Config:
     view: ViewConfig = field(default_factory=ViewConfig)
     evaluation: EvalConfig = field(default_factory=EvalConfig)
     mechanism: MechanismConfig = field(default_factory=MechanismConfig)
-    seed: int = param(0, "-", "base seed; every Generator is derived from it and a stage name")
+    seed: int = param(0, "-", "base seed; every Generator is derived from it and a stage name", within=SEEDS)
     quick: bool = param(False, "-", "a smaller run for CI and previews; the report shows a banner")
 
     def __post_init__(self) -> None:
         self.validate()
 
     def validate(self) -> None:
-        for section in (self.scene, self.perception, self.value, self.view, self.evaluation, self.mechanism):
+        """Every field against its type and range, then the fields against each other and the scene's geometry."""
+        sections = {"scene": SceneConfig, "perception": PerceptionConfig, "value": ValueConfig, "view": ViewConfig,
+                    "evaluation": EvalConfig, "mechanism": MechanismConfig}
+        for name, cls in sections.items():
+            section = getattr(self, name)
+            _check(isinstance(section, cls), name, section, f"a {cls.__name__}")
             section.validate()
-        _check(isinstance(self.seed, int) and self.seed >= 0, "seed", self.seed, "an integer >= 0")
+        check_fields("", self)
+        cells = min(self.scene.image_width, self.scene.image_height) / self.value.grid
+        _check(cells >= 2, "value.grid", self.value.grid, f"at most {min(self.scene.image_width, self.scene.image_height) // 2}: "
+               "cells of at least 2 px in the scene's images")
         _check(self.evaluation.ablation_demos > self.view.standardise_demos, "evaluation.ablation_demos",
                self.evaluation.ablation_demos,
                f"more than view.standardise_demos = {self.view.standardise_demos} (the ablation learns in every "
                "coordinate system)")
-        overlap = set(self.mechanism.seeds) & set(range(max(self.evaluation.seeds, self.evaluation.ablation_seeds)))
-        _check(not overlap, "mechanism.seeds", self.mechanism.seeds,
-               f"seeds disjoint from the sweep's and the ablation's (0 to {max(self.evaluation.seeds, self.evaluation.ablation_seeds) - 1})")
+        used = max(self.evaluation.seeds, self.evaluation.ablation_seeds)
+        _check(not set(self.mechanism.seeds) & set(range(used)), "mechanism.seeds", self.mechanism.seeds,
+               f"seeds disjoint from the sweep's and the ablation's (0 to {used - 1})")
+        from replication.sim.geometry import check_objects  # geometry imports this module
+
+        check_objects(self.scene)
 
     @classmethod
     def quick_config(cls, **overrides: Any) -> Config:
@@ -272,10 +380,15 @@ class Config:
 
     def replace(self, **sections: Any) -> Config:
         """Copy with some fields replaced; nested sections take dicts, e.g. ``view={"beta": 0.003}``."""
+        known = {f.name for f in dataclasses.fields(self)}
         changes = {}
         for name, value in sections.items():
+            _check(name in known, "configuration section", name, f"one of {', '.join(sorted(known))}")
             current = getattr(self, name)
             if dataclasses.is_dataclass(current) and isinstance(value, dict):
+                fields = {f.name for f in dataclasses.fields(current)}
+                for key in value:
+                    _check(key in fields, f"{name} field", key, f"one of {', '.join(sorted(fields))}")
                 value = dataclasses.replace(current, **value)
             changes[name] = value
         return dataclasses.replace(self, **changes)
@@ -288,11 +401,14 @@ class Config:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Config:
+        _check(isinstance(data, dict), "configuration", data, "a mapping of sections")
         sections = {f.name: f.type for f in dataclasses.fields(cls)}
         kwargs = {}
         for name, value in data.items():
             if name not in sections:
                 raise ValueError(f"unknown configuration key {name!r}: expected one of {sorted(sections)}")
+            if name in ("scene", "perception", "value", "view", "evaluation", "mechanism"):
+                _check(isinstance(value, dict), name, value, "a mapping of fields")
             section_cls = {"scene": SceneConfig, "perception": PerceptionConfig, "value": ValueConfig,
                            "view": ViewConfig, "evaluation": EvalConfig, "mechanism": MechanismConfig}.get(name)
             if section_cls is not None:
@@ -334,17 +450,31 @@ def config_hash(config: Config) -> str:
     return stable_hash(config)
 
 
+def allowed(owner: type, f: dataclasses.Field) -> str:
+    """What a field may be, in words (its type, range, choices and count)."""
+    meta, kind = f.metadata, _kind(typing.get_type_hints(owner)[f.name])
+    parts = [kind]
+    if meta.get("within"):
+        parts.append(f"in {meta['within']}")
+    if meta.get("choices"):
+        parts.append("among " + ", ".join(repr(c) for c in meta["choices"]))
+    if meta.get("count"):
+        parts.append(f"exactly {meta['count']}")
+    return " ".join(parts)
+
+
 def describe(config: Config) -> list[dict[str, Any]]:
-    """Every parameter as a row: section, name, value, unit, source, reason (for the report)."""
+    """Every parameter as a row: section, name, value, unit, source, reason, what is allowed, evidence."""
     rows = []
     for section_field in dataclasses.fields(config):
         section = getattr(config, section_field.name)
         if dataclasses.is_dataclass(section):
             for f in dataclasses.fields(section):
                 rows.append({"section": section_field.name, "name": f.name, "value": getattr(section, f.name),
-                             **f.metadata})
+                             **f.metadata, "allowed": allowed(type(section), f)})
         else:
-            rows.append({"section": "run", "name": section_field.name, "value": section, **section_field.metadata})
+            rows.append({"section": "run", "name": section_field.name, "value": section, **section_field.metadata,
+                         "allowed": allowed(Config, section_field)})
     return rows
 
 

@@ -388,3 +388,23 @@ class Scene:
             "objects": [{"name": o.name, "position": o.position.tolist(), "radius": o.radius, "height": o.height}
                         for o in self.objects],
         }
+
+
+def check_objects(scene: SceneConfig) -> None:
+    """Refuse objects that a robot in the demonstrator's place cannot reach, or a triangle between them that leaves
+    the demonstrator's reach (the evaluation of Sec. III-B walks it)."""
+    robots = {"the demonstrator": Robot(scene, 1.0), "the observer": Robot(scene, scene.observer_scale)}
+    z = robots["the demonstrator"].arm_z
+    points = np.array([[x, y, z] for x, y in scene.object_xy])
+    for who, robot in robots.items():
+        _, ok = robot.inverse_kinematics(points)
+        if not ok.all():
+            far = [name for name, fine in zip(scene.object_names, ok, strict=True) if not fine]
+            raise ValueError(f"scene.object_xy={scene.object_xy!r} is not allowed: expected positions within reach of "
+                             f"{who} from the demonstrator's place ({', '.join(far)} out of reach)")
+    t = np.linspace(0, 1, 21)[:, None]
+    edges = np.concatenate([points[i] + t * (points[(i + 1) % 3] - points[i]) for i in range(3)])
+    _, ok = robots["the demonstrator"].inverse_kinematics(edges)
+    if not ok.all():
+        raise ValueError(f"scene.object_xy={scene.object_xy!r} is not allowed: expected a triangle between the objects "
+                         "inside the demonstrator's reach (the evaluation walks it, Sec. III-B)")
