@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -25,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from replication.cache import Cache, atomic_write_text
+from replication.cache import Cache, atomic_write_text, unwritable
 from replication.config import Config
 from replication.executors import available_cores, make_executor
 from replication.sim.geometry import FIG5
@@ -135,12 +136,11 @@ def pipeline_stages(config: Config) -> dict:
 
 def main(out: Path, quick: bool = False) -> int:
     out = Path(out)
-    try:  # fail now, not after minutes of measuring, and leave an earlier benchmark.json alone until the end
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=out.parent):
-            pass
-    except OSError as error:
-        raise SystemExit(f"benchmark --out={str(out)!r} is not writable ({error.strerror})") from error
+    # fail now, not after minutes of measuring; an earlier benchmark.json is replaced only at the end, atomically
+    if (reason := unwritable(out.parent)) or out.is_dir():
+        print(f"python -m replication benchmark: error: --out={str(out)!r} is not allowed: "
+              f"{reason or 'it is a directory'}", file=sys.stderr)
+        return 2
     from replication.provenance import cpu_name
 
     results = {"cpu": cpu_name(), "cores": available_cores(), **td_engines(Config()), "renders": renders(Config()),

@@ -13,6 +13,7 @@ from replication.executors import Executor
 from replication.pipeline import Output, Pipeline, Stage
 from replication.provenance import collect
 from replication.report import write_report
+from replication.sim import check_gl
 from replication.stages import STAGES, figure_stage
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -72,6 +73,13 @@ def build(config: Config, out_dir: Path | str = "reports", cache: Cache | None =
     Runs in this process unless an ``executor`` is given (which the caller closes).
     """
     pipeline = make_pipeline(config, out_dir, cache, executor, only, progress)
+    check_environment(pipeline)
+    return Path(pipeline.result("report"))
+
+
+def check_environment(pipeline: Pipeline) -> None:
+    """Before anything is computed: the output and cache folders are writable, and GL works if the build renders."""
     pipeline.out.check_writable()
     pipeline.cache.check_writable()
-    return Path(pipeline.result("report"))
+    if pipeline.renders("report"):
+        check_gl()

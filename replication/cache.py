@@ -52,6 +52,18 @@ def key_of(inputs: Any) -> str:
     return stable_hash(inputs, length=20)
 
 
+def unwritable(directory: Path) -> str | None:
+    """Why files could not be made in ``directory`` (created as needed), or None; creates nothing to find out."""
+    path = Path(directory).absolute()
+    while not path.exists():
+        path = path.parent
+    if not path.is_dir():
+        return f"{path} is not a directory"
+    if not os.access(path, os.W_OK | os.X_OK):
+        return f"{path} is not writable"
+    return None
+
+
 def atomic_write(path: Path, write) -> None:
     """Call ``write(handle)`` on a temporary file beside ``path``, then rename it into place."""
     path = Path(path)
@@ -86,16 +98,10 @@ class Cache:
         return self.directory / stage / f"{key}.npz"
 
     def check_writable(self) -> None:
-        """Fail now, before anything is computed, if entries could not be written."""
-        if not self.enabled:
-            return
-        try:
-            self.directory.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryFile(dir=self.directory):
-                pass
-        except OSError as error:
-            raise ValueError(f"cache directory {str(self.directory)!r} is not writable ({error.strerror}): "
-                             "choose another with --cache-dir, or run with --no-cache") from error
+        """Fail now, before anything is computed, if entries could not be written (creates nothing)."""
+        if self.enabled and (reason := unwritable(self.directory)):
+            raise ValueError(f"--cache-dir={str(self.directory)!r} is not allowed: {reason}; choose another, or run "
+                             "with --no-cache")
 
     def load(self, stage: str, key: str, inputs: Any, result_type: Any) -> Any:
         """The stored result, or :data:`MISSING` if there is none or it cannot be trusted."""

@@ -138,7 +138,7 @@ def check_fields(section: str, obj: Any) -> None:
         _check(choices is None or all(x in choices for x in scalars), name, value, allowed)
 
 
-#: The colours objects can have (the palm is yellow); the same as :data:`replication.sim.props.COLOURS`.
+#: The colours objects can have (the palm is yellow); their values are :data:`replication.sim.colours.COLOURS`.
 OBJECT_COLOURS = ("red", "green", "blue")
 LENGTH = between(0, 5, low_open=True)
 OFFSET = between(-2, 2)

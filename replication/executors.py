@@ -26,6 +26,8 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
 _PR_SET_PDEATHSIG = 1
+#: With ``oversubscribe``, at most this many workers per core.
+MAX_OVERSUBSCRIPTION = 8
 
 
 def available_cores() -> int:
@@ -66,6 +68,9 @@ class LocalExecutor(Executor):
         if workers > cores and not oversubscribe:
             raise ValueError(f"--jobs={workers} is more than this machine's {cores} cores: use at most {cores}, "
                              "or pass --oversubscribe to start that many workers anyway")
+        if workers > MAX_OVERSUBSCRIPTION * cores:
+            raise ValueError(f"--jobs={workers} is not allowed: expected at most {MAX_OVERSUBSCRIPTION} x {cores} cores "
+                             f"= {MAX_OVERSUBSCRIPTION * cores} workers, even with --oversubscribe")
         self.workers = workers
         self.description = f"a local pool of up to {workers} processes"
         self._pool: ProcessPoolExecutor | None = None
@@ -98,9 +103,19 @@ class LocalExecutor(Executor):
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
 
+    def __exit__(self, kind, *exc) -> None:
+        if kind is KeyboardInterrupt and self._pool is not None:  # do not wait for the running calls
+            for process in list(self._pool._processes.values()):
+                process.terminate()
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+        self.close()
+
 
 def _die_with_parent(parent: int) -> None:
-    """Worker initialiser: end this process as soon as ``parent`` is gone, however it ended."""
+    """Worker initialiser: end this process as soon as ``parent`` is gone, however it ended; leave Ctrl-C to the
+    parent, which stops the pool (a worker interrupted mid-call would print its own traceback)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)

@@ -26,8 +26,8 @@ import numpy as np
 
 from replication.config import Config, PerceptionConfig
 from replication.demonstrations import DemonstrationSet
+from replication.sim.colours import COLOURS
 from replication.sim.geometry import Camera, Placement, Scene
-from replication.sim.props import COLOURS
 
 
 @dataclass(frozen=True)

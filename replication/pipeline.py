@@ -40,7 +40,7 @@ from typing import Any
 
 import pandas as pd
 
-from replication.cache import MISSING, Cache, atomic_write_bytes, atomic_write_text, key_of
+from replication.cache import MISSING, Cache, atomic_write_bytes, atomic_write_text, key_of, unwritable
 from replication.codec import encode
 from replication.config import Config, ConfigView, config_hash, field_value
 from replication.executors import Executor
@@ -62,6 +62,7 @@ class Stage:
     params: Any = None  # the type of a cached stage's parameters (None: it has none)
     inputs: Callable[[Any], list[tuple[str, Any]]] | None = None  # the (stage, params) each call needs
     given_params: bool = True  # False: the parameters only choose the inputs, and fn does not take them
+    renders: Callable[[Config], bool] | None = None  # whether a call with this configuration renders (needs GL)
 
     @property
     def cached(self) -> bool:
@@ -189,13 +190,9 @@ class Output:
         self.texts: dict[str, list[str]] = defaultdict(list)
 
     def check_writable(self) -> None:
-        try:
-            self.out_dir.mkdir(parents=True, exist_ok=True)
-            atomic_write_bytes(self.out_dir / ".write-check", b"")
-            (self.out_dir / ".write-check").unlink()
-        except OSError as error:
-            raise ValueError(f"--out={str(self.out_dir)!r} is not writable ({error.strerror}): "
-                             "choose another output directory") from error
+        """Fail now, before anything is computed, if the outputs could not be written (creates nothing)."""
+        if reason := unwritable(self.out_dir):
+            raise ValueError(f"--out={str(self.out_dir)!r} is not allowed: {reason}; choose another output directory")
 
     def figure(self, figure, name: str, *, section: str, caption: str, script: str, fmt: str = "svg") -> Artifact:
         buffer = io.BytesIO()
@@ -379,6 +376,10 @@ class Pipeline:
             self.products[name] = stage.fn(StageContext(self, stage))
             self.stats[name].seconds += time.perf_counter() - start
         return self.products[name]
+
+    def renders(self, target: str) -> bool:
+        """Whether building ``target`` renders anything, so needs a working GL backend."""
+        return any(self.stages[name].renders(self.config) for name in self.plan(target) if self.stages[name].renders)
 
     def plan(self, target: str) -> list[str]:
         """Every stage ``target`` needs, directly or not, before it (the stages a build of it evaluates)."""

@@ -5,16 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from dm_control import composer
-from dm_control.mujoco.wrapper.core import MjvOption
 
 from replication.config import Config
 from replication.perception import Detection, Perceiver, colour_mask
 from replication.sim import check_gl
-from replication.sim.arena import BODY_GROUP
+from replication.sim.colours import COLOURS
 from replication.sim.geometry import FIG5, PRESETS, Placement, Scene
-from replication.sim.props import COLOURS
-from replication.sim.tasks import ObservationTask
 
 #: The demonstrator's arm in Fig. 3: reaching towards the green object.
 FIG3_ARM_DEG = (-35.0, 100.0)
@@ -48,6 +44,12 @@ class ViewerFrames:
 
 
 def viewer_frames(config: Config, placement: Placement = FIG5, arm_deg=FIG3_ARM_DEG) -> ViewerFrames:
+    from dm_control import composer
+    from dm_control.mujoco.wrapper.core import MjvOption
+
+    from replication.sim.arena import BODY_GROUP
+    from replication.sim.tasks import ObservationTask
+
     check_gl()
     scene_cfg = config.scene
     task = ObservationTask(scene_cfg, placement)

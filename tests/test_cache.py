@@ -119,7 +119,7 @@ def test_writes_are_atomic_and_leave_no_temporary_files(tmp_path):
 def test_an_unwritable_cache_directory_is_refused_before_anything_runs(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("")
-    with pytest.raises(ValueError, match="not writable.*--cache-dir"):
+    with pytest.raises(ValueError, match="--cache-dir.*not a directory"):
         Cache(blocker / "cache").check_writable()
 
 

@@ -9,8 +9,8 @@ from hypothesis.extra import numpy as hnp
 
 from replication.config import PerceptionConfig, SceneConfig
 from replication.perception import Perceiver, colour_mask, detect
+from replication.sim.colours import COLOURS
 from replication.sim.geometry import FIG5, FIG6, Placement, palm_object_distance
-from replication.sim.props import COLOURS
 from replication.sim.tasks import ObservationTask
 
 SCENE = SceneConfig()

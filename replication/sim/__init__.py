@@ -22,8 +22,9 @@ def check_gl() -> None:
         physics = mujoco.Physics.from_xml_string("<mujoco><worldbody><light/></worldbody></mujoco>")
         physics.render(8, 8)
     except Exception as error:  # the GL stack raises many unrelated types from deep inside
+        reason = " ".join(str(error).split())[:160]
         raise GLUnavailableError(
-            f"MuJoCo cannot render with MUJOCO_GL={backend!r} ({type(error).__name__}: {error}). "
+            f"MuJoCo cannot render with MUJOCO_GL={backend!r} ({type(error).__name__}: {reason}). "
             f"Set MUJOCO_GL to one of {', '.join(GL_BACKENDS)} with a working library: egl needs libEGL "
             "(Debian: libegl1 libgl1-mesa-dri), osmesa needs libOSMesa, glfw needs a display."
         ) from error

@@ -4,14 +4,7 @@ from __future__ import annotations
 
 from dm_control import composer, mjcf
 
-#: Flat colours: emission 1 and no specular light make a rendered pixel exactly
-#: its rgba, so the colour thresholds of :mod:`replication.perception` are exact.
-COLOURS = {
-    "red": (1.0, 0.0, 0.0, 1.0),
-    "green": (0.0, 1.0, 0.0, 1.0),
-    "blue": (0.0, 0.0, 1.0, 1.0),
-    "palm": (1.0, 1.0, 0.0, 1.0),
-}
+from replication.sim.colours import COLOURS
 
 
 def flat_material(root: mjcf.RootElement, name: str, rgba) -> mjcf.Element:
