@@ -44,7 +44,8 @@ def make(ctx):
             ax.set_title(f"{series}: {title}", fontsize=8)
             counts[series, method] = (int((m.success_rate >= 0.5).sum()), len(m))
     fig.tight_layout()
-    ctx.out.figure(fig, "map_success", section="map", script=SCRIPT, caption=(
+    ctx.out.figure(fig, "map_success", section="map", script=SCRIPT, tables=("map", "map_summary"),
+                   seeds=f"seeds 0-{config.evaluation.seeds - 1} per placement", caption=(
         f"Success rate over {config.evaluation.seeds} seeds at each placement of the map (green: all seeds "
         "succeed; red: none), for the TD method under the default reading, the oracle affine (the best any affine "
         "map can do on the triangle) and the identity. Empty cells: placements where the bodies overlap."))

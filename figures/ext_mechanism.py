@@ -24,6 +24,10 @@ AXIS = {"tx": "shift tx [cells]", "ty": "shift ty [cells]", "sx": "scale sx", "s
 ORIGIN = {"tx": 0.0, "ty": 0.0, "sx": 1.0, "sy": 1.0, "scale": 1.0, "rotation": 0.0}
 
 
+def _sets(tables) -> str:
+    return "selection sets " + ", ".join(str(s) for s in sorted(tables.markers.seed.unique()))
+
+
 def _slices(ctx, tables, learner: str):
     slices, markers = tables.slices, tables.markers
     fig, axes = plt.subplots(3, len(SLICES), figsize=(WIDTH * 1.6, WIDTH * 0.75), sharex="col", squeeze=False)
@@ -51,7 +55,8 @@ def _slices(ctx, tables, learner: str):
                 ax.set_ylabel(f"{PLACEMENTS[label]}\nJ (mean |TD error|)")
     axes[0, 0].legend(fontsize=6, loc="lower left")
     fig.tight_layout()
-    ctx.out.figure(fig, "objective_slices", section="mechanism", script=SCRIPT, caption=(
+    ctx.out.figure(fig, "objective_slices", section="mechanism", script=SCRIPT,
+                   tables=("objective_slices", "objective_markers"), seeds=_sets(tables), caption=(
         "J, the mean |TD error| that eq. (7) descends, along slices through T* (grey line: the oracle affine, the "
         "best affine for the evaluated triangle), one per change of the estimated view made about the triangle's "
         "centre: shifts in grid cells, scales, rotation. Lines: the median over the "
@@ -88,7 +93,8 @@ def _maps(ctx, tables, learner: str):
             ax.set_title(f"{reading}, {PLACEMENTS[label]}", fontsize=7)
             fig.colorbar(image, ax=ax, label="log10 J")
     fig.tight_layout()
-    ctx.out.figure(fig, "objective_maps", section="mechanism", script=SCRIPT, caption=(
+    ctx.out.figure(fig, "objective_maps", section="mechanism", script=SCRIPT,
+                   tables=("objective_maps", "objective_markers"), seeds=_sets(tables), caption=(
         "The median of J over the selection sets, on two-dimensional maps about T* (white cross): shifts (tx, ty) "
         f"and scales (sx, sy). Orange triangle: J's minimiser; pink diamond: the {learner} learner's final T; "
         "black cross: the identity (when inside the map)."))

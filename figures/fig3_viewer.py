@@ -5,6 +5,7 @@ Five panels as in the paper: the demonstrator's view and its detections
 and its detections (right).  The observer stands at the Fig. 5(a) placement.
 """
 
+import pandas as pd
 from style import OBJECT_COLOURS, WIDTH, plt, standalone
 
 SCRIPT = "figures/fig3_viewer.py"
@@ -41,7 +42,15 @@ def make(ctx):
     ax.axis("off")
     _detections(fig.add_subplot(grid[1, 3]), frames.observer, "detection (observer)")
     fig.tight_layout()
-    ctx.out.figure(fig, "fig3_viewer", fmt="png", section="simulator", script=SCRIPT,
+    rows = [{"robot": who, "detected": name, "u_px": float(det.uv[0]), "v_px": float(det.uv[1]),
+             "visible": bool(det.visible), "pixels": int(det.pixels)}
+            for who, frame in (("demonstrator", frames.demonstrator), ("observer", frames.observer))
+            for name, det in frame.detections.items()]
+    ctx.out.table(pd.DataFrame(rows), "fig3_detections", section="simulator", script=SCRIPT, show=False,
+                  caption="Fig. 3's colour detections: each robot's view, the detected palm and objects, their "
+                          "centroids and pixel counts.")
+    ctx.out.figure(fig, "fig3_viewer", fmt="png", section="simulator", script=SCRIPT, tables=("fig3_detections",),
+                   seeds="none drawn (a fixed arm pose)", perception="rendered colour processing",
                    caption="Fig. 3 regenerated. Left: demonstrator's head-camera view and the colour detections "
                            "(palm yellow, objects red, green, blue; crosses mark centroids). Centre: overview. "
                            "Right: the observer's view from the Fig. 5(a) placement and its detections. "

@@ -1,10 +1,12 @@
 """Fig. 4: the observer's three state-value functions for reaching each object (Sec. III-B).
 
-Top: 3-D surfaces over the observer's own image plane (self view); bottom:
-shaded height maps with the reachable area outlined and the objects marked.
-Also writes ``reports/tables/values.csv`` and a comparison with DP.
+Top: 3-D surfaces over the observer's own image plane (self view), drawn only where the palm can be (the
+unreachable cells are masked, so the surface does not drop to zero in vertical "curtains" at the edge), with the
+edge of the reachable area drawn once on the floor; bottom: shaded height maps with the reachable area outlined
+and the objects marked.  Also writes ``reports/tables/values.csv`` and a comparison with DP.
 """
 
+import contourpy
 import numpy as np
 from style import OBJECT_COLOURS, WIDTH, image_axes, plt, standalone
 
@@ -25,11 +27,15 @@ def make(ctx):
         np.array([o.position + [0, 0, o.height] for o in scene.objects]))
     fig = plt.figure(figsize=(WIDTH * 1.3, WIDTH * 0.85))
     centres = grid.centres_px().reshape(grid.grid, grid.grid, 2)
+    reachable = mdp.reachable.reshape(grid.grid, grid.grid)
+    edge = contourpy.contour_generator(centres[..., 0], centres[..., 1], reachable.astype(float)).lines(0.5)
     for k, name in enumerate(mdp.object_names):
         v = values.values[k].reshape(grid.grid, grid.grid)
         ax = fig.add_subplot(2, 3, k + 1, projection="3d")
-        ax.plot_surface(centres[..., 0], centres[..., 1], v, cmap="viridis", linewidth=0, antialiased=True,
-                        rstride=1, cstride=1)
+        ax.plot_surface(centres[..., 0], centres[..., 1], np.where(reachable, v, np.nan), cmap="viridis",
+                        vmin=0, vmax=1, linewidth=0, antialiased=True, rstride=1, cstride=1)
+        for line in edge:
+            ax.plot(line[:, 0], line[:, 1], np.zeros(len(line)), color="black", lw=0.8)
         ax.set_xlim(0, w)
         ax.set_ylim(h, 0)
         ax.set_zlim(0, 1)
@@ -40,19 +46,21 @@ def make(ctx):
         ax.set_title(f"reach {name}")
         ax2 = fig.add_subplot(2, 3, k + 4)
         ax2.imshow(v, extent=(0, w, h, 0), cmap="viridis", vmin=0, vmax=1, interpolation="nearest")
-        ax2.contour(centres[..., 0], centres[..., 1], mdp.reachable.reshape(grid.grid, grid.grid).astype(float),
-                    levels=[0.5], colors="white", linewidths=0.8)
+        for line in edge:
+            ax2.plot(line[:, 0], line[:, 1], color="white", lw=0.8)
         for j, other in enumerate(mdp.object_names):
             ax2.plot(*obj_uv[j], "o", mfc="none", mec=OBJECT_COLOURS[other], mew=1.5 if j == k else 0.8, ms=8)
         image_axes(ax2, w, h)
     fig.tight_layout()
-    ctx.out.figure(fig, "fig4_values", fmt="png", section="values", script=SCRIPT,
-                   caption="Fig. 4 regenerated: the observer's state values for reaching the red, green and blue "
-                           "objects over its own 30 x 30 image grid (self view). Bottom: white outline, the "
-                           "reachable area; circles, the objects (thick: the one reached).")
-    plt.close(fig)
     ctx.out.table(summary.values, "values", section="values", script=SCRIPT, show=False,
                   caption="The observer's learned values: object, grid row i, column j, V, reachable.")
+    ctx.out.figure(fig, "fig4_values", fmt="png", section="values", script=SCRIPT, tables=("values", "values_summary"),
+                   seeds=f"value learning from seed {config.seed}", perception="none (values in the self view)",
+                   caption=f"Fig. 4 regenerated: the observer's state values for reaching the red, green and blue "
+                           f"objects over its own {grid.grid} x {grid.grid} image grid (self view). Top: the surfaces "
+                           "where the palm can be; black on the floor, the edge of the reachable area. Bottom: "
+                           "white outline, the reachable area; circles, the objects (thick: the one reached).")
+    plt.close(fig)
     table = summary.table
     ctx.out.table(table, "values_summary", section="values", script=SCRIPT,
                   caption="Value learning per object: cells, sweeps, TD updates, largest difference from exact "

@@ -82,14 +82,15 @@ def make(ctx):
         fig.suptitle(title)
         fig.tight_layout()
         score = result.scores["td"]
-        ctx.out.figure(fig, f"{key}_view", section="view", script=SCRIPT, caption=(
+        ctx.out.table(curve, f"{key}_learning", section="view", script=SCRIPT, show=False,
+                      caption=f"{title}: learning curve (demonstrations seen, TD steps, RMS and max error in cells, phi_ij).")
+        ctx.out.figure(fig, f"{key}_view", section="view", script=SCRIPT, tables=(f"{key}_learning", "view_summary"),
+                       seeds=f"demonstration set {result.spec.seed}", caption=(
             f"{title}, seed {result.spec.seed}, perception: {result.perception} (demonstrations). Final RMS error "
             f"{score.rms_cells:.2f} cells, {score.vertices_in_goal}/3 corners in their goal regions, "
             f"{'success' if score.success else 'failure'}. With the triangle seen through colour processing of "
             f"rendered images, the same T scores {check.td_rms_cells_rendered:.2f} cells."))
         plt.close(fig)
-        ctx.out.table(curve, f"{key}_learning", section="view", script=SCRIPT, show=False,
-                      caption=f"{title}: learning curve (demonstrations seen, TD steps, RMS and max error in cells, phi_ij).")
     ctx.out.table(ctx.result("view-summary"), "view_summary", section="view", script=SCRIPT,
                   caption="Figs. 5-6 runs: final errors of the TD method and the baselines on the triangle (cells), "
                           "rho, and the check of projected against rendered colour perception.")

@@ -55,6 +55,8 @@ def make(ctx):
     ax.legend(fontsize=7)
     fig.tight_layout()
     ctx.out.figure(fig, "view_ablation", section="view", script=SCRIPT,
+                   tables=("view_ablation", "view_ablation_summary"),
+                   seeds=f"seeds 0-{config.evaluation.ablation_seeds - 1} per variant and placement",
                    caption="Final errors of every ablation variant at the control (green: the observer in the "
                            "demonstrator's own place, where T = I is right), Fig. 5 (grey) and Fig. 6 (blue) "
                            "placements, one dot per seed; dashed, the identity's error at Figs. 5 and 6.")

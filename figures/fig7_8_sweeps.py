@@ -8,7 +8,8 @@ with bootstrap 95% bands.  Writes ``sweep.csv`` and ``sweep_summary.csv``.
 """
 
 import numpy as np
-from style import ESTIMATION, IMITATION, METHOD_COLOURS, OBSERVATION, WIDTH, plt, standalone
+from matplotlib.patches import Rectangle
+from style import ESTIMATION, IMITATION, METHOD_COLOURS, OBSERVATION, WIDTH, image_axes, plt, standalone
 
 from replication.results import METHODS
 from replication.sweeps import parallel_offsets
@@ -25,41 +26,48 @@ READING_STYLE = {"default": "-", "paper-literal": "--"}
 
 
 def _trajectories(ctx, sweep, reading: str, seeds: int):
-    """Fig. 7 for one reading: the median seed's final trajectories at every placement."""
+    """Fig. 7 for one reading: the median seed's final trajectories at every placement, in image pixels."""
     config = ctx.config
     placements, by_placement = sweep.placements, sweep.runs[reading]
-    cols = 6
+    cols = 5
     rows = int(np.ceil(len(placements) / cols))
-    fig, axes = plt.subplots(rows, cols, figsize=(WIDTH * 1.5, WIDTH * 0.27 * rows), squeeze=False)
     w, h = config.scene.image_width, config.scene.image_height
+    fig, axes = plt.subplots(rows, cols, figsize=(WIDTH * 1.4, WIDTH * 0.24 * rows + 0.5), squeeze=False,
+                             sharex=True, sharey=True)
     representative = []
-    for ax, (series, placement), group in zip(axes.ravel(), placements, by_placement, strict=False):
+    for index, (ax, (series, placement), group) in enumerate(zip(axes.ravel(), placements, by_placement,
+                                                                 strict=False)):
         errors = np.array([r.scores["td"].rms_cells for r in group])
         order = np.argsort(np.where(np.isfinite(errors), errors, np.inf))
         pick = group[order[len(order) // 2]]
         representative.append({"series": series, "placement": _label(series, placement), "seed": pick.spec.seed})
         tri = pick.triangle
         seen = tri.visible
-        ax.plot(*tri.observed[seen].T, color=OBSERVATION, lw=1)
-        ax.plot(*tri.estimates["td"][seen].T, color=ESTIMATION, lw=1)
-        ax.plot(*tri.truth.T, color=IMITATION, lw=1)
-        ax.set_xlim(0, w)
-        ax.set_ylim(h, 0)
-        ax.set_aspect("equal")
-        ax.set_xticks([])
-        ax.set_yticks([])
+        ax.add_patch(Rectangle((0, 0), w, h, fill=False, ec="#888888", lw=0.8))
+        ax.plot(*tri.observed[seen].T, color=OBSERVATION, lw=1, label="observation")
+        ax.plot(*tri.estimates["td"][seen].T, color=ESTIMATION, lw=1, label="estimation")
+        ax.plot(*tri.truth.T, color=IMITATION, lw=1, label="imitation (true self view)")
+        image_axes(ax, w, h)
+        ax.set_xticks([0, w // 2, w])
+        ax.set_yticks([0, h // 2, h])
+        if index % cols:
+            ax.set_ylabel("")
+        if index < len(placements) - cols:
+            ax.set_xlabel("")
         score = pick.scores["td"]
-        ax.set_title(f"{series[:3]}. {_label(series, placement)}\nseed {pick.spec.seed}: "
+        ax.set_title(f"{series[:3]}. {_label(series, placement)}, seed {pick.spec.seed}: "
                      f"{score.rms_cells:.1f} cells", fontsize=7)
     for ax in axes.ravel()[len(placements):]:
         ax.axis("off")
-    fig.tight_layout()
+    handles, labels = axes.ravel()[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     suffix = "" if reading == "default" else "_literal"
-    ctx.out.figure(fig, f"fig7_trajectories{suffix}", section="sweeps", script=SCRIPT,
-                   caption=f"Fig. 7 regenerated, {reading} reading: final trajectories at every placement, the "
-                           f"median seed of {seeds} (named in each title). Red: observation; green: estimation; "
-                           f"blue: imitation (true self view). Image frame {w} x {h} px. "
-                           f"Perception: {config.perception.mode}.")
+    ctx.out.figure(fig, f"fig7_trajectories{suffix}", section="sweeps", script=SCRIPT, tables=("sweep",),
+                   seeds=f"the median of seeds 0-{seeds - 1} at each placement, named in its title",
+                   caption=f"Fig. 7 regenerated, {reading} reading: final trajectories at every placement, in the "
+                           f"observer's {w} x {h} px image frame (grey box). Red: observation; green: estimation; "
+                           "blue: imitation (the true view of self).")
     plt.close(fig)
     return representative
 
@@ -117,7 +125,8 @@ def make(ctx):
         if column == 0:
             ax.legend(fontsize=6)
     fig.tight_layout()
-    ctx.out.figure(fig, "fig8_success", section="sweeps", script=SCRIPT,
+    ctx.out.figure(fig, "fig8_success", section="sweeps", script=SCRIPT, tables=("sweep_summary", "sweep_summary_td"),
+                   seeds=f"seeds 0-{seeds - 1} per placement",
                    caption=f"Fig. 8 regenerated for the {' and the '.join(readings)} reading"
                            f"{'s' if len(readings) > 1 else ''}. Top: a circle where the TD method succeeds in at "
                            f"least half of {seeds} seeds, a cross otherwise, annotated with the success rate. "

@@ -57,11 +57,13 @@ def make_pipeline(config: Config, out_dir: Path | str = "reports", cache: Cache 
                   executor: Executor | None = None, only: list[str] | None = None,
                   progress: bool | None = None) -> Pipeline:
     """The pipeline of a build: every stage, the chosen figures, and the report that needs them."""
-    figures = [figure_stage(load_script(path)) for path in select_figures(only)]
+    paths = select_figures(only)
+    figures = [figure_stage(load_script(path)) for path in paths]
     stages = {**STAGES, **{f.name: f for f in figures}}
     pipeline = Pipeline(config, stages, cache, executor, Output(out_dir, config), progress)
+    scripts = {f"figures/{path.name}": path.read_text() for path in [*paths, FIGURES_DIR / "style.py"]}
     stages["report"] = Stage("report", lambda ctx: write_report(
-        ctx, lambda: collect(config, pipeline.stats, REPO_ROOT, pipeline.executor.description)),
+        ctx, lambda: collect(config, pipeline.stats, REPO_ROOT, pipeline.executor.description), scripts),
                              needs=("scene", *(f.name for f in figures)))
     return pipeline
 

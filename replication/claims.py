@@ -100,46 +100,6 @@ def _sweep_claims(s: pd.DataFrame, label: str) -> list[dict]:
     return out
 
 
-def deviations(config) -> list[tuple[str, str]]:
-    """Where this replication departs from the paper or decides what it leaves open, beyond the parameter table."""
-    v, sc = config.view, config.scene
-    return [
-        ("Head gaze", "The head fixates the objects' centroid (scene.gaze). In the scene's first design, with a head "
-         "fixed looking forward and down, no observed frame of the triangle at the placements of Figs. 5-8 fell "
-         "inside the observer's valued region under T = I, so eq. (7) had no gradient at all. With the final scene "
-         "and a head fixed in the body, the triangle is not seen from the Fig. 5 and 6 placements (ablation row "
-         "'head fixed in the body')."),
-        ("Contact geometry (decision 17)", f"scene.palm = '{sc.palm}'. The paper scales the arm, body and head and "
-         "says nothing of the palm; the default was chosen by rule (i) of the readings section, and the "
-         "paper-literal reading (palms scaled with the body) is swept beside it."),
-        ("Coordinates of T (decisions 3, 18)", f"view.coords = '{v.coords}' with beta = {v.beta:g}: chosen by rule "
-         "(ii) of the readings section; the paper-literal reading (normalised coordinates, beta = 0.01) is swept "
-         "beside it."),
-        ("Demonstrator speed", f"Frames are spaced so that the palm moves, per frame and in the true self view, "
-         f"view.speed_ratio = {v.speed_ratio:g} times as far as the observer's own best-aligned step at that place "
-         "(decision 10)."),
-        ("Update granularity", f"view.granularity = '{v.granularity}': eq. (7) "
-         + ("after every observed step, as the paper writes it" if v.granularity == "step" else
-            "once per demonstration with the mean gradient of its steps")
-         + " (decision 11); the ablation runs both."),
-        ("Where demonstrations start", f"view.start_region = '{v.start_region}': at positions the demonstrator "
-         "reaches" + (" that the observer, in its place, could reach too" if v.start_region == "observer" else "")
-         + " (ablation row 'starts anywhere the demonstrator reaches')."),
-        ("Number of demonstrations", f"view.demos = {v.demos} per run (decision 12); the learning curves of Figs. 5 "
-         "and 6 show the error along the way."),
-        ("Perception in the learning runs", f"perception.mode = '{config.perception.mode}'. The analytic projection "
-         "is proved equal to the colour processing of rendered images within 0.5 px (tests); at the Fig. 5 and 6 "
-         "placements a subset of demonstrations and the triangle are rendered and colour-processed as a check "
-         "(view_summary.csv)."),
-        ("Oracle baselines", "The oracle affine and homography are fitted to the evaluated triangle's true "
-         "correspondences: the best any such map can do on it. The best single affine over the whole demonstrated "
-         "region is reported beside them (region_affine_rms_cells)."),
-        ("Success", f"Decision 15: triangle RMS error under {config.evaluation.success_rms_cells:g} grid cell and "
-         f"every corner in the ({config.evaluation.goal_dilation}-cell dilated) goal region of its object; the "
-         "continuous error is always reported."),
-    ]
-
-
 def discussion(sweep: pd.DataFrame | None, view: pd.DataFrame | None, minima: pd.DataFrame | None = None,
                terms: pd.DataFrame | None = None) -> list[str]:
     """What the results say about why the claims hold or fail, every number from this build's tables (HTML).

@@ -178,6 +178,9 @@ class Artifact:
     script: str
     data: Any = None  # the figure's bytes, or the table
     show: bool = True
+    tables: tuple[str, ...] = ()  # a figure's: the tables it draws from
+    seeds: str = ""  # a figure's: which seeds (demonstration sets) made it
+    perception: str = ""  # a figure's: which perception made it
 
 
 class Output:
@@ -186,6 +189,7 @@ class Output:
     def __init__(self, out_dir: Path | str, config: Config):
         self.out_dir = Path(out_dir)
         self.config_hash = config_hash(config)
+        self.perception = config.perception.mode
         self.artifacts: list[Artifact] = []
         self.texts: dict[str, list[str]] = defaultdict(list)
 
@@ -194,14 +198,18 @@ class Output:
         if reason := unwritable(self.out_dir):
             raise ValueError(f"--out={str(self.out_dir)!r} is not allowed: {reason}; choose another output directory")
 
-    def figure(self, figure, name: str, *, section: str, caption: str, script: str, fmt: str = "svg") -> Artifact:
+    def figure(self, figure, name: str, *, section: str, caption: str, script: str, tables: tuple[str, ...],
+               seeds: str, perception: str | None = None, fmt: str = "svg") -> Artifact:
+        """Save a figure, with the tables it draws from, the seeds and perception that made it (the run's by
+        default), for the line under it in the report."""
         buffer = io.BytesIO()
         metadata = ({"Date": None, "Description": f"config {self.config_hash}"} if fmt == "svg"
                     else {"Description": f"config {self.config_hash}"})
         figure.savefig(buffer, format=fmt, bbox_inches="tight", dpi=130, metadata=metadata)
         path = self.out_dir / "figures" / f"{name}.{fmt}"
         atomic_write_bytes(path, buffer.getvalue())
-        return self._add(Artifact("figure", name, path, section, caption, script, buffer.getvalue()))
+        return self._add(Artifact("figure", name, path, section, caption, script, buffer.getvalue(), tables=tables,
+                                  seeds=seeds, perception=perception or self.perception))
 
     def table(self, table: pd.DataFrame, name: str, *, section: str, caption: str, script: str,
               show: bool = True) -> Artifact:

@@ -1,25 +1,31 @@
-"""The report: figures, tables, the paper's claims beside ours, decisions and provenance, in one HTML file.
+"""The report: the paper's claims beside ours, figures, tables, decisions and provenance, in one HTML file.
 
 It assembles what this build's figure stages made, held in memory, and the
 claims computed from this build's results; it reads no file that another
-build could have left behind.  Figures are embedded as data URIs, so
-``reports/index.html`` opens offline and nothing in it points outside the file.
+build could have left behind.  Figures are embedded as data URIs and the
+decisions (``docs/decisions.md``) and figure scripts are shipped inside it,
+so ``reports/index.html`` opens offline; its only links out of the page are
+to the CSV files this build wrote beside it.  A reader meets the verdicts
+and Fig. 8 first, then a table of contents and the sections in the paper's
+order.  Every "decision N" links to its entry.
 """
 
 from __future__ import annotations
 
 import base64
-import html
 import inspect
 import json
+import re
+from pathlib import Path
 
 import jinja2
+import markdown
 import pandas as pd
 
 import replication.value as value_module
 import replication.view as view_module
 from replication.cache import atomic_write_text
-from replication.claims import claims, deviations, discussion
+from replication.claims import claims, discussion
 from replication.config import Config, describe
 from replication.pipeline import Output, StageContext
 from replication.summaries import minimiser_summary, terms_summary
@@ -62,45 +68,127 @@ def _equations() -> list[dict]:
     return rows
 
 
+#: The figure that carries the result, shown beside the claims at the top.
+HEADLINE = "fig8_success"
+#: Tables longer than this are folded, with a link to their CSV.
+FOLD_ROWS = 15
+DECISIONS = Path(__file__).resolve().parents[1] / "docs" / "decisions.md"
+
+
 def _data_uri(data: bytes, fmt: str) -> str:
     mime = {"svg": "image/svg+xml", "png": "image/png"}[fmt]
     return f"data:{mime};base64,{base64.b64encode(data).decode()}"
 
 
-def _table_html(table: pd.DataFrame, path: str, max_rows: int = 40) -> str:
-    note = ""
-    if len(table) > max_rows:
-        note = f"<p class='note'>First {max_rows} of {len(table)} rows; all rows in <code>{html.escape(path)}</code>.</p>"
-        table = table.head(max_rows)
-    return table.to_html(index=False, border=0, classes="data", float_format=lambda v: f"{v:.4g}", na_rep="") + note
+def _table_html(table: pd.DataFrame) -> str:
+    return table.to_html(index=False, border=0, classes="data", float_format=lambda v: f"{v:.4g}", na_rep="")
 
 
-def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict], paragraphs: list[str]) -> str:
+def _entries(out: Output, key: str) -> list[dict]:
+    items = []
+    for artifact in out.artifacts:
+        if artifact.section != key or artifact.name == HEADLINE:
+            continue
+        csv = artifact.path.relative_to(out.out_dir).as_posix() if artifact.kind == "table" else None
+        if artifact.kind == "figure":
+            items.append({"kind": "figure", "name": artifact.name, "caption": artifact.caption,
+                          "src": _data_uri(artifact.data, artifact.path.suffix.lstrip(".")),
+                          "made": _made_by(out, artifact)})
+        elif artifact.show:
+            items.append({"kind": "table", "name": artifact.name, "caption": artifact.caption, "csv": csv,
+                          "rows": len(artifact.data), "folded": len(artifact.data) > FOLD_ROWS,
+                          "html": _table_html(artifact.data), "script": artifact.script})
+    return items
+
+
+def _made_by(out: Output, artifact) -> dict:
+    """What made a figure: script, perception, seeds, configuration, and the tables it draws on."""
+    tables = {a.name: a.path.relative_to(out.out_dir).as_posix() for a in out.artifacts if a.kind == "table"}
+    return {"script": artifact.script, "anchor": _script_anchor(artifact.script), "perception": artifact.perception,
+            "seeds": artifact.seeds, "config": out.config_hash,
+            "tables": [(name, tables[name]) for name in artifact.tables if name in tables]}
+
+
+def _script_anchor(script: str) -> str:
+    return "script-" + Path(script).stem
+
+
+def headline(out: Output) -> dict | None:
+    for artifact in out.artifacts:
+        if artifact.name == HEADLINE:
+            return {"name": artifact.name, "caption": artifact.caption, "made": _made_by(out, artifact),
+                    "src": _data_uri(artifact.data, artifact.path.suffix.lstrip("."))}
+    return None
+
+
+def deviations(config: Config) -> list[dict]:
+    """One row per configuration field that departs from or adds to the paper: a numbered decision, or an open
+    choice whose effect the report shows; with its current value and its evidence."""
+    rows = []
+    for row in describe(config):
+        if "decision" in row["source"] or row.get("evidence"):
+            rows.append({"field": f"{row['section']}.{row['name']}", "value": _value(row["value"]),
+                         "source": row["source"], "what": row["reason"], "evidence": row.get("evidence") or ""})
+    return rows
+
+
+def _value(value) -> str:
+    return json.dumps(value) if isinstance(value, tuple) else str(value)
+
+
+_DECISION = re.compile(r"\b(decisions?)\s+(\d+(?:(?:\s*,\s*|\s+and\s+)\d+)*)")
+
+
+def link_decisions(page: str) -> str:
+    """Make every "decision N" (and "decisions N, M and K") in the page's text link to its entry; leaves tags,
+    links, code and listings alone."""
+    out, skip = [], 0
+    for part in re.split(r"(<[^>]+>)", page):
+        if part.startswith("<"):
+            tag = re.match(r"</?\s*(\w+)", part)
+            if tag and tag.group(1).lower() in ("a", "pre", "code", "script", "style", "title", "summary"):
+                skip += -1 if part.startswith("</") else (0 if part.endswith("/>") else 1)
+            out.append(part)
+        elif skip > 0:
+            out.append(part)
+        else:
+            out.append(_DECISION.sub(_decision_links, part))
+    return "".join(out)
+
+
+def _decision_links(match: re.Match) -> str:
+    word, numbers = match.group(1), match.group(2)
+    linked = re.sub(r"\d+", lambda m: f'<a href="#decision-{m.group(0)}">{m.group(0)}</a>', numbers)
+    return f"{word} {linked}"
+
+
+def decisions_html() -> str:
+    return markdown.markdown(DECISIONS.read_text(), extensions=["attr_list"])
+
+
+def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict], paragraphs: list[str],
+           scripts: dict[str, str] | None = None) -> str:
     env = jinja2.Environment(loader=jinja2.PackageLoader("replication", "templates"),
                              autoescape=jinja2.select_autoescape(["html", "j2"]))
-    sections = []
-    for key, title in SECTIONS:
-        items = []
-        for artifact in out.artifacts:
-            if artifact.section != key:
-                continue
-            if artifact.kind == "figure":
-                items.append({"kind": "figure", "name": artifact.name,
-                              "src": _data_uri(artifact.data, artifact.path.suffix.lstrip(".")),
-                              "caption": artifact.caption, "script": artifact.script})
-            elif artifact.show:
-                items.append({"kind": "table", "name": artifact.name, "html": _table_html(artifact.data, str(artifact.path)),
-                              "caption": artifact.caption, "script": artifact.script, "path": str(artifact.path)})
-        sections.append({"key": key, "title": title, "entries": items, "texts": out.texts.get(key, [])})
-    decisions = [{**row, "value": json.dumps(row["value"]) if isinstance(row["value"], tuple) else row["value"]}
-                 for row in describe(config)]
-    return env.get_template("report.html.j2").render(
-        config=config, provenance=provenance, sections=sections, decisions=decisions, claims=claim_rows,
+    sections = [{"key": key, "title": title, "entries": _entries(out, key), "texts": out.texts.get(key, [])}
+                for key, title in SECTIONS]
+    sections = [s for s in sections if s["entries"] or s["texts"] or s["key"] == "method"]
+    top = headline(out)
+    for section in sections:
+        if top and section["key"] == "sweeps":
+            section["texts"] = [f"<p>Fig. 8, the figure that carries the result, is at the <a href='#{HEADLINE}'>top "
+                                "of the report</a>.</p>", *section["texts"]]
+    parameters = [{**row, "value": _value(row["value"])} for row in describe(config)]
+    page = env.get_template("report.html.j2").render(
+        config=config, provenance=provenance, sections=sections, parameters=parameters, claims=claim_rows,
         discussion=paragraphs, deviations=deviations(config), equations=_equations(), citation=CITATION,
-        config_json=config.to_json())
+        config_json=config.to_json(), headline=top, decisions=decisions_html(), fold_rows=FOLD_ROWS,
+        scripts=[{"name": name, "anchor": _script_anchor(name), "source": source}
+                 for name, source in (scripts or {}).items()])
+    return link_decisions(page)
 
 
-def write_report(ctx: StageContext, provenance) -> str:
+def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None = None) -> str:
     """The report stage: scene.json, provenance.json and index.html from this build's results and figures."""
     out = ctx.out
     out.json(ctx.result("scene"), "scene")
@@ -110,6 +198,6 @@ def write_report(ctx: StageContext, provenance) -> str:
     info = provenance()
     atomic_write_text(out.out_dir / "provenance.json", json.dumps(info, indent=2, sort_keys=True))
     index = out.out_dir / "index.html"
-    atomic_write_text(index, render(ctx.config, out, info, claims(values, sweep),
-                                    discussion(sweep, view, minima, terms)))
+    atomic_write_text(index, render(ctx.config, out, info, claims(values, sweep), discussion(sweep, view, minima, terms),
+                                    scripts))
     return str(index)

@@ -1,5 +1,7 @@
 """The pipeline and the report: built from stored results, self-contained, deterministic, resumable, citable."""
 
+import html
+import json
 import re
 import shutil
 import subprocess
@@ -14,7 +16,7 @@ from replication.cache import Cache
 from replication.config import Config
 from replication.pipeline import Call, Output, Pipeline
 from replication.provenance import collect
-from replication.report import render
+from replication.report import FOLD_ROWS, render
 from replication.results import RunSpec
 from replication.stages import STAGES
 from replication.sweeps import readings, sweep_placements
@@ -74,12 +76,30 @@ def test_a_report_shows_only_what_its_own_build_made(tmp_path):
 
 @pytest.mark.slow
 def test_report_is_self_contained(built):
-    text = built[0].read_text()
+    """Figures are embedded; the only links out of the page go to CSVs this build wrote beside it."""
+    index, _, out = built
+    text = index.read_text()
     sources = re.findall(r'\b(?:src|href)="([^"]*)"', text)
-    assert sources, "no images found"
-    outside = [s for s in sources if not (s.startswith("data:") or s.startswith("#"))]
+    assert any(s.startswith("data:image/") for s in sources), "no images found"
+    outside = [s for s in sources if not (s.startswith(("data:", "#")) or s.startswith("tables/"))]
     assert outside == []
+    missing = [s for s in sources if s.startswith("tables/") and not (out / s).is_file()]
+    assert missing == []
     assert "http://" not in re.sub(r"http://www\.w3\.org[^\"' ]*", "", text.split("</style>", 1)[1]).split("<pre>")[0]
+
+
+@pytest.mark.slow
+def test_every_internal_link_and_decision_resolves(built):
+    text = built[0].read_text()
+    ids = set(re.findall(r'\bid="([^"]+)"', text))
+    targets = set(re.findall(r'href="#([^"]+)"', text))
+    assert targets - ids == set(), sorted(targets - ids)
+    assert {f"decision-{n}" for n in range(1, 19)} <= ids
+    # no "decision N" is left without its link (outside links, code and listings)
+    from replication.report import link_decisions
+
+    assert link_decisions(text) == text
+    assert len(re.findall(r'href="#decision-\d+"', text)) >= 10
 
 
 def _chromium():
@@ -89,29 +109,81 @@ def _chromium():
     return None
 
 
-@pytest.mark.slow
-def test_every_figure_loads_in_headless_chromium(built, tmp_path):
+def _in_chromium(page: Path, width: int, script: str, tmp_path: Path) -> str:
+    """Open ``page`` at a window ``width`` px wide; ``script`` sets ``document.title`` on load, which is returned."""
     browser = _chromium()
     if browser is None:
         pytest.skip("Chromium is not installed (.ci/run installs Debian's chromium package)")
-    probe = built[0].read_text().replace("</body>", """<script>
-window.addEventListener('load', () => {
-  const imgs = Array.from(document.images);
-  const bad = imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.alt);
-  document.title = 'IMAGES ' + imgs.length + ' BAD ' + bad.length + ' ' + bad.join(',');
-});
-</script></body>""")
-    page = tmp_path / "probe.html"
-    page.write_text(probe)
+    probe = tmp_path / f"probe-{width}.html"
+    probe.write_text(page.read_text().replace("</body>", f"<script>window.addEventListener('load', () => {{ {script} }});"
+                                                          "</script></body>"))
     result = subprocess.run(
         [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
+         "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars",
+         "--allow-file-access-from-files",
+         f"--window-size={width},1000", f"--user-data-dir={tmp_path / f'profile-{width}'}",
+         "--virtual-time-budget=10000", "--dump-dom", probe.as_uri()],
         capture_output=True, text=True, timeout=120)
     title = re.search(r"<title>(.*?)</title>", result.stdout)
     assert title, result.stderr[-2000:]
-    images, bad = re.match(r"IMAGES (\d+) BAD (\d+)", title.group(1)).groups()
-    assert int(images) >= 7 and int(bad) == 0, title.group(1)
+    return html.unescape(title.group(1))
+
+
+@pytest.mark.slow
+def test_every_figure_loads_in_headless_chromium(built, tmp_path):
+    title = _in_chromium(built[0], 1280, """
+  const imgs = Array.from(document.images);
+  const bad = imgs.filter(i => !(i.complete && i.naturalWidth > 0)).map(i => i.alt);
+  document.title = 'IMAGES ' + imgs.length + ' BAD ' + bad.length + ' ' + bad.join(',');""", tmp_path)
+    images, bad = re.match(r"IMAGES (\d+) BAD (\d+)", title).groups()
+    assert int(images) >= 7 and int(bad) == 0, title
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("width", [1280, 390])
+def test_the_page_is_never_wider_than_the_window(built, tmp_path, width):
+    """At a desktop and a phone width, nothing makes the page scroll sideways (wide tables scroll in their box),
+    and figures use the content width. The page is opened in a frame exactly ``width`` CSS px wide (headless
+    Chromium does not open windows narrower than 500 px), with every folded table opened."""
+    frame = tmp_path / f"frame-{width}.html"
+    frame.write_text(f'<!DOCTYPE html><html><head><title>probe</title></head><body style="margin:0">'
+                     f'<iframe id="f" src="{built[0].as_uri()}" style="border:0;width:{width}px;height:900px">'
+                     "</iframe></body></html>")
+    title = _in_chromium(frame, 1300, """
+  const w = document.getElementById('f').contentWindow, d = w.document;
+  d.querySelectorAll('details').forEach(x => x.open = true);
+  const content = d.body.clientWidth;
+  const narrow = Array.from(d.querySelectorAll('figure img')).filter(i => i.clientWidth < 0.9 * (content - 40));
+  document.title = JSON.stringify({page: d.documentElement.scrollWidth, window: w.innerWidth,
+                                   content: content, narrow: narrow.map(i => i.alt)});""", tmp_path)
+    measured = json.loads(title)
+    assert measured["window"] == width, measured
+    assert measured["page"] <= width, measured
+    assert measured["narrow"] == [], measured
+
+
+@pytest.mark.slow
+def test_long_tables_are_folded_with_their_csv(built):
+    text = built[0].read_text()
+    for block in re.findall(r'<div class="table" id="[^"]+">.*?</div></div>', text, flags=re.S):
+        assert block.count("<tr") <= FOLD_ROWS + 1, block[:200]
+    folded = re.findall(r'<details class="table" id="([^"]+)"><summary>.*?<a href="(tables/[^"]+\.csv)">', text)
+    assert folded, "no table was long enough to fold"
+
+
+@pytest.mark.slow
+def test_the_text_follows_the_configuration(built, tmp_path):
+    """Flip defaults (eq. 7's granularity, the number of demonstrations): the report's text follows them."""
+    _, cache, _ = built
+    flipped = tiny_config().replace(view={"granularity": "demo", "demos": 140})
+    index = build(flipped, out_dir=tmp_path, cache=cache, only=["fig4", "fig5_6_a"])
+    text = index.read_text()
+    row = re.search(r"<code>view\.granularity</code></td><td>(\w+)</td>", text)
+    assert row and row.group(1) == "demo"
+    assert re.search(r"<code>view\.demos</code></td><td>140</td>", text)
+    assert "after 140 demonstrations" not in text  # the standardised learner watched some without learning
+    learned = re.findall(r"TD [0-9.]+ cells after (\d+) demonstrations", text)
+    assert learned and all(int(n) == 140 - flipped.view.standardise_demos for n in learned), learned
 
 
 def test_quick_run_is_marked_and_full_run_is_not(tmp_path):
