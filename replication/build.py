@@ -18,6 +18,9 @@ from replication.stages import STAGES, figure_stage
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 FIGURES_DIR = REPO_ROOT / "figures"
+#: The engine's time target for the full run from an empty cache on a 2-core machine, seconds (what a study that
+#: wants to be part of ``nox -s figures`` must fit in).
+FULL_RUN_TARGET_S = 300
 
 
 def figure_scripts(directory: Path = FIGURES_DIR) -> list[Path]:

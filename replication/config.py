@@ -16,6 +16,7 @@ smaller counts, never different code.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -117,9 +118,14 @@ def _scalars(value: Any) -> list:
     return [value]
 
 
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
 def check_fields(section: str, obj: Any) -> None:
     """Every field of a configuration section against its annotated type and its declared range or choices."""
-    hints = typing.get_type_hints(type(obj))
+    hints = _hints(type(obj))
     for f in dataclasses.fields(obj):
         value, meta, name = getattr(obj, f.name), f.metadata, f"{section}.{f.name}" if section else f.name
         if dataclasses.is_dataclass(value):  # a section of Config: checked by its own validate()
@@ -212,6 +218,10 @@ class PerceptionConfig:
     mode: str = param("projected", "-", "projected is the tested-equivalent fast path; rendered is the paper's colour processing", choices=("projected", "rendered"), evidence="the rendered check (view_summary.csv)")
     colour_tolerance: float = param(0.1, "-", "a pixel matches a flat colour when every channel is within this of it (0-1 scale)", within=between(0, 0.5, low_open=True, high_open=True))
     min_pixels: int = param(4, "px", "fewer matching pixels than this means not seen", within=between(1, 10000))
+    noise_cells: float = param(0.0, "cells", "beyond the paper: Gaussian noise added to every observed palm position the learner sees, standard deviation in grid cells along each axis (0: none)", within=between(0, 10),
+                               evidence="robustness.csv")
+    drop_fraction: float = param(0.0, "-", "beyond the paper: the share of observed frames the learner loses at random (0: none)", within=between(0, 1, high_open=True),
+                                 evidence="robustness.csv")
 
     def validate(self) -> None:
         check_fields("perception", self)
@@ -294,6 +304,12 @@ class EvalConfig:
                                           "success map beyond the paper, rotation series: angles around the table", within=ANGLES)
     map_distance: tuple[float, ...] = param((0.0, 0.1, 0.2), "m",
                                             "success map beyond the paper, rotation series: how much farther from the table than the demonstrator the observer stands", within=OFFSET)
+    heldout_seed: int = param(999, "seed", "beyond the paper: the held-out sets' seed; the T of learning seed s is tested on the set drawn from (heldout_seed, s), disjoint from every set that learning used", within=SEEDS)
+    heldout_demos: int = param(300, "demonstrations", "beyond the paper: demonstrations in each held-out set (one per learning seed)", within=between(1, 10**5))
+    imitation_demos: int = param(20, "demonstrations", "beyond the paper: held-out demonstrations the observer imitates in composer episodes, per placement, seed and map", within=between(1, 10**4))
+    imitation_steps: int = param(60, "steps", "beyond the paper: step limit of an imitation episode (greedy paths are at most about 25 steps)", within=between(1, 10**4))
+    noise_levels: tuple[float, ...] = param((0.5, 1.0, 2.0), "cells", "beyond the paper: perception.noise_cells values of the robustness study (0 is the default run)", within=between(0, 10))
+    drop_levels: tuple[float, ...] = param((0.1, 0.3), "-", "beyond the paper: perception.drop_fraction values of the robustness study", within=between(0, 1, high_open=True))
 
     def validate(self) -> None:
         check_fields("evaluation", self)
@@ -359,6 +375,9 @@ class Config:
         used = max(self.evaluation.seeds, self.evaluation.ablation_seeds)
         _check(not set(self.mechanism.seeds) & set(range(used)), "mechanism.seeds", self.mechanism.seeds,
                f"seeds disjoint from the sweep's and the ablation's (0 to {used - 1})")
+        _check(self.evaluation.heldout_seed >= used and self.evaluation.heldout_seed not in self.mechanism.seeds,
+               "evaluation.heldout_seed", self.evaluation.heldout_seed,
+               f"a seed that no learning uses: not below {used} and not among mechanism.seeds")
         from replication.sim.geometry import check_objects  # geometry imports this module
 
         check_objects(self.scene)
@@ -373,7 +392,8 @@ class Config:
             evaluation=dataclasses.replace(
                 base.evaluation, seeds=2, bootstrap=500, ablation_seeds=2, ablation_demos=3000, rendered_check_demos=20,
                 parallel_right=(0.15, 0.2, 0.3, 0.4), angles=(0.0, 45.0, 90.0, 105.0, 135.0, 180.0),
-                map_back=(0.1, 0.3), map_right=(0.15, 0.3, 0.5), map_angles=(0.0, 90.0, 180.0), map_distance=(0.0, 0.2)),
+                map_back=(0.1, 0.3), map_right=(0.15, 0.3, 0.5), map_angles=(0.0, 90.0, 180.0), map_distance=(0.0, 0.2),
+                heldout_demos=100, imitation_demos=5, noise_levels=(1.0,), drop_levels=(0.3,)),
             mechanism=dataclasses.replace(base.mechanism, seeds=(100, 101), demos=500, max_evaluations=600,
                                           slice_points=21, map_points=11),
             quick=True, **overrides)
@@ -452,7 +472,7 @@ def config_hash(config: Config) -> str:
 
 def allowed(owner: type, f: dataclasses.Field) -> str:
     """What a field may be, in words (its type, range, choices and count)."""
-    meta, kind = f.metadata, _kind(typing.get_type_hints(owner)[f.name])
+    meta, kind = f.metadata, _kind(_hints(owner)[f.name])
     parts = [kind]
     if meta.get("within"):
         parts.append(f"in {meta['within']}")

@@ -163,12 +163,13 @@ class SelfView:
 
     truth: np.ndarray  # (n, 2) the observer's own palm at the demonstrator's palm centre, in its own image
     visible: np.ndarray  # (n,) bool
+    palm: np.ndarray  # (n, 3) the demonstrator's palm centres in the world, wherever the observer stands
 
 
 def self_view(config: Config, demos: DemonstrationSet) -> SelfView:
     scene = Scene(config.scene)
     palm = scene.demonstrator.palm_position(demos.q)
-    return SelfView(*scene.self_view.camera.project_sphere(palm, scene.self_view.palm_radius))
+    return SelfView(*scene.self_view.camera.project_sphere(palm, scene.self_view.palm_radius), palm)
 
 
 def perceive_frames(config: Config, placement: Placement, demos: DemonstrationSet, mode: str | None = None,
@@ -176,12 +177,12 @@ def perceive_frames(config: Config, placement: Placement, demos: DemonstrationSe
     """What the observer at ``placement`` sees of each frame (``mode``, by default ``perception.mode``), and the
     true self view (``truth``, computed here when not given)."""
     scene = Scene(config.scene, placement)
-    palm = scene.demonstrator.palm_position(demos.q)
+    truth = truth or self_view(config, demos)
+    palm = truth.palm
     if (mode or config.perception.mode) == "projected":
         observed, visible = scene.observer.camera.project_sphere(palm, scene.demonstrator.palm_radius)
     else:
         observed, visible = render_palms(config, placement, demos.q)
-    truth = truth or self_view(config, demos)
     return Frames(demos.q, palm, observed, visible, truth.truth, truth.visible, demos.starts, demos.objects)
 
 

@@ -8,6 +8,8 @@ on the triangle as colour processing sees it.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from replication.config import Config
@@ -23,7 +25,9 @@ def rendered_check(config: Config, values: Values, demos: DemonstrationSet, spec
     """Rendered colour processing against the projected perception over the same frames, and the learned T on it."""
     subset = demos.head(config.evaluation.rendered_check_demos).then(
         DemonstrationSet.from_paths([triangle(config)], [-1]))
+    start = time.perf_counter()
     rendered = perceive_frames(config, spec.placement, subset, "rendered")
+    render_seconds = time.perf_counter() - start
     projected = perceive_frames(config, spec.placement, subset, "projected")
     both = rendered.visible & projected.visible
     diff = np.linalg.norm(rendered.observed[both] - projected.observed[both], axis=-1)
@@ -37,4 +41,4 @@ def rendered_check(config: Config, values: Values, demos: DemonstrationSet, spec
         max_px=float(diff.max()) if diff.size else nan, median_px=float(np.median(diff)) if diff.size else nan,
         p99_px=float(np.percentile(diff, 99)) if diff.size else nan,
         triangle_rendered=rendered.observed[tri], triangle_estimate=estimate,
-        td_rms_cells_rendered=score.rms_cells, td_success_rendered=score.success)
+        td_rms_cells_rendered=score.rms_cells, td_success_rendered=score.success, render_seconds=render_seconds)

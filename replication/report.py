@@ -40,6 +40,7 @@ SECTIONS = [
     ("sweeps", "Placements around the table (Figs. 7-8)"),
     ("map", "Beyond the paper: success over a grid of placements"),
     ("mechanism", "Beyond the paper: why TD view estimation falls short, and under which reading it works"),
+    ("purpose", "Beyond the paper: recognising and imitating the observed behaviour, and robustness to perception"),
 ]
 
 CITATION = ("The view-estimation replication team (2026). Replication of Takahashi, Shimada and Asada, "

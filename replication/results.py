@@ -118,3 +118,4 @@ class RenderedCheck:
     triangle_estimate: np.ndarray  # (n, 2) the learned T applied to it
     td_rms_cells_rendered: float
     td_success_rendered: bool
+    render_seconds: float  # wall time of rendering and colour-processing the frames (renders/s; never in a table)

@@ -9,6 +9,7 @@ and the baselines are scored on the evaluation triangle
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -20,6 +21,7 @@ from replication.demonstrations import DemonstrationSet, OwnSteps, triangle
 from replication.metrics import goal_regions, score_triangle
 from replication.perception import Frames, SelfView, perceive_frames, self_view
 from replication.results import LearningCurve, RunResult, RunSpec, Triangle
+from replication.seeding import stage_rng
 from replication.sim.geometry import denormalise, normalise
 from replication.value import Values
 from replication.view import IDENTITY, Coordinates, ValueLandscape, apply_affine, learn
@@ -74,6 +76,19 @@ def self_view_of_set(config: Config, values: Values, demos: DemonstrationSet) ->
     return SelfViewOfSet(truth, float(np.median(rho)), (float(np.percentile(rho, 25)), float(np.percentile(rho, 75))))
 
 
+def degrade(config: Config, spec: RunSpec, frames: Frames) -> Frames:
+    """Beyond the paper: the learner's observations with Gaussian noise of ``perception.noise_cells`` grid cells and
+    a share ``perception.drop_fraction`` of frames lost, drawn from the run's own Generator; unchanged at 0."""
+    noise, drop = config.perception.noise_cells, config.perception.drop_fraction
+    if noise == 0 and drop == 0:
+        return frames
+    rng = stage_rng(config, "perception-noise", spec.placement.label, spec.seed)
+    cell = np.array([config.scene.image_width, config.scene.image_height]) / config.value.grid
+    observed = frames.observed + rng.normal(0.0, noise, frames.observed.shape) * cell if noise else frames.observed
+    visible = frames.visible & (rng.random(len(frames.visible)) >= drop) if drop else frames.visible
+    return dataclasses.replace(frames, observed=observed, visible=visible)
+
+
 def run_view_estimation(config: Config, values: Values, demos: DemonstrationSet, spec: RunSpec,
                         truth: SelfViewOfSet | None = None, engine: str = "fast") -> RunResult:
     """One view-estimation run: perception, learning of T, the triangle test and the baselines.
@@ -83,7 +98,7 @@ def run_view_estimation(config: Config, values: Values, demos: DemonstrationSet,
     start = time.perf_counter()
     obs_mdp, obs_values = values.observer.mdp, values.observer.learned
     truth = truth or self_view_of_set(config, values, demos)
-    frames = perceive_frames(config, spec.placement, demos, truth=truth.view)
+    frames = degrade(config, spec, perceive_frames(config, spec.placement, demos, truth=truth.view))
     tri = perceive_frames(config, spec.placement, DemonstrationSet.from_paths([triangle(config)], [-1]))
     coords, watched = learner_coordinates(config, frames)
     learning = frames.tail(watched)

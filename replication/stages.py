@@ -21,12 +21,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from replication import demonstrations, mechanism, rendered, runs, scene_views, selection, summaries, sweeps, value
+from replication import (
+    demonstrations,
+    mechanism,
+    recognition,
+    rendered,
+    runs,
+    scene_views,
+    selection,
+    summaries,
+    sweeps,
+    value,
+)
 from replication.pipeline import Stage, StageContext
 from replication.results import RenderedCheck, RenderedCheckSpec, RunResult, RunSpec
 
 #: What one view-estimation run reads beyond the values and demonstrations it is given.
-RUN_READS = ("scene", "perception", "value.gamma", "view", "evaluation.success_rms_cells",
+RUN_READS = ("scene", "perception", "value.gamma", "value.grid", "view", "evaluation.success_rms_cells", "seed",
              "evaluation.goal_dilation")
 #: What J at given maps reads (:func:`replication.mechanism.objective_at`).
 J_READS = ("scene", "perception", "value.gamma", "view.reward", "view.triangle_frames",
@@ -213,6 +224,63 @@ def _selection(ctx: StageContext) -> selection.Selection:
     return selection.Selection(palm_table, learning_table, palm, coords, beta)
 
 
+def _values_and_heldout(ctx: StageContext, config) -> tuple[value.Values, list]:
+    """The values of ``config`` and the held-out set of each learning seed."""
+    seeds = range(ctx.config.evaluation.seeds)
+    return (ctx.compute("values", [(config, None)])[0],
+            ctx.compute("held-out", [(config, seed) for seed in seeds], "held-out sets"))
+
+
+def _recognition(ctx: StageContext) -> dict[tuple, recognition.Recognition]:
+    """Every sweep run's learned T (and the identity and the oracle affine) on its seed's held-out set, and at
+    the Figs. 5-6 placements too where the sweep leaves them out (series ``figure``)."""
+    sweep, out, seeds = ctx.result("sweep"), {}, range(ctx.config.evaluation.seeds)
+    swept = {placement for _, placement in sweep.placements}
+    extra = [placement for _, placement in sweeps.FIGURE_PLACEMENTS if placement not in swept]
+    for name, config in sweeps.readings(ctx.config).items():
+        values, heldout = _values_and_heldout(ctx, config)
+        placed = list(zip(sweep.placements, sweep.runs[name], strict=True))
+        if extra:
+            runs_extra = ctx.compute("view-run", [(config, RunSpec(p, s)) for p in extra for s in seeds],
+                                     "Figs. 5-6 placements")
+            placed += [(("figure", p), runs_extra[i * len(seeds):(i + 1) * len(seeds)]) for i, p in enumerate(extra)]
+        for (series, placement), runs_here in placed:
+            for run in runs_here:
+                out[name, series, placement, run.spec.seed] = recognition.recognise(config, values,
+                                                                                    heldout[run.spec.seed], run)
+    return out
+
+
+def _imitation(ctx: StageContext) -> dict[tuple, recognition.Imitation]:
+    """Composer episodes imitating held-out demonstrations at the Figs. 5-6 placements, with every seed's T."""
+    keys, calls = [], []
+    for name, config in sweeps.readings(ctx.config).items():
+        for label, placement in sweeps.FIGURE_PLACEMENTS:
+            for seed in range(ctx.config.evaluation.seeds):
+                keys.append((name, label, seed))
+                calls.append((config, recognition.ImitationSpec(placement, seed)))
+    return dict(zip(keys, ctx.compute("imitation", calls, "imitation episodes"), strict=True))
+
+
+def _robustness(ctx: StageContext) -> dict[tuple, tuple[RunResult, recognition.Recognition]]:
+    """Learning with noisy or lost observations at the Figs. 5-6 placements, and what it then recognises."""
+    e, out = ctx.config.evaluation, {}
+    conditions = [("noise", 0.0, 0.0)] + [("noise", x, 0.0) for x in e.noise_levels] + [("drop", 0.0, x)
+                                                                                       for x in e.drop_levels]
+    for name, base in sweeps.readings(ctx.config).items():
+        values, heldout = _values_and_heldout(ctx, base)
+        keys, calls = [], []
+        for kind, noise, drop in conditions:
+            config = base.replace(perception={"noise_cells": noise, "drop_fraction": drop})
+            for label, placement in sweeps.FIGURE_PLACEMENTS:
+                for seed in range(e.seeds):
+                    keys.append((name, kind, noise, drop, label, seed))
+                    calls.append((config, RunSpec(placement, seed)))
+        for key, run in zip(keys, ctx.compute("view-run", calls, f"robustness ({name})"), strict=True):
+            out[key] = (run, recognition.recognise(base, values, heldout[run.spec.seed], run))
+    return out
+
+
 STAGES: dict[str, Stage] = {stage.name: stage for stage in (
     Stage("values", value.learn_robot_values, reads=("scene", "value", "seed"), result=value.Values),
     Stage("demonstrations", demonstrations.demonstration_set,
@@ -231,6 +299,15 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
           inputs=_values_and_demonstrations, renders=lambda config: True),
     Stage("viewer-frames", scene_views.viewer_frames, reads=("scene", "perception", "seed"),
           result=scene_views.ViewerFrames, renders=lambda config: True),
+    Stage("held-out", recognition.heldout_demonstrations,
+          reads=("scene", "value", "view.demonstrations", "view.speed_ratio", "view.start_region",
+                 "evaluation.heldout_seed", "evaluation.heldout_demos", "seed"),
+          needs=("values",), result=demonstrations.DemonstrationSet, params=int),
+    Stage("imitation", recognition.imitate,
+          reads=("scene", "perception", "value.gamma", "evaluation.imitation_demos", "evaluation.imitation_steps"),
+          needs=("values", "held-out", "view-run"), result=recognition.Imitation, params=recognition.ImitationSpec,
+          inputs=lambda spec: [("values", None), ("held-out", spec.seed), ("view-run", RunSpec(spec.placement, spec.seed))],
+          renders=lambda config: True),
     Stage("objective", mechanism.objective_landscape, reads=LANDSCAPE_READS, needs=("values", "demonstrations"),
           result=mechanism.ObjectiveResult, params=mechanism.ObjectiveSpec, inputs=_values_and_demonstrations),
     Stage("objective-at", mechanism.objective_at, reads=J_READS, needs=("values", "demonstrations"),
@@ -261,6 +338,13 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
     Stage("selection", _selection, reads=("mechanism.seeds", "mechanism.coords_candidates",
                                           "mechanism.beta_candidates"),
           needs=("objectives", "view-run", "objective-at")),
+    Stage("recognition", _recognition, reads=("evaluation.seeds",), needs=("sweep", "values", "held-out", "view-run")),
+    Stage("imitations", _imitation, reads=("evaluation.seeds",), needs=("imitation",)),
+    Stage("robustness", _robustness, reads=("evaluation.seeds", "evaluation.noise_levels", "evaluation.drop_levels"),
+          needs=("view-run", "values", "held-out")),
+    Stage("purpose-tables", lambda ctx: summaries.purpose_tables(
+        ctx.config, ctx.result("recognition"), ctx.result("imitations"), ctx.result("robustness")),
+          reads=("evaluation.bootstrap", "seed"), needs=("recognition", "imitations", "robustness")),
     Stage("mechanism-tables", lambda ctx: summaries.mechanism_tables(
         ctx.result("objectives"), ctx.result("learned-markers"), ctx.result("objective-variants")),
           needs=("objectives", "learned-markers", "objective-variants")),

@@ -213,3 +213,116 @@ def variants_summary(tables: MechanismTables) -> pd.DataFrame:
     return (tables.variants.groupby(["variant", "configuration"], sort=False)
             .agg(minimiser_rms_cells=("rms_cells", "median"), minimiser_rms_max=("rms_cells", "max"),
                  sets=("seed", "size")).reset_index())
+
+
+@dataclass(frozen=True)
+class PurposeTables:
+    """Beyond the paper: recognition, imitation and robustness (``recognition.csv``, ``imitation.csv``,
+    ``robustness.csv``), per run, and summarised over the seeds with bootstrap 95% intervals."""
+
+    recognition: pd.DataFrame  # reading, series, placement, seed, rule, map, fraction, accuracy (+ earliness rows)
+    recognition_summary: pd.DataFrame
+    imitation: pd.DataFrame  # reading, configuration, seed, map, demo, demonstrated, recognised, success, ...
+    imitation_summary: pd.DataFrame
+    robustness: pd.DataFrame  # reading, kind, noise, drop, configuration, seed, rms_cells, identity, accuracies
+    robustness_summary: pd.DataFrame
+
+
+#: How an imitation episode ends, in the order it is decided (``imitation.csv``'s ``outcome``).
+IMITATION_OUTCOMES = ("success", "never seen", "nothing named", "unreachable start", "wrong object", "out of steps")
+
+
+def _imitation_outcomes(imi: pd.DataFrame, max_steps: int) -> np.ndarray:
+    """Each episode's outcome: it touched the object shown; the observer never saw the demonstration; it named no
+    object; the start the map gives lies outside its own reach (no episode ran); it touched another object; or it
+    ran out of steps without a touch."""
+    return np.select(
+        [imi.success, imi.start_error_cells.isna(), imi.recognised < 0, imi.steps == 0, imi.touched,
+         imi.steps >= max_steps],
+        list(IMITATION_OUTCOMES), default="other")
+
+
+def _mean_ci(values: np.ndarray, config, rng) -> tuple[float, float, float]:
+    values = np.asarray(values, float)
+    values = values[np.isfinite(values)]
+    if not values.size:
+        return float("nan"), float("nan"), float("nan")
+    lo, hi = bootstrap_ci(values, np.mean, config.evaluation.bootstrap, rng)
+    return float(values.mean()), lo, hi
+
+
+def purpose_tables(config, recognition: dict, imitation: dict, robustness: dict) -> PurposeTables:
+    from replication.recognition import FRACTIONS, RULES
+
+    rng = stage_rng(config, "bootstrap", "purpose")
+    rows = []
+    for (reading, series, placement, seed), result in recognition.items():
+        where = {"reading": reading, "series": series, "back_m": placement.back, "right_m": placement.right,
+                 "angle_deg": placement.angle_deg, "seed": seed}
+        for (rule, name), accuracy in result.accuracy.items():
+            rows += [{**where, "rule": rule, "map": name, "fraction": f, "accuracy": a}
+                     for f, a in zip(FRACTIONS, accuracy, strict=True)]
+            rows.append({**where, "rule": rule, "map": name, "fraction": float("nan"),
+                         "accuracy": result.recognised[rule, name], "earliness": result.earliness[rule, name]})
+    rec = pd.DataFrame(rows)
+    keys = ["reading", "series", "back_m", "right_m", "angle_deg", "rule", "map", "fraction"]
+    summary = []
+    for key, group in rec[rec.fraction.notna()].groupby(keys, sort=False):
+        mean, lo, hi = _mean_ci(group.accuracy, config, rng)
+        summary.append({**dict(zip(keys, key, strict=True)), "seeds": len(group), "accuracy": mean,
+                        "accuracy_lo": lo, "accuracy_hi": hi})
+    for key, group in rec[rec.fraction.isna()].groupby(keys[:-1], sort=False):
+        mean, lo, hi = _mean_ci(group.earliness, config, rng)
+        summary.append({**dict(zip(keys[:-1], key, strict=True)), "fraction": "earliness", "seeds": len(group),
+                        "accuracy": mean, "accuracy_lo": lo, "accuracy_hi": hi})
+    rows = []
+    for (reading, label, seed), result in imitation.items():
+        for name in result.success:
+            for d in range(len(result.demonstrated)):
+                rows.append({"reading": reading, "configuration": label, "seed": seed, "map": name, "demo": d,
+                             "demonstrated": int(result.demonstrated[d]), "recognised": int(result.recognised[name][d]),
+                             "touched": bool(result.touched[name][d]), "success": bool(result.success[name][d]),
+                             "start_error_cells": result.start_error_cells[name][d],
+                             "path_distance_cells": result.path_distance_cells[name][d],
+                             "steps": int(result.steps[name][d])})
+    imi = pd.DataFrame(rows)
+    if len(imi):
+        imi["outcome"] = _imitation_outcomes(imi, config.evaluation.imitation_steps)
+    imi_summary = []
+    for key, group in imi.groupby(["reading", "configuration", "map"], sort=False):
+        per_seed = group.groupby("seed").success.mean()
+        mean, lo, hi = _mean_ci(per_seed.to_numpy(), config, rng)
+        imi_summary.append({"reading": key[0], "configuration": key[1], "map": key[2], "episodes": len(group),
+                            "success_rate": mean, "success_lo": lo, "success_hi": hi,
+                            "recognised_right": float((group.recognised == group.demonstrated).mean()),
+                            "start_error_median_cells": group.start_error_cells.median(),
+                            "path_distance_median_cells": group.path_distance_cells.median(),
+                            **{f"share_{outcome.replace(' ', '_')}": float((group.outcome == outcome).mean())
+                               for outcome in (*IMITATION_OUTCOMES, "other")}})
+    rows = []
+    half = FRACTIONS.index(0.5)
+    for (reading, kind, noise, drop, label, seed), (run, result) in robustness.items():
+        row = {"reading": reading, "kind": kind, "noise_cells": noise, "drop_fraction": drop,
+               "configuration": label, "seed": seed, "rms_cells": run.scores["td"].rms_cells,
+               "identity_rms_cells": run.scores["identity"].rms_cells, "success": run.scores["td"].success}
+        for rule in RULES:
+            row[f"accuracy_half_{rule}"] = result.accuracy[rule, "learned"][half]
+            row[f"identity_accuracy_half_{rule}"] = result.accuracy[rule, "identity"][half]
+        rows.append(row)
+    rob = pd.DataFrame(rows)
+    rob_summary = []
+    for key, group in rob.groupby(["reading", "kind", "noise_cells", "drop_fraction", "configuration"], sort=False):
+        errors = group.rms_cells.fillna(np.inf).to_numpy(float)
+        e_lo, e_hi = bootstrap_ci(errors, np.median, config.evaluation.bootstrap, rng)
+        row = {"reading": key[0], "kind": key[1], "noise_cells": key[2], "drop_fraction": key[3],
+               "configuration": key[4], "seeds": len(group), "median_rms_cells": float(np.median(errors)),
+               "median_lo": e_lo, "median_hi": e_hi, "identity_rms_cells": float(group.identity_rms_cells.median()),
+               "beats_identity": bool(np.median(errors) < group.identity_rms_cells.median()),
+               "success_rate": float(group.success.mean())}
+        for rule in RULES:
+            mean, lo, hi = _mean_ci(group[f"accuracy_half_{rule}"], config, rng)
+            row.update({f"accuracy_half_{rule}": mean, f"accuracy_half_{rule}_lo": lo,
+                        f"accuracy_half_{rule}_hi": hi,
+                        f"identity_accuracy_half_{rule}": float(group[f"identity_accuracy_half_{rule}"].mean())})
+        rob_summary.append(row)
+    return PurposeTables(rec, pd.DataFrame(summary), imi, pd.DataFrame(imi_summary), rob, pd.DataFrame(rob_summary))

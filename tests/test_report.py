@@ -37,7 +37,7 @@ def test_report_has_every_figure_claim_and_provenance(built):
     index, _, out = built
     text = index.read_text()
     for name in ("fig3_viewer", "fig4_values", "fig5_view", "fig6_view", "view_ablation", "fig7_trajectories",
-                 "fig8_success"):
+                 "fig8_success", "purpose_recognition", "purpose_recognition_sweep", "purpose_robustness"):
         assert f'id="{name}"' in text, name
     for section in ("claims", "decisions", "provenance", "cite", "method"):
         assert f'id="{section}"' in text
@@ -45,7 +45,7 @@ def test_report_has_every_figure_claim_and_provenance(built):
     assert "Rotation around the table up to 105 degrees" in text
     assert 'id="quick-banner"' in text
     for table in ("scene.json", "values.csv", "fig5_learning.csv", "fig6_learning.csv", "view_ablation.csv",
-                  "sweep.csv", "sweep_summary.csv"):
+                  "sweep.csv", "sweep_summary.csv", "recognition.csv", "imitation.csv", "robustness.csv"):
         assert (out / "tables" / table).exists(), table
     assert (out / "provenance.json").exists()
 
@@ -235,3 +235,22 @@ def test_the_learned_T_scores_alike_on_rendered_and_projected_triangles(built):
     assert len(summary) == 2
     gap = (summary.td_rms_cells_rendered_triangle - summary.td_rms_cells).abs()
     assert (gap < 0.1).all(), summary[["configuration", "td_rms_cells", "td_rms_cells_rendered_triangle"]]
+
+
+@pytest.mark.slow
+def test_the_purpose_section_states_the_tables_numbers(built):
+    """The recognition and imitation numbers in the "Beyond the paper" section are those of its CSV tables."""
+    index, _, out = built
+    text = index.read_text()
+    section = text[text.index('id="purpose"'):text.index('id="deviations"')]
+    summary = pd.read_csv(out / "tables" / "recognition_summary.csv")
+    half = summary[(summary.reading == "default") & (summary.fraction == "0.5") & (summary.angle_deg == 105.0)
+                   & (summary["map"] == "learned") & (summary["rule"] == "rising")].iloc[0]
+    assert f"{half.accuracy:.0%} ({half.accuracy_lo:.0%}-{half.accuracy_hi:.0%})" in section
+    imitation = pd.read_csv(out / "tables" / "imitation_summary.csv")
+    row = imitation[(imitation.reading == "default") & (imitation.configuration == "fig6")
+                    & (imitation["map"] == "learned")].iloc[0]
+    assert f"{row.success_rate:.0%} ({row.success_lo:.0%}-{row.success_hi:.0%})" in section
+    assert f"<td>{row.start_error_median_cells:.1f}</td>" in section
+    config = tiny_config()
+    assert f"held-out set of {config.evaluation.heldout_demos} demonstrations" in section

@@ -1,0 +1,239 @@
+"""Beyond the paper: what the learned view is for. Recognising the observed behaviour (Sec. II-C, step 4) and
+imitating it (Sec. II-A, process 3), with the package's own learned T.
+
+Recognition.  The observer maps each observed frame of a held-out
+demonstration through T and reads its three value functions at the estimated
+positions (eq. 8).  After a fraction f of a demonstration's frames it names
+an object by one of two rules, both fixed before any result was seen and both
+always reported (the paper names neither; Sec. II-C, step 4 says only "based
+on the sequence of the estimated state value"):
+
+* ``highest``: the object whose value is highest at the latest frame seen;
+  none if every value there is zero.  The values rise towards the goal of the
+  behaviour shown, so the right object's value is highest near the end.
+* ``rising``: the object whose value rose over the most steps between
+  consecutive seen frames so far (eq. 6 with r = 0: a behaviour aimed at an
+  object raises its value by 1/gamma each step); ties go to the larger rise
+  from the first frame seen to the latest.  None before two frames are seen.
+
+A wrong or missing name counts as wrong.  Accuracy is the share of
+demonstrations named right at each f; earliness is the fraction after which
+a demonstration's answer is right and stays right.  The T of learning seed s
+is tested on its own held-out set, drawn from (``evaluation.heldout_seed``, s).
+
+Imitation.  In its own composer :class:`~replication.sim.tasks.ReachTask`, the
+observer puts its palm where T says the demonstration started, and reaches the
+object it names from the whole demonstration by the ``highest`` rule, with the greedy policy of
+its own values (a one-step look-ahead through its kinematics).  The episode
+succeeds when it touches the demonstrated object.  Also measured: how far that
+start is from the true start, in cells; and how far its path is from the true
+view of self of the demonstration, as the mean distance from each point of one
+path to the nearest point of the other, both ways, in cells.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from replication.config import Config
+from replication.demonstrations import DemonstrationSet, generate_demonstrations, like_me_demonstrations
+from replication.perception import Frames, perceive_frames
+from replication.results import RunResult
+from replication.seeding import stage_rng
+from replication.sim.geometry import Placement, Scene
+from replication.value import ACTIONS, Values
+from replication.view import IDENTITY, apply_affine
+
+#: The fractions of a demonstration after which the observer names the object.
+FRACTIONS = tuple(np.round(np.linspace(0.1, 1.0, 10), 2).tolist())
+#: The recognition rules (module docstring), the first of which names the object an imitation reaches.
+RULES = ("highest", "rising")
+#: The maps the observer tries: what it sees, what it learned, and the best affine for the triangle.
+MAPS = ("identity", "learned", "oracle_affine")
+
+
+def heldout_demonstrations(config: Config, values: Values, seed: int) -> DemonstrationSet:
+    """Learning seed ``seed``'s held-out set: ``evaluation.heldout_demos`` demonstrations drawn from
+    (``evaluation.heldout_seed``, ``seed``), a stream no learning uses."""
+    rng = stage_rng(config, "demonstrations", config.evaluation.heldout_seed, seed)
+    n = config.evaluation.heldout_demos
+    if config.view.demonstrations == "like_me":
+        paths, objects = like_me_demonstrations(config, values, n, rng)
+    else:
+        paths, objects = generate_demonstrations(config, values.demonstrator.mdp, values.demonstrator.learned.values,
+                                                 values.observer.mdp, n, rng)
+    return DemonstrationSet.from_paths(paths, objects)
+
+
+def maps_of(run: RunResult) -> dict[str, np.ndarray]:
+    """The three maps of pixels: identity, the run's learned T, and the oracle affine of its triangle."""
+    from replication.baselines import fit_affine
+
+    tri = run.triangle
+    seen = tri.visible & np.all(np.isfinite(tri.truth), axis=-1)
+    return {"identity": IDENTITY, "learned": run.phi_px, "oracle_affine": fit_affine(tri.observed[seen], tri.truth[seen])}
+
+
+def named_objects(values: Values, frames: Frames, phi_px: np.ndarray, rule: str = "highest") -> np.ndarray:
+    """The object named by ``rule`` after each fraction of each demonstration (n_demos, len(FRACTIONS)); -1: none."""
+    if rule not in RULES:
+        raise ValueError(f"rule = {rule!r}: expected one of {', '.join(RULES)}")
+    mdp, learned = values.observer.mdp, values.observer.learned.values
+    estimate = apply_affine(phi_px, frames.observed)
+    v = np.stack([mdp.grid.interpolate(learned[k], estimate) for k in range(len(learned))], axis=-1)  # (n, K)
+    index = np.arange(len(frames.visible))
+    latest_seen = np.maximum.accumulate(np.where(frames.visible, index, -1))  # the last frame seen up to each
+    first, length = frames.starts[:-1, None], np.diff(frames.starts)[:, None]
+    upto = np.ceil(np.asarray(FRACTIONS)[None] * length - 1e-9).astype(int)  # frames observed so far
+    latest = latest_seen[np.maximum(first + upto - 1, 0)]
+    seen = (upto >= 1) & (latest >= first)
+    at = v[np.maximum(latest, 0)]  # (n_demos, fractions, K)
+    if rule == "highest":
+        return np.where(seen & (at.max(axis=-1) > 0), np.argmax(at, axis=-1), -1)
+    # rising: steps between consecutive seen frames of one demonstration, and on how many of them each value rose
+    previous = np.concatenate([[-1], latest_seen[:-1]])
+    segment_first = np.repeat(frames.starts[:-1], np.diff(frames.starts))
+    step = frames.visible & (previous >= segment_first)
+    rose = step[:, None] & (v > v[np.maximum(previous, 0)])
+    steps = np.concatenate([[0], np.cumsum(step)])
+    rises = np.concatenate([np.zeros((1, v.shape[1]), int), np.cumsum(rose, axis=0)])
+    next_seen = np.minimum.accumulate(np.where(frames.visible, index, len(index))[::-1])[::-1]
+    first_seen = next_seen[np.minimum(frames.starts[:-1], len(index) - 1)][:, None]
+    end = np.maximum(latest, 0) + 1
+    counted = steps[end] - steps[first]
+    # integer counts first; the rise from the first frame seen, within (-1/4, 1/4), breaks ties only
+    score = rises[end] - rises[first] + (at - v[np.minimum(first_seen, len(index) - 1)]) / 4
+    return np.where(seen & (counted >= 1), np.argmax(score, axis=-1), -1)
+
+
+def earliness(right: np.ndarray) -> np.ndarray:
+    """Per demonstration, the first fraction from which the answer is right and stays right (NaN: not right at the end)."""
+    stays = np.flip(np.cumprod(np.flip(right, axis=1), axis=1), axis=1).astype(bool)
+    first = np.argmax(stays, axis=1)
+    return np.where(stays[:, -1], np.asarray(FRACTIONS)[first], np.nan)
+
+
+@dataclass(frozen=True)
+class Recognition:
+    """One run's learned T (and the two other maps) on its held-out set, seen from its placement; keyed by
+    (rule, map)."""
+
+    accuracy: dict[tuple[str, str], np.ndarray]  # (len(FRACTIONS),) share named right after each fraction
+    earliness: dict[tuple[str, str], float]  # mean over the demonstrations right at the end
+    recognised: dict[tuple[str, str], float]  # share right at the end
+
+
+def recognise(config: Config, values: Values, heldout: DemonstrationSet, run: RunResult) -> Recognition:
+    frames = perceive_frames(config, run.spec.placement, heldout)
+    accuracy, early, recognised = {}, {}, {}
+    for name, phi in maps_of(run).items():
+        for rule in RULES:
+            right = named_objects(values, frames, phi, rule) == frames.objects[:, None]
+            accuracy[rule, name] = right.mean(axis=0)
+            when = earliness(right)
+            early[rule, name] = float(np.nanmean(when)) if np.isfinite(when).any() else float("nan")
+            recognised[rule, name] = float(right[:, -1].mean())
+    return Recognition(accuracy, early, recognised)
+
+
+@dataclass(frozen=True)
+class ImitationSpec:
+    placement: Placement
+    seed: int  # the learning run's (its T is imitated with)
+
+
+@dataclass(frozen=True)
+class Imitation:
+    """Each imitated demonstration under each map: what was reached, how well the start and the path match."""
+
+    demonstrated: np.ndarray  # (n,) the object shown
+    recognised: dict[str, np.ndarray]  # map -> (n,) the object named from the whole demonstration (-1: none)
+    touched: dict[str, np.ndarray]  # map -> (n,) the episode touched the object it reached for
+    success: dict[str, np.ndarray]  # map -> (n,) it touched the demonstrated object
+    start_error_cells: dict[str, np.ndarray]  # map -> (n,)
+    path_distance_cells: dict[str, np.ndarray]  # map -> (n,) NaN where the episode could not start
+    steps: dict[str, np.ndarray]  # map -> (n,)
+
+
+def imitate(config: Config, values: Values, heldout: DemonstrationSet, run: RunResult,
+            spec: ImitationSpec) -> Imitation:
+    """Composer episodes: the observer starts where T says each demonstration started and reaches what it named."""
+    from dm_control import composer
+
+    from replication.sim.tasks import ReachTask
+
+    mdp, learned = values.observer.mdp, values.observer.learned.values
+    scene = Scene(config.scene)
+    robot, camera = scene.self_view, scene.self_view.camera
+    demos = heldout.head(config.evaluation.imitation_demos)
+    frames = perceive_frames(config, spec.placement, demos)
+    cell = mdp.grid.cell_px
+    envs = {}
+    out = {key: {} for key in ("recognised", "touched", "success", "start", "path", "steps")}
+    for name, phi in maps_of(run).items():
+        named = named_objects(values, frames, phi, RULES[0])[:, -1]
+        n = len(demos)
+        touched, start_error, path, steps = np.zeros(n, bool), np.full(n, np.nan), np.full(n, np.nan), np.zeros(n, int)
+        for d in range(n):
+            a, b = frames.starts[d], frames.starts[d + 1]
+            seen = np.flatnonzero(frames.visible[a:b])
+            if not seen.size:
+                continue
+            first = a + seen[0]
+            start_px = apply_affine(phi, frames.observed[first][None])[0]
+            start_error[d] = float(np.linalg.norm((start_px - frames.truth[first]) / cell))
+            k = named[d]
+            q_start, ok = robot.inverse_kinematics(camera.backproject_to_plane(start_px[None], robot.arm_z))
+            if k < 0 or not ok[0]:
+                continue
+            target = mdp.object_names[k]
+            if target not in envs:
+                task = ReachTask(config.scene, target, config.scene.observer_scale, mdp.step_rad)
+                envs[target] = (task, composer.Environment(task, random_state=0))
+            task, env = envs[target]
+            episode = reach(env, task, mdp, learned[k], q_start[0], config.evaluation.imitation_steps)
+            touched[d], steps[d] = episode.touched, episode.steps
+            path[d] = _path_distance(episode.path, frames.truth[a:b][frames.truth_visible[a:b]], cell)
+        out["recognised"][name], out["touched"][name] = named, touched
+        out["success"][name] = touched & (named == demos.objects)
+        out["start"][name], out["path"][name], out["steps"][name] = start_error, path, steps
+    return Imitation(demos.objects, out["recognised"], out["touched"], out["success"], out["start"], out["path"],
+                     out["steps"])
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One composer episode of reaching: whether it ended on touch, its steps, the palm's path in the self view."""
+
+    touched: bool
+    steps: int
+    path: np.ndarray  # (steps + 1, 2) pixels of the self view, from the start
+    last: object  # the last dm_env.TimeStep
+
+
+def reach(env, task, mdp, value: np.ndarray, q_start: np.ndarray, max_steps: int) -> Episode:
+    """Reach ``task.target`` from ``q_start`` by the greedy policy of ``value``: each step, the action whose next
+    palm position (through the robot's own kinematics) has the highest value; at most ``max_steps`` steps, and the
+    episode ends when the task says so (the touch)."""
+    robot = task.geometry
+    env.reset()
+    task.robot.set_joint_angles(env.physics, q_start)
+    path, timestep = [robot.palm_pixels(task.robot.joint_angles(env.physics))[0]], None
+    for step in range(1, max_steps + 1):
+        uv, _ = robot.palm_pixels(task.robot.joint_angles(env.physics) + mdp.step_rad * ACTIONS)
+        cells = mdp.grid.hash(uv)
+        timestep = env.step(ACTIONS[np.argmax(np.where(cells >= 0, value[cells], -1))].astype(int))
+        path.append(robot.palm_pixels(task.robot.joint_angles(env.physics))[0])
+        if timestep.last():
+            return Episode(bool(timestep.reward == 1.0), step, np.array(path), timestep)
+    return Episode(False, max_steps, np.array(path), timestep)
+
+
+def _path_distance(path: np.ndarray, truth: np.ndarray, cell: np.ndarray) -> float:
+    """Mean distance from each point of one path to the nearest point of the other, both ways, in cells."""
+    if not len(path) or not len(truth):
+        return float("nan")
+    d = np.linalg.norm((path[:, None] - truth[None]) / cell, axis=-1)
+    return float((d.min(axis=1).mean() + d.min(axis=0).mean()) / 2)

@@ -1,0 +1,155 @@
+"""Beyond the paper: recognition (Sec. II-C, step 4), imitation (Sec. II-A, process 3) and robustness."""
+
+import numpy as np
+import pytest
+from helpers import tiny_config
+
+from replication import recognition
+from replication.cache import Cache
+from replication.config import Config
+from replication.perception import perceive_frames
+from replication.pipeline import Call, Pipeline
+from replication.recognition import FRACTIONS, RULES, named_objects, recognise
+from replication.results import RunSpec
+from replication.runs import degrade, run_view_estimation
+from replication.sim.geometry import FIG5, FIG6, SELF
+from replication.stages import STAGES
+from replication.view import IDENTITY
+
+
+@pytest.fixture(scope="module")
+def pipeline(tmp_path_factory):
+    return Pipeline(tiny_config(), STAGES, Cache(tmp_path_factory.mktemp("cache")))
+
+
+def _one(pipeline, name, params=None, config=None):
+    return pipeline.compute([Call(name, config or pipeline.config, params)], name)[0]
+
+
+def _inputs(pipeline, placement, seed=0):
+    values, heldout = _one(pipeline, "values"), _one(pipeline, "held-out", seed)
+    return pipeline.config, values, heldout, _one(pipeline, "view-run", RunSpec(placement, seed))
+
+
+def test_each_seed_has_its_own_heldout_set_drawn_apart_from_learning(pipeline):
+    """Held-out sets come from their own streams: not the learning set's draws, and one per learning seed."""
+    config = pipeline.config
+    learning = [_one(pipeline, "demonstrations", seed) for seed in range(2)]
+    sets = [_one(pipeline, "held-out", seed) for seed in range(2)]
+    assert all(len(s) == config.evaluation.heldout_demos for s in sets)
+    n = min(s.starts[10] for s in (*learning, *sets))
+    draws = [s.q[:n] for s in (*learning, *sets)]
+    for i in range(len(draws)):
+        for j in range(i):
+            assert not np.array_equal(draws[i], draws[j]), (i, j)
+    np.testing.assert_array_equal(_one(pipeline, "held-out", 1).q, sets[1].q)
+
+
+@pytest.mark.parametrize("placement", [FIG5, FIG6], ids=["fig5", "fig6"])
+def test_the_oracle_recognises_noise_free_demonstrations_at_least_as_well_as_the_identity(pipeline, placement):
+    """Over the whole demonstration and at its end, for both rules: the oracle affine is the best affine for the
+    triangle, so its estimates lie nearer the self view than what the observer sees."""
+    config, values, heldout, run = _inputs(pipeline, placement)
+    assert config.perception.noise_cells == 0 and config.perception.drop_fraction == 0
+    result = recognise(config, values, heldout, run)
+    for rule in RULES:
+        oracle, identity = result.accuracy[rule, "oracle_affine"], result.accuracy[rule, "identity"]
+        assert oracle[-1] >= identity[-1], rule
+        assert oracle.mean() >= identity.mean(), rule
+
+
+def test_where_the_identity_is_right_it_names_the_object_at_the_touch(pipeline):
+    """At the control the observer sees its own view; a demonstration ends touching its object, where that
+    object's value is 1, so the highest value at the end names it."""
+    config, values, heldout, _ = _inputs(pipeline, SELF)
+    frames = perceive_frames(config, SELF, heldout)
+    named = named_objects(values, frames, IDENTITY, "highest")
+    assert np.mean(named[:, -1] == frames.objects) >= 0.95
+    assert named.shape == (len(heldout), len(FRACTIONS))
+
+
+def test_an_unknown_rule_is_refused(pipeline):
+    config, values, heldout, _ = _inputs(pipeline, SELF)
+    with pytest.raises(ValueError, match="rule = 'vote'"):
+        named_objects(values, perceive_frames(config, SELF, heldout), IDENTITY, "vote")
+
+
+def test_an_imitation_episode_is_a_composer_episode_that_ends_on_touch(pipeline, gl):
+    """The observer in its own ReachTask, started where a demonstration truly starts in its self view, reaches
+    the object shown by its own values, and the composer episode ends on that touch."""
+    from dm_control import composer
+
+    from replication.sim.geometry import Scene
+    from replication.sim.tasks import ReachTask
+
+    config, values, heldout, _ = _inputs(pipeline, SELF)
+    mdp, learned = values.observer.mdp, values.observer.learned.values
+    robot = Scene(config.scene).self_view
+    frames = perceive_frames(config, SELF, heldout.head(1))
+    q_start, ok = robot.inverse_kinematics(robot.camera.backproject_to_plane(frames.truth[:1], robot.arm_z))
+    assert ok[0]
+    k = int(heldout.objects[0])
+    task = ReachTask(config.scene, mdp.object_names[k], config.scene.observer_scale, mdp.step_rad)
+    env = composer.Environment(task, random_state=0)
+    episode = recognition.reach(env, task, mdp, learned[k], q_start[0], config.evaluation.imitation_steps)
+    assert episode.touched and episode.last.last() and episode.last.reward == 1.0
+    assert episode.steps < config.evaluation.imitation_steps
+    assert task.touched_object(env.physics, task.robot) == mdp.object_names[k]
+    assert len(episode.path) == episode.steps + 1
+    # the truth is the palm sphere's projected centroid, the start the projection of its centre: 0.12 px apart here
+    np.testing.assert_allclose(episode.path[0], frames.truth[0], atol=0.05 * mdp.grid.cell_px.min())
+
+
+def test_imitation_success_needs_the_demonstrated_object(pipeline, gl):
+    config, values, heldout, run = _inputs(pipeline, FIG5)
+    result = recognition.imitate(config, values, heldout, run, recognition.ImitationSpec(FIG5, 0))
+    for name in recognition.MAPS:
+        np.testing.assert_array_equal(result.success[name],
+                                      result.touched[name] & (result.recognised[name] == result.demonstrated))
+        assert np.all(result.steps[name] <= config.evaluation.imitation_steps)
+        assert np.all(result.start_error_cells[name] >= 0)
+
+
+def test_noise_of_sigma_zero_reproduces_the_noise_free_run_exactly(pipeline):
+    """The robustness study's sigma = 0 condition, built as the study builds it, is the noise-free run of the
+    sweep bit for bit; a recomputation outside the cache agrees; and noise of 0.5 cells does change T."""
+    config = pipeline.config
+    robustness = pipeline.result("robustness")
+    sweep = pipeline.result("sweep")
+    swept = dict(zip([p for _, p in sweep.placements], sweep.runs["default"], strict=True))
+    for seed in range(config.evaluation.seeds):
+        run, _ = robustness["default", "noise", 0.0, 0.0, "fig5", seed]
+        np.testing.assert_array_equal(run.phi, swept[FIG5][seed].phi)
+        np.testing.assert_array_equal(run.curve.rms_cells, swept[FIG5][seed].curve.rms_cells)
+    zero = config.replace(perception={"noise_cells": 0.5}).replace(perception={"noise_cells": 0.0})
+    values, demos = _one(pipeline, "values"), _one(pipeline, "demonstrations", 0)
+    fresh = run_view_estimation(zero, values, demos, RunSpec(FIG5, 0))
+    np.testing.assert_array_equal(fresh.phi, swept[FIG5][0].phi)
+    noisy, _ = robustness["default", "noise", config.evaluation.noise_levels[0], 0.0, "fig5", 0]
+    assert not np.array_equal(noisy.phi, fresh.phi)
+
+
+def test_degraded_observations_have_the_stated_noise_and_losses(pipeline):
+    config = pipeline.config
+    demos = _one(pipeline, "demonstrations", 0)
+    frames = perceive_frames(config, FIG5, demos)
+    cell = np.array([config.scene.image_width, config.scene.image_height]) / config.value.grid
+    spec = RunSpec(FIG5, 0)
+    assert degrade(config, spec, frames) is frames
+    noisy = degrade(config.replace(perception={"noise_cells": 1.0}), spec, frames)
+    std = np.std((noisy.observed - frames.observed) / cell, axis=0)
+    np.testing.assert_allclose(std, 1.0, rtol=0.1)  # about 1000 frames: 0.1 is over four standard errors
+    np.testing.assert_array_equal(noisy.visible, frames.visible)
+    dropped = degrade(config.replace(perception={"drop_fraction": 0.3}), spec, frames)
+    assert not np.any(dropped.visible & ~frames.visible)
+    lost = 1 - dropped.visible.sum() / frames.visible.sum()
+    assert abs(lost - 0.3) < 0.06  # four standard errors
+    again = degrade(config.replace(perception={"drop_fraction": 0.3}), spec, frames)
+    np.testing.assert_array_equal(again.visible, dropped.visible)
+
+
+def test_robustness_and_recognition_settings_are_checked():
+    with pytest.raises(ValueError, match="perception.noise_cells"):
+        Config().replace(perception={"noise_cells": -1.0})
+    with pytest.raises(ValueError, match="evaluation.heldout_seed"):
+        Config().replace(evaluation={"heldout_seed": 3})
