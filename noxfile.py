@@ -1,4 +1,5 @@
-"""Sessions: ``nox -s tests``, ``nox -s figures [-- --quick]``, ``nox -s lint``, ``nox -s benchmark``.
+"""Sessions: ``nox -s tests``, ``nox -s figures [-- --quick]``, ``nox -s verify [-- --quick]``, ``nox -s archive``,
+``nox -s lint``, ``nox -s benchmark``.
 
 Every session installs the package with the exact versions in
 ``constraints.txt``, so a rerun next year gets the same environment.
@@ -31,6 +32,23 @@ def figures(session):
     """The figure pipeline and the HTML report: ``python -m replication figures``."""
     install(session)
     session.run("python", "-m", "replication", "figures", *session.posargs, env=ENV)
+
+
+@nox.session
+def verify(session):
+    """Rebuild the full run (``-- --quick``: the quick run) and compare every table with the archive in results/;
+    fails on any difference: ``python -m replication verify``."""
+    install(session)
+    session.run("python", "-m", "replication", "verify", *session.posargs, env=ENV)
+
+
+@nox.session
+def archive(session):
+    """Replace results/full and results/quick with this version's tables (commit first): ``python -m replication
+    archive``."""
+    install(session)
+    session.run("python", "-m", "replication", "archive", *session.posargs, env=ENV)
+    session.run("python", "-m", "replication", "archive", "--quick", *session.posargs, env=ENV)
 
 
 @nox.session

@@ -6,8 +6,11 @@ The modules mirror the paper:
 - :mod:`replication.perception` -- "simple color image processing" (Sec. III-A);
 - :mod:`replication.value` -- state values learned by TD, eqs. (1)-(4), Sec. II-B and III-B;
 - :mod:`replication.view` -- view estimation by the TD error, eqs. (5)-(9), Sec. II-C to II-E;
-- :mod:`replication.evaluation` -- the triangle test, baselines and sweeps of Sec. III-B, Figs. 7-8;
-- :mod:`replication.report` -- tables, figures and provenance assembled into ``reports/index.html``.
+- :mod:`replication.runs`, :mod:`replication.metrics`, :mod:`replication.baselines`, :mod:`replication.sweeps` --
+  the triangle test, baselines and sweeps of Sec. III-B, Figs. 7-8;
+- :mod:`replication.report` -- tables, figures and provenance assembled into ``reports/index.html``;
+- :mod:`replication.archive`, :mod:`replication.verify` -- this version's archived results, and the check that a
+  build reproduces them.
 """
 
 import os
@@ -16,4 +19,4 @@ import os
 # so it is chosen here, before any submodule imports dm_control.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"

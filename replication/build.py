@@ -65,8 +65,9 @@ def make_pipeline(config: Config, out_dir: Path | str = "reports", cache: Cache 
     stages = {**STAGES, **{f.name: f for f in figures}}
     pipeline = Pipeline(config, stages, cache, executor, Output(out_dir, config), progress)
     scripts = {f"figures/{path.name}": path.read_text() for path in [*paths, FIGURES_DIR / "style.py"]}
+    partial = set(paths) != set(figure_scripts())
     stages["report"] = Stage("report", lambda ctx: write_report(
-        ctx, lambda: collect(config, pipeline.stats, REPO_ROOT, pipeline.executor.description), scripts),
+        ctx, lambda: collect(config, pipeline.stats, REPO_ROOT, pipeline.executor.description), scripts, partial),
                              needs=("scene", *(f.name for f in figures)))
     return pipeline
 

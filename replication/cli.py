@@ -1,4 +1,4 @@
-"""Command line: ``python -m replication figures [--quick]`` and ``python -m replication benchmark``.
+"""Command line: ``python -m replication figures|verify|archive [--quick]`` and ``python -m replication benchmark``.
 
 A mistake in the arguments, the configuration or the environment stops the command before anything is computed
 or written, with one line naming the parameter, the value and what is allowed, and exit status 2.  Ctrl-C stops
@@ -26,23 +26,34 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{PROG}: error: {message}\n")
 
 
+def _build_arguments(command: argparse.ArgumentParser, out: bool = True) -> None:
+    """The arguments of a build (``figures``, ``verify``, ``archive``)."""
+    command.add_argument("--quick", action="store_true", help="a smaller configuration (CI, previews); the report says so")
+    if out:
+        command.add_argument("--out", type=Path, default=Path("reports"), help="output directory (default: reports)")
+    command.add_argument("--jobs", type=int, default=None,
+                         help=f"local worker processes: at most the cores ({available_cores()} here), or "
+                              f"{MAX_OVERSUBSCRIPTION} times as many with --oversubscribe (default: every core)")
+    command.add_argument("--oversubscribe", action="store_true", help="allow --jobs above the number of cores")
+    command.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                         help="run the batches on this Dask distributed scheduler instead of local processes")
+    command.add_argument("--no-cache", action="store_true", help="recompute every stage and store nothing")
+    command.add_argument("--cache-dir", type=Path, default=DEFAULT_DIR, help=f"cache directory (default: {DEFAULT_DIR})")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     figures = sub.add_parser("figures", help="run the pipeline, regenerate Figs. 3-8 and build reports/index.html")
-    figures.add_argument("--quick", action="store_true", help="a smaller configuration (CI, previews); the report says so")
-    figures.add_argument("--out", type=Path, default=Path("reports"), help="output directory (default: reports)")
-    figures.add_argument("--jobs", type=int, default=None,
-                         help=f"local worker processes: at most the cores ({available_cores()} here), or "
-                              f"{MAX_OVERSUBSCRIPTION} times as many with --oversubscribe (default: every core)")
-    figures.add_argument("--oversubscribe", action="store_true", help="allow --jobs above the number of cores")
-    figures.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
-                         help="run the batches on this Dask distributed scheduler instead of local processes")
+    _build_arguments(figures)
     figures.add_argument("--only", default=None,
                          help="comma-separated figure scripts to make (and only the stages they need), e.g. fig3,fig4")
-    figures.add_argument("--no-cache", action="store_true", help="recompute every stage and store nothing")
-    figures.add_argument("--cache-dir", type=Path, default=DEFAULT_DIR, help=f"cache directory (default: {DEFAULT_DIR})")
     figures.add_argument("--seed", type=int, default=0, help="base seed (default: 0)")
+    verify = sub.add_parser("verify", help="build the full (or --quick) run and compare every table with results/; "
+                                           "exit 1 on any difference")
+    _build_arguments(verify)
+    archive = sub.add_parser("archive", help="build the full (or --quick) run and replace its archive in results/")
+    _build_arguments(archive, out=False)
     bench = sub.add_parser("benchmark", help="measure learning, rendering and pipeline throughput")
     bench.add_argument("--out", type=Path, default=Path("reports/tables/benchmark.json"))
     bench.add_argument("--quick", action="store_true", help="time the quick pipeline instead of the full one")
@@ -57,6 +68,10 @@ def main(argv: list[str] | None = None) -> int:
             from replication.benchmark import main as bench
 
             return bench(args.out, quick=args.quick)
+        if args.command == "verify":
+            return _verify(parser, args)
+        if args.command == "archive":
+            return _archive(parser, args)
         return _figures(parser, args)
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted; every result finished so far is in the cache, and a rerun resumes from it",
@@ -64,24 +79,68 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-def _figures(parser: argparse.ArgumentParser, args) -> int:
+def _build(parser: argparse.ArgumentParser, args, out: Path):
+    """Run a build from the command line's arguments; returns (config, pipeline, index, seconds, executor)."""
     from replication.build import check_environment, make_pipeline
     from replication.sim import GLUnavailableError
 
+    seed = getattr(args, "seed", 0)
     try:
-        config = Config.quick_config(seed=args.seed) if args.quick else Config(seed=args.seed)
-        only = args.only.split(",") if args.only is not None else None
+        config = Config.quick_config(seed=seed) if args.quick else Config(seed=seed)
+        only = args.only.split(",") if getattr(args, "only", None) is not None else None
         cache = Cache(args.cache_dir, enabled=not args.no_cache)
         executor = make_executor(args.jobs, args.scheduler, args.oversubscribe)
     except ValueError as error:
         parser.error(str(error))
     with executor:
         try:
-            pipeline = make_pipeline(config, args.out, cache, executor, only)
+            pipeline = make_pipeline(config, out, cache, executor, only)
             check_environment(pipeline)
         except (ValueError, GLUnavailableError) as error:
             parser.error(str(error))
         start = time.perf_counter()
         index = pipeline.result("report")
-    print(f"report written to {index} in {time.perf_counter() - start:.1f} s on {executor.description}")
+    return config, pipeline, index, time.perf_counter() - start, executor.description
+
+
+def _figures(parser: argparse.ArgumentParser, args) -> int:
+    _, pipeline, index, seconds, where = _build(parser, args, args.out)
+    print(f"report written to {index} in {seconds:.1f} s on {where}")
+    print(f"verification: {_verification(pipeline).summary()}")
+    return 0
+
+
+def _verification(pipeline):
+    """The build's tables against the archive, as its report states it (``verification.json``)."""
+    from replication.verify import verification_from_json
+
+    return verification_from_json((pipeline.out.out_dir / "verification.json").read_text())
+
+
+def _verify(parser: argparse.ArgumentParser, args) -> int:
+    _, pipeline, index, seconds, where = _build(parser, args, args.out)
+    checked = _verification(pipeline)
+    for line in checked.lines():
+        print(f"verify: {line}")
+    print(f"verify: built in {seconds:.1f} s on {where}; report {index}")
+    return 0 if checked.ok else 1
+
+
+def _archive(parser: argparse.ArgumentParser, args) -> int:
+    import json
+    import tempfile
+
+    from replication import __version__
+    from replication.archive import write_archive
+
+    with tempfile.TemporaryDirectory(prefix="archive-build-") as out:
+        _, pipeline, _, seconds, where = _build(parser, args, Path(out))
+        provenance = json.loads((Path(out) / "provenance.json").read_text())
+        if provenance.get("git_dirty"):
+            print(f"{PROG}: warning: the working tree has uncommitted changes; the manifest records git_dirty = true "
+                  "(commit first, then archive)", file=sys.stderr)
+        destination = write_archive(Path(out), provenance, __version__)
+    print(f"archived {len(list((destination / 'tables').glob('*')))} tables of version {__version__} (config "
+          f"{provenance['config_hash']}, commit {str(provenance['git_commit'])[:12]}) in {destination}, built in "
+          f"{seconds:.1f} s on {where}")
     return 0

@@ -25,10 +25,12 @@ import pandas as pd
 import replication.value as value_module
 import replication.view as view_module
 from replication.cache import atomic_write_text
+from replication.citation import citations
 from replication.claims import claims, discussion
 from replication.config import Config, describe
 from replication.pipeline import Output, StageContext
 from replication.summaries import minimiser_summary, terms_summary
+from replication.verify import CLOSE, EXACT, RULES, Verification, verify
 
 #: The report's sections, in the paper's order, then what goes beyond it.
 SECTIONS = [
@@ -42,11 +44,6 @@ SECTIONS = [
     ("mechanism", "Beyond the paper: why TD view estimation falls short, and under which reading it works"),
     ("purpose", "Beyond the paper: recognising and imitating the observed behaviour, and robustness to perception"),
 ]
-
-CITATION = ("The view-estimation replication team (2026). Replication of Takahashi, Shimada and Asada, "
-            "\"View Estimation Learning based on Value System\", FUZZ-IEEE 2009 (version 0.1.0). "
-            "See CITATION.cff in the repository.")
-
 
 #: The method as implemented: each equation of the paper and the function that computes it.
 EQUATIONS = [
@@ -168,7 +165,7 @@ def decisions_html() -> str:
 
 
 def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict], paragraphs: list[str],
-           scripts: dict[str, str] | None = None) -> str:
+           scripts: dict[str, str] | None = None, verification: Verification | None = None) -> str:
     env = jinja2.Environment(loader=jinja2.PackageLoader("replication", "templates"),
                              autoescape=jinja2.select_autoescape(["html", "j2"]))
     sections = [{"key": key, "title": title, "entries": _entries(out, key), "texts": out.texts.get(key, [])}
@@ -182,23 +179,36 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
     parameters = [{**row, "value": _value(row["value"])} for row in describe(config)]
     page = env.get_template("report.html.j2").render(
         config=config, provenance=provenance, sections=sections, parameters=parameters, claims=claim_rows,
-        discussion=paragraphs, deviations=deviations(config), equations=_equations(), citation=CITATION,
+        discussion=paragraphs, deviations=deviations(config), equations=_equations(), citation=citations(),
+        verification=verification, rules=_rules(),
         config_json=config.to_json(), headline=top, decisions=decisions_html(), fold_rows=FOLD_ROWS,
         scripts=[{"name": name, "anchor": _script_anchor(name), "source": source}
                  for name, source in (scripts or {}).items()])
     return link_decisions(page)
 
 
-def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None = None) -> str:
-    """The report stage: scene.json, provenance.json and index.html from this build's results and figures."""
+def _rules() -> list[dict]:
+    """The verification's tolerances, as the report states them."""
+    return [{"columns": "any column that is not floating point", "rule": EXACT.describe(), "why": EXACT.reason},
+            {"columns": "floating-point columns", "rule": CLOSE.describe(), "why": CLOSE.reason},
+            *({"columns": f"<code>{name}</code>", "rule": rule.describe(), "why": rule.reason}
+              for name, rule in RULES.items())]
+
+
+def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None = None, partial: bool = False) -> str:
+    """The report stage: scene.json, provenance.json, verification.json and index.html from this build's results
+    and figures; the verification compares the tables this build wrote with the archive of its kind."""
     out = ctx.out
-    out.json(ctx.result("scene"), "scene")
+    scene = out.json(ctx.result("scene"), "scene")
     values, sweep, view = (ctx.available(name) for name in ("values-summary", "sweep-summary", "view-summary"))
     tables = ctx.available("mechanism-tables")
     minima, terms = (None, None) if tables is None else (minimiser_summary(tables), terms_summary(tables))
     info = provenance()
     atomic_write_text(out.out_dir / "provenance.json", json.dumps(info, indent=2, sort_keys=True))
+    written = [a.path.name for a in out.artifacts if a.kind == "table"] + [scene.name]
+    checked = verify(info["config_hash"], ctx.config.quick, out.out_dir / "tables", written, partial)
+    atomic_write_text(out.out_dir / "verification.json", checked.to_json())
     index = out.out_dir / "index.html"
     atomic_write_text(index, render(ctx.config, out, info, claims(values, sweep), discussion(sweep, view, minima, terms),
-                                    scripts))
+                                    scripts, checked))
     return str(index)

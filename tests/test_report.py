@@ -254,3 +254,17 @@ def test_the_purpose_section_states_the_tables_numbers(built):
     assert f"<td>{row.start_error_median_cells:.1f}</td>" in section
     config = tiny_config()
     assert f"held-out set of {config.evaluation.heldout_demos} demonstrations" in section
+
+
+@pytest.mark.slow
+def test_the_report_states_its_verification_and_both_citations(built):
+    from replication.citation import citations
+
+    index, _, out = built
+    text = html.unescape(index.read_text())
+    status = re.search(r'id="verification-status">(.*?)</p>', text, flags=re.S)
+    assert status and "not comparable" in status.group(1)  # the tests' tiny configuration is not archived
+    assert json.loads((out / "verification.json").read_text())["status"] == "not comparable"
+    cff = citations()
+    assert cff.package_bibtex in text and cff.paper_bibtex in text
+    assert f"(version {cff.version})" in text

@@ -1,0 +1,217 @@
+"""The artefact a reader cites: the archived results, their verification, the changelog and the citation."""
+
+import json
+import re
+import shutil
+import tomllib
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+import replication
+from replication.archive import ARCHIVE_ROOT, archive_dir, history, read_manifest, sha256, tables_digest, write_archive
+from replication.citation import citations
+from replication.config import Config, config_hash
+from replication.verify import ATOL, RTOL, verification_from_json, verify
+
+ROOT = Path(__file__).resolve().parents[1]
+KINDS = {"full": Config(), "quick": Config.quick_config()}
+
+
+def _version() -> str:
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_archive_is_of_the_current_defaults_and_version(kind):
+    """Change a default without regenerating the archive (``nox -s archive``) and this fails."""
+    manifest = read_manifest(archive_dir(kind == "quick"))
+    assert manifest is not None, f"no archive in results/{kind}: run nox -s archive"
+    assert manifest["config_hash"] == config_hash(KINDS[kind]), (
+        f"results/{kind} was made with configuration {manifest['config_hash']}, the defaults are now "
+        f"{config_hash(KINDS[kind])}: regenerate it with nox -s archive")
+    assert manifest["version"] == _version() == replication.__version__
+    assert manifest["git_dirty"] is False, "the archive was made from a modified working tree"
+    assert manifest["quick"] is (kind == "quick")
+    for key in ("git_commit", "cpu", "python"):
+        assert manifest[key]
+    assert manifest["packages"]["mujoco"] and manifest["packages"]["numpy"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_archived_tables_are_whole(kind):
+    directory = archive_dir(kind == "quick")
+    manifest = read_manifest(directory)
+    files = {p.name for p in (directory / "tables").iterdir()}
+    assert files == set(manifest["tables"])
+    for name, table in manifest["tables"].items():
+        assert sha256(directory / "tables" / name) == table["sha256"], name
+    assert tables_digest(manifest["tables"]) == manifest["tables_digest"]
+    assert not any(name.endswith((".svg", ".png")) for name in files)
+
+
+def _copy_archive(tmp_path: Path) -> tuple[Path, Path, dict]:
+    """A copy of the quick archive to perturb, and a copy of its tables to verify as if a build wrote them."""
+    root = tmp_path / "results"
+    shutil.copytree(archive_dir(True), root / "quick")
+    run = tmp_path / "run"
+    shutil.copytree(archive_dir(True) / "tables", run)
+    return root, run, read_manifest(root / "quick")
+
+
+def _perturb(path: Path, column: str, change) -> int:
+    table = pd.read_csv(path)
+    row = int(table[column].notna().to_numpy().nonzero()[0][0])
+    table.loc[row, column] = change(table.loc[row, column])
+    table.to_csv(path, index=False)
+    return row
+
+
+def test_the_same_tables_verify(tmp_path):
+    root, run, manifest = _copy_archive(tmp_path)
+    checked = verify(manifest["config_hash"], True, run, archive_root=root)
+    assert checked.ok and checked.status == "verified"
+    assert all(v.status == "match" for v in checked.verdicts)
+    assert len(checked.verdicts) == len(manifest["tables"])
+
+
+def test_a_number_perturbed_beyond_its_tolerance_is_named_by_table_and_column(tmp_path):
+    root, run, manifest = _copy_archive(tmp_path)
+    row = _perturb(root / "quick" / "tables" / "sweep_summary.csv", "median_rms_cells", lambda x: x * (1 + 100 * RTOL))
+    checked = verify(manifest["config_hash"], True, run, archive_root=root)
+    assert not checked.ok and checked.status == "differs"
+    bad = [v for v in checked.verdicts if v.status == "differs"]
+    assert [v.table for v in bad] == ["sweep_summary.csv"]
+    assert [(d.column, d.first_row, d.rows) for d in bad[0].differences] == [("median_rms_cells", row, 1)]
+    assert "sweep_summary.csv: DIFFERS: column median_rms_cells" in bad[0].line()
+    n = len(manifest["tables"])
+    assert checked.summary().startswith(f"differs: {n - 1} of {n} tables match")
+
+
+def test_a_difference_within_the_tolerance_is_not_one(tmp_path):
+    root, run, manifest = _copy_archive(tmp_path)
+    _perturb(run / "sweep_summary.csv", "median_rms_cells", lambda x: x * (1 + RTOL / 10) + ATOL / 10)
+    assert verify(manifest["config_hash"], True, run, archive_root=root).ok
+
+
+def test_counts_are_exact_and_wall_time_is_not_compared(tmp_path):
+    root, run, manifest = _copy_archive(tmp_path)
+    _perturb(run / "sweep.csv", "seconds", lambda x: x + 100.0)
+    checked = verify(manifest["config_hash"], True, run, archive_root=root)
+    assert checked.ok
+    assert "seconds" in next(v for v in checked.verdicts if v.table == "sweep.csv").ignored
+    _perturb(run / "sweep.csv", "td_steps", lambda x: x + 1)
+    checked = verify(manifest["config_hash"], True, run, archive_root=root)
+    verdict = next(v for v in checked.verdicts if v.table == "sweep.csv")
+    assert verdict.status == "differs" and verdict.differences[0].column == "td_steps"
+    assert verdict.differences[0].rule == "exact"
+
+
+def test_shape_json_and_missing_tables_are_differences(tmp_path):
+    root, run, manifest = _copy_archive(tmp_path)
+    table = pd.read_csv(run / "values.csv")
+    table.iloc[:-1].to_csv(run / "values.csv", index=False)
+    scene = json.loads((run / "scene.json").read_text())
+    scene["table"]["radius"] = scene["table"]["radius"] + 0.01
+    (run / "scene.json").write_text(json.dumps(scene))
+    (run / "fig3_detections.csv").unlink()
+    checked = verify(manifest["config_hash"], True, run, archive_root=root)
+    status = {v.table: v for v in checked.verdicts}
+    assert status["values.csv"].status == "differs" and "rows where the archive has" in status["values.csv"].line()
+    assert status["scene.json"].differences[0].column == "table.radius"
+    assert status["fig3_detections.csv"].status == "missing" and not checked.ok
+    written = [p.name for p in run.iterdir()]
+    partial = verify(manifest["config_hash"], True, run, written, partial=True, archive_root=root)
+    assert partial.status == "differs"  # the two real differences remain; the missing table alone would not count
+
+
+def test_another_configuration_is_not_compared(tmp_path):
+    root, run, _ = _copy_archive(tmp_path)
+    checked = verify("0123456789ab", True, run, archive_root=root)
+    assert checked.status == "not comparable" and not checked.ok and not checked.verdicts
+    assert verify("0123456789ab", False, run, archive_root=root).status == "no archive"
+
+
+def test_a_verification_reads_back_from_its_json(tmp_path):
+    root, run, manifest = _copy_archive(tmp_path)
+    _perturb(root / "quick" / "tables" / "values.csv", "max_V", lambda x: x + 1)
+    checked = verify(manifest["config_hash"], True, run, archive_root=root)
+    assert verification_from_json(checked.to_json()) == checked
+
+
+def test_an_archive_replaces_the_old_one_whole_and_records_its_history(tmp_path):
+    root, run, manifest = _copy_archive(tmp_path)
+    build = tmp_path / "build"
+    shutil.copytree(run, build / "tables")
+    (build / "tables" / "benchmark.json").write_text("{}")
+    provenance = {**manifest, "generated_utc": "2026-12-14T00:00:00Z"}
+    write_archive(build, provenance, "9.9.9", root)
+    again = read_manifest(root / "quick")
+    assert again["version"] == "9.9.9" and "benchmark.json" not in again["tables"]
+    assert again["tables_digest"] == manifest["tables_digest"]
+    assert [r["version"] for r in history(root)] == ["9.9.9"]
+    write_archive(build, provenance, "9.9.9", root)  # the same state again: no new row
+    assert len(history(root)) == 1
+    assert not list(root.glob(".*"))
+
+
+def _changelog_sections() -> dict[str, str]:
+    text = (ROOT / "CHANGELOG.md").read_text()
+    parts = re.split(r"^## \[(\d+\.\d+\.\d+)\] - (\d{4}-\d{2}-\d{2})$", text, flags=re.M)
+    return {parts[i]: (parts[i + 1], parts[i + 2]) for i in range(1, len(parts), 3)}
+
+
+def test_the_changelog_names_every_archived_state():
+    """Each state of the archive's history appears under its version, by configuration hash and tables digest;
+    the current archive is the last state of its kind."""
+    sections = _changelog_sections()
+    rows = history(ARCHIVE_ROOT)
+    assert rows, "results/history.csv is empty"
+    for row in rows:
+        assert row["version"] in sections, f"CHANGELOG.md has no section for version {row['version']}"
+        body = sections[row["version"]][1]
+        assert f"`{row['config_hash']}`" in body and f"`{row['tables_digest']}`" in body, row
+    for kind in KINDS:
+        manifest = read_manifest(archive_dir(kind == "quick"))
+        last = [r for r in rows if r["kind"] == kind][-1]
+        assert (last["version"], last["config_hash"], last["tables_digest"]) == (
+            manifest["version"], manifest["config_hash"], manifest["tables_digest"])
+    assert next(iter(sections)) == _version()
+
+
+def test_the_changelogs_numbers_for_this_version_are_the_archives():
+    """The 0.2.0 columns of the Figs. 7-8 table are the archived sweep summary's success rates and medians."""
+    body = _changelog_sections()[_version()][1]
+    summary = pd.read_csv(archive_dir(False) / "tables" / "sweep_summary.csv")
+    td = summary[summary.method == "td"]
+    rows = [line.strip("|").split("|") for line in body.splitlines() if re.match(r"^\| (parallel|rotation) \|", line)]
+    assert len(rows) == td.groupby(["series", "right_m", "angle_deg"]).ngroups
+    for series, where, *cells in (map(str.strip, r) for r in rows):
+        at = td[(td.series == series) & ((td.right_m if series == "parallel" else td.angle_deg) == float(where))]
+        for offset, reading in ((2, "default"), (4, "paper-literal")):
+            row = at[at.reading == reading].iloc[0]
+            assert cells[offset] == f"{row.success_rate:.0%}", (series, where, reading)
+            assert cells[offset + 1] == f"{row.median_rms_cells:.2f}", (series, where, reading)
+
+
+def test_the_citation_follows_the_release():
+    cff = citations()
+    assert cff.version == _version() == replication.__version__
+    assert cff.date_released == _changelog_sections()[_version()][0]
+    text = (ROOT / "CITATION.cff").read_text()
+    assert "Takahashi" in text and ("# doi:" in text or "\ndoi:" in text)
+    assert "repository-code:" in text
+
+
+def test_the_bibtex_of_both_is_well_formed():
+    cff = citations()
+    for entry in (cff.package_bibtex, cff.paper_bibtex):
+        assert entry.count("{") == entry.count("}")
+        assert re.match(r"^@\w+\{[a-z0-9]+,\n", entry)
+        assert entry.endswith("\n}")
+    assert cff.package_bibtex.startswith("@misc{") and f"note = {{Version {_version()}}}" in cff.package_bibtex
+    assert "author = {{The view-estimation replication team}}" in cff.package_bibtex
+    assert cff.paper_bibtex.startswith("@inproceedings{takahashi2009")
+    assert "author = {Takahashi, Yasutake and Shimada, Kouichi and Asada, Minoru}" in cff.paper_bibtex
+    assert "year = {2009}" in cff.paper_bibtex and "booktitle = {Proceedings of the IEEE" in cff.paper_bibtex
