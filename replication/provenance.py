@@ -43,7 +43,8 @@ def collect(config: Config, stats: dict, repo: Path, executor: str | None = None
             versions[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
             versions[name] = None
-    status = _git("status", "--porcelain", "--untracked-files=no", cwd=repo)
+    # the archive (results/) is what a build writes, not what makes it: changing it leaves the code clean
+    status = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results", cwd=repo)
     return {
         "generated_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "git_commit": _git("rev-parse", "HEAD", cwd=repo),

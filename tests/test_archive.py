@@ -135,7 +135,7 @@ def test_another_configuration_is_not_compared(tmp_path):
 
 def test_a_verification_reads_back_from_its_json(tmp_path):
     root, run, manifest = _copy_archive(tmp_path)
-    _perturb(root / "quick" / "tables" / "values.csv", "max_V", lambda x: x + 1)
+    _perturb(root / "quick" / "tables" / "values.csv", "V", lambda x: x + 1)
     checked = verify(manifest["config_hash"], True, run, archive_root=root)
     assert verification_from_json(checked.to_json()) == checked
 
