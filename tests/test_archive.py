@@ -215,3 +215,23 @@ def test_the_bibtex_of_both_is_well_formed():
     assert cff.paper_bibtex.startswith("@inproceedings{takahashi2009")
     assert "author = {Takahashi, Yasutake and Shimada, Kouichi and Asada, Minoru}" in cff.paper_bibtex
     assert "year = {2009}" in cff.paper_bibtex and "booktitle = {Proceedings of the IEEE" in cff.paper_bibtex
+
+
+def test_verify_exits_non_zero_and_prints_each_verdict_on_a_difference(tmp_path, monkeypatch, capsys):
+    """The command line's verdict lines and exit status, over a build whose verification found a difference."""
+    from types import SimpleNamespace
+
+    from replication import cli
+
+    root, run, manifest = _copy_archive(tmp_path)
+    _perturb(root / "quick" / "tables" / "values.csv", "V", lambda x: x + 1)
+    checked = verify(manifest["config_hash"], True, run, archive_root=root)
+    (tmp_path / "verification.json").write_text(checked.to_json())
+    pipeline = SimpleNamespace(out=SimpleNamespace(out_dir=tmp_path))
+    monkeypatch.setattr(cli, "_build", lambda parser, args, out: (None, pipeline, tmp_path / "index.html", 1.0, "here"))
+    assert cli.main(["verify", "--quick"]) == 1
+    printed = capsys.readouterr().out.splitlines()
+    assert any(line.startswith("verify: values.csv: DIFFERS: column V") for line in printed)
+    assert sum(line.startswith("verify: ") for line in printed) == len(manifest["tables"]) + 2
+    (tmp_path / "verification.json").write_text(verify(manifest["config_hash"], True, run).to_json())
+    assert cli.main(["verify", "--quick"]) == 0
