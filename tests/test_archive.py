@@ -235,3 +235,22 @@ def test_verify_exits_non_zero_and_prints_each_verdict_on_a_difference(tmp_path,
     assert sum(line.startswith("verify: ") for line in printed) == len(manifest["tables"]) + 2
     (tmp_path / "verification.json").write_text(verify(manifest["config_hash"], True, run).to_json())
     assert cli.main(["verify", "--quick"]) == 0
+
+
+def test_the_changelogs_sentences_follow_its_table():
+    """The counts and bounds the 0.2.0 entry states are those of its own Figs. 7-8 table."""
+    body = _changelog_sections()[_version()][1]
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in body.splitlines()
+            if re.match(r"^\| (parallel|rotation) \|", line)]
+    number = lambda cell: float(cell.rstrip("%"))  # noqa: E731
+    fell = sum(number(r[5]) < number(r[3]) for r in rows)
+    assert f"fell at {fell} of the {len(rows)} placements" in body
+    median_change = max(abs(number(r[7]) - number(r[3])) for r in rows)
+    success_change = max(abs(number(r[6]) - number(r[2])) for r in rows)
+    assert f"at most {median_change:.2f} cells" in body
+    assert f"at most {success_change:.0f} points" in body
+
+
+def test_the_readme_states_the_verification_tolerance():
+    short = lambda x: f"{x:g}".replace("e-0", "e-")  # noqa: E731
+    assert f"within {short(ATOL)} + {short(RTOL)} relative" in " ".join((ROOT / "README.md").read_text().split())
