@@ -13,7 +13,8 @@ ESTIMATION = "#2ca02c"
 IMITATION = "#1f77b4"
 OBJECT_COLOURS = {"red": "#e41a1c", "green": "#4daf4a", "blue": "#377eb8"}
 METHOD_COLOURS = {"td": ESTIMATION, "identity": OBSERVATION, "oracle_affine": "#9467bd",
-                  "oracle_homography": "#8c564b", "three_touch": "#ff7f0e"}
+                  "oracle_homography": "#8c564b", "three_touch": "#ff7f0e", "region_affine": "#17becf",
+                  "collapsed": "#7f7f7f"}
 
 plt.rcParams.update({
     "font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8,

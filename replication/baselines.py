@@ -1,11 +1,14 @@
-"""The baselines that bracket the method (notes, section 5), as estimates of the evaluation triangle.
+"""The baselines that bracket the method (decisions, "Baselines"), as estimates of the evaluation triangle.
 
 Identity: what the observer sees.  Oracle least-squares affine from the true
 correspondences: the best any affine T can do.  Oracle homography by DLT: the
 best of the true model class (a plane seen by two cameras).  Three-touch
 affine: the affine fixed exactly by the three touched objects.  The oracles
 are fitted to the evaluated triangle itself; :func:`region_affine` is the best
-single affine over the whole demonstrated region.
+single affine over the whole demonstrated region, the most an affine map could
+learn from the demonstrations.  Collapsed: the true triangle projected onto
+its principal axis, a shape that a small RMS error alone would let pass
+(decision 21).
 """
 
 from __future__ import annotations
@@ -70,7 +73,16 @@ def baseline_estimates(config: Config, tri: Frames) -> dict[str, np.ndarray]:
         out["three_touch"] = denormalise(apply_affine(phi, obs_n), w, h)
     else:
         out["three_touch"] = nan
+    out["collapsed"] = collapsed(tri.truth)
     return out
+
+
+def collapsed(truth: np.ndarray) -> np.ndarray:
+    """The true trajectory projected onto its principal axis (through its centroid): a line, scored like an
+    estimate (decision 21)."""
+    centre = truth.mean(axis=0)
+    _, _, vt = np.linalg.svd(truth - centre, full_matrices=False)
+    return centre + np.outer((truth - centre) @ vt[0], vt[0])
 
 
 def region_affine(config: Config, demos: Frames) -> np.ndarray | None:

@@ -15,8 +15,11 @@ import pandas as pd
 from replication.sim.geometry import Placement
 from replication.view import Coordinates
 
-#: The TD method and the baselines that bracket it (notes, section 5), in the tables' order.
-METHODS = ("td", "identity", "oracle_affine", "oracle_homography", "three_touch")
+#: The TD method and the baselines that bracket it (decisions, "Baselines"), in the tables' order: what the observer
+#: sees, the best affine and the best homography on the triangle, the affine of the three touches, the best affine
+#: over the demonstrated region (what the demonstrations can teach an affine map), and the true triangle collapsed
+#: onto its principal axis (a shape that RMS alone would let pass, decision 21).
+METHODS = ("td", "identity", "oracle_affine", "oracle_homography", "three_touch", "region_affine", "collapsed")
 
 
 @dataclass(frozen=True)
@@ -31,14 +34,20 @@ class RunSpec:
 
 @dataclass(frozen=True)
 class TriangleScore:
-    """How close an estimated triangle is to the true one in the self view (decision 15)."""
+    """How close an estimated triangle is to the true one in the self view, in size and in shape (decisions 15,
+    21); :mod:`replication.metrics` says how each is measured."""
 
     rms_px: float
     rms_cells: float
     max_cells: float
     vertices_in_goal: int
-    success: bool
+    success: bool  # decision 15 with the shape guard of decision 21
     visible_fraction: float
+    corner_rms_cells: float  # RMS error of the three corners
+    relative_corner_rms: float  # corner_rms_cells over the true corners' RMS radius about their centroid
+    area_ratio: float  # signed area of the estimated corners over the true corners' (negative: flipped)
+    procrustes: float  # shape distance after the best similarity, in [0, 1]
+    shape_ok: bool  # area_ratio within evaluation.area_ratio_range (decision 21)
 
 
 @dataclass(frozen=True)
@@ -88,7 +97,6 @@ class RunResult:
     transit: np.ndarray | None  # (rows, n, 2): the TD estimate at each curve row (spec.snapshots)
     rho_median: float  # demonstrator's per-frame travel over the observer's own step (decision 10)
     rho_iqr: tuple[float, float]
-    region_affine_rms_cells: float  # the best single affine over the whole demonstrated region
     visible_fraction_demos: float
     frames_per_demo: float
     seconds: float

@@ -20,7 +20,7 @@ from replication.config import Config
 from replication.demonstrations import DemonstrationSet, OwnSteps, triangle
 from replication.metrics import goal_regions, score_triangle
 from replication.perception import Frames, SelfView, perceive_frames, self_view
-from replication.results import LearningCurve, RunResult, RunSpec, Triangle
+from replication.results import METHODS, LearningCurve, RunResult, RunSpec, Triangle
 from replication.seeding import stage_rng
 from replication.sim.geometry import denormalise, normalise
 from replication.value import Values
@@ -126,18 +126,19 @@ def run_view_estimation(config: Config, values: Values, demos: DemonstrationSet,
         max_cells=np.array([s.max_cells for s in scores]),
         vertices_in_goal=np.array([s.vertices_in_goal for s in scores]), phi=phis)
     phi = trace.phis[-1] if n_learning else IDENTITY.copy()
-    methods = {"td": coords.to_pixels(apply_affine(phi, tri_obs)), **baseline_estimates(config, tri)}
     phi_region = region_affine(config, frames)  # in normalised coordinates, whatever T's are
     w, h = config.scene.image_width, config.scene.image_height
     region_est = (denormalise(apply_affine(phi_region, normalise(tri.observed, w, h)), w, h)
-                  if phi_region is not None else None)
+                  if phi_region is not None else np.full_like(tri.observed, np.nan))
+    final = {"td": coords.to_pixels(apply_affine(phi, tri_obs)), **baseline_estimates(config, tri),
+             "region_affine": region_est}
+    methods = {name: final[name] for name in METHODS}
     return RunResult(
         spec=spec, perception=config.perception.mode, coords=coords, phi=phi, phi_px=coords.phi_in_pixels(phi),
         demos=int(counted[-1]), td_steps=int(steps[-1]), scores={name: score(e) for name, e in methods.items()},
         curve=curve, triangle=Triangle(tri.observed, tri.truth, tri.visible, methods),
         transit=np.array(estimates) if spec.snapshots else None,
         rho_median=truth.rho_median, rho_iqr=truth.rho_iqr,
-        region_affine_rms_cells=score(region_est).rms_cells if region_est is not None else float("nan"),
         visible_fraction_demos=float(frames.visible.mean()), frames_per_demo=float(len(frames.q) / max(len(demos), 1)),
         seconds=time.perf_counter() - start)
 

@@ -8,6 +8,7 @@ tables that list every run.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -96,9 +97,7 @@ def _rows(name: str, series: str, placement: Placement, runs: list[RunResult]) -
             td = method == "td"
             rows.append({"reading": name, "series": series, "back_m": placement.back, "right_m": placement.right,
                          "angle_deg": placement.angle_deg, "seed": result.spec.seed, "method": method,
-                         "rms_px": score.rms_px, "rms_cells": score.rms_cells, "max_cells": score.max_cells,
-                         "vertices_in_goal": score.vertices_in_goal, "success": score.success,
-                         "visible_fraction": score.visible_fraction, "demos": result.demos if td else 0,
+                         **dataclasses.asdict(score), "demos": result.demos if td else 0,
                          "td_steps": result.td_steps if td else 0, "seconds": round(result.seconds, 3) if td else 0.0})
     return rows
 

@@ -64,9 +64,10 @@ def test_nested_dataclasses_round_trip_exactly(name, weights, count, by_name, pa
 def test_results_and_tables_round_trip():
     spec = RunSpec(Placement(105.0, 0.1, -0.2), 3, True)
     assert round_trip(RunSpec, spec) == spec
-    score = TriangleScore(float("nan"), 1.5, 2.0, 3, False, 0.25)
+    score = TriangleScore(float("nan"), 1.5, 2.0, 3, False, 0.25, 1.2, 0.26, -0.4, 0.05, False)
     back = round_trip(TriangleScore, score)
     assert np.isnan(back.rms_px) and back.rms_cells == 1.5 and back.vertices_in_goal == 3
+    assert back.area_ratio == -0.4 and back.shape_ok is False
     table = pd.DataFrame({"series": ["a", "b"], "x": [0.1, np.nan], "n": [1, 2], "ok": [True, False]})
     pd.testing.assert_frame_equal(round_trip(pd.DataFrame, table), table)
 

@@ -15,6 +15,7 @@ from helpers import tiny_config
 from replication.cache import Cache
 from replication.executors import Executor, LocalExecutor, available_cores, make_executor, run_all
 from replication.pipeline import Pipeline
+from replication.results import METHODS
 from replication.stages import STAGES
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -111,4 +112,4 @@ def test_a_local_dask_cluster_gives_the_local_pools_tables(tmp_path):
                                   dashboard_address=None) as cluster:
         remote = _sweep_table(DaskExecutor(cluster.scheduler_address), tmp_path / "dask")
     pd.testing.assert_frame_equal(local, remote)
-    assert len(list((tmp_path / "dask" / "view-run").glob("*.npz"))) == len(remote) // 5  # filed here, one per run
+    assert len(list((tmp_path / "dask" / "view-run").glob("*.npz"))) == len(remote) // len(METHODS)  # filed here, one per run
