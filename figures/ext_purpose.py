@@ -17,12 +17,13 @@ from replication.summaries import IMITATION_OUTCOMES
 from replication.sweeps import FIGURE_PLACEMENTS
 
 SCRIPT = "figures/ext_purpose.py"
-NEEDS = ("purpose-tables", "view-runs", "rendered-checks")
+NEEDS = ("purpose-tables", "imitation-tables", "view-runs", "rendered-checks")
 MAPS = {"learned": ("learned T", METHOD_COLOURS["td"]), "identity": ("identity", METHOD_COLOURS["identity"]),
         "oracle_affine": ("oracle affine", METHOD_COLOURS["oracle_affine"])}
 READINGS = {"default": "default reading", "paper-literal": "paper-literal reading"}
 PLACEMENTS = {"fig5": "Fig. 5 placement", "fig6": "Fig. 6 placement"}
 RULE_TEXT = {"highest": "highest value now", "rising": "value rising most often"}
+IMITATION_MAPS = {**{name: title for name, (title, _) in MAPS.items()}, "oracle_homography": "oracle homography"}
 HALF = 0.5
 
 
@@ -149,12 +150,6 @@ def _tables(ctx, tables):
              False),
             ("recognition_summary", tables.recognition_summary, "Recognition accuracy (and earliness) over the seeds: "
              "mean and bootstrap 95% interval.", False),
-            ("imitation", tables.imitation, "Every imitation episode: the object shown and the one named, whether the "
-             "composer episode touched it, the start error and the path's distance from the true view of self.",
-             False),
-            ("imitation_summary", tables.imitation_summary, "Imitation per reading, placement and map: success rate "
-             "(mean over the seeds, bootstrap 95% interval), share named right, median start error and median path "
-             "distance (cells).", False),
             ("robustness", tables.robustness, "Learning with noisy or lost observations, per reading, condition, "
              "placement and seed: triangle error and recognition at half the trajectory.", False),
             ("robustness_summary", tables.robustness_summary, "Robustness over the seeds: median triangle error "
@@ -162,7 +157,7 @@ def _tables(ctx, tables):
         ctx.out.table(table, name, section="purpose", script=SCRIPT, caption=caption, show=show)
 
 
-def _text(ctx, tables, views, checks, readings, config):
+def _text(ctx, tables, imitation, views, checks, readings, config):
     e, summary = config.evaluation, tables.recognition_summary
     out = ctx.out
     out.text("purpose", (
@@ -200,10 +195,10 @@ def _text(ctx, tables, views, checks, readings, config):
     for reading in readings:
         paragraphs.append(_sweep_comparison(summary, reading))
     out.text("purpose", "".join(paragraphs))
-    out.text("purpose", _imitation_text(tables.imitation_summary, readings, config))
+    out.text("purpose", _imitation_text(imitation, readings, config))
     out.text("purpose", _robustness_text(tables.robustness_summary, readings))
     out.text("purpose", _rendered_text(views, checks, config))
-    out.text("purpose", _adds_text(tables, readings))
+    out.text("purpose", _adds_text(tables, imitation, readings))
 
 
 def _sweep_comparison(summary, reading):
@@ -223,6 +218,7 @@ def _sweep_comparison(summary, reading):
 
 
 def _imitation_text(imitation, readings, config):
+    imitation = imitation[imitation.configuration.isin(list(PLACEMENTS))]
     failures = _failures(imitation)
     rows = []
     for reading in readings:
@@ -233,15 +229,18 @@ def _imitation_text(imitation, readings, config):
                      f"<td>{here.recognised_right[name]:.0%}</td>"
                      + "".join(f"<td>{here['share_' + o.replace(' ', '_')][name]:.0%}</td>" for o in failures)
                      + f"<td>{here.start_error_median_cells[name]:.1f}</td>"
-                     f"<td>{here.path_distance_median_cells[name]:.1f}</td></tr>" for name, (title, _) in MAPS.items()]
+                     f"<td>{here.path_distance_median_cells[name]:.1f}</td></tr>" for name, title in IMITATION_MAPS.items()]
     episodes = int(imitation.episodes.iloc[0]) if len(imitation) else 0
     return (
-        "<p><strong>Imitation.</strong> In its own composer <code>ReachTask</code>, the observer puts its palm where "
+        "<p><strong>Imitation.</strong> Here at the Figs. 5 and 6 placements; at every placement of the sweeps it is "
+        "Fig. 8's second criterion (decision 22). In its own composer <code>ReachTask</code>, the observer puts its palm where "
         "the map says the demonstration started, then reaches the object it names from the whole demonstration (rule "
         f"<em>{RULE_TEXT[RULES[0]]}</em>) by the greedy policy of its own values, for at most "
         f"{config.evaluation.imitation_steps} steps; an episode succeeds when it touches the demonstrated object. "
         f"{episodes} episodes per placement and map ({config.evaluation.imitation_demos} held-out demonstrations "
-        f"for each of {config.evaluation.seeds} seeds). Success: mean over the seeds, bootstrap 95% interval; start "
+        f"for each of {config.evaluation.seeds} seeds). Success: the share of the episodes, with its exact 95% "
+        "interval (the episodes of one seed share its T, so this interval is narrower than one over seeds would be: "
+        "<code>imitation_summary.csv</code> gives each placement's range of the seeds' own rates); start "
         "error and path distance (the mean distance from each point of the path to the nearest point of the true "
         "view of self, both ways): medians, in cells. The failures that occur, as shares of all episodes: "
         + "; ".join(f"<em>{o}</em>, {FAILURE_TEXT[o]}" for o in failures) + ".</p><div class='scroll'><table class='list'><tr><th>reading</th><th>placement</th><th>map</th>"
@@ -267,7 +266,7 @@ def _failure_text(imitation, readings):
     """For each map, the commonest way its episodes fail under the first reading, over both placements."""
     here = imitation[imitation.reading == readings[0]]
     parts = []
-    for name, (title, _) in MAPS.items():
+    for name, title in IMITATION_MAPS.items():
         rows = here[here["map"] == name]
         failed = 1 - rows.share_success.mean()
         if failed <= 0:
@@ -338,15 +337,16 @@ def _rendered_text(views, checks, config):
            "it where time allows.") + "</p>")
 
 
-def _adds_text(tables, readings):
-    summary, imitation, rob = tables.recognition_summary, tables.imitation_summary, tables.robustness_summary
+def _adds_text(tables, imitation, readings):
+    summary, rob = tables.recognition_summary, tables.robustness_summary
     reading = readings[0]
     half = {}
     for label in PLACEMENTS:
         rows = _figure_rows(summary, reading, label)
         rows = rows[(rows.fraction.astype(str) == str(HALF)) & (rows["rule"] == RULES[-1])].set_index("map")
         half[label] = rows.accuracy
-    success = imitation[imitation.reading == reading].groupby("map").success_rate.mean()
+    at_figures = imitation[(imitation.reading == reading) & imitation.configuration.isin(list(PLACEMENTS))]
+    success = at_figures.groupby("map").success_rate.mean()
     learned_vs_identity = all(half[label]["learned"] > half[label]["identity"] for label in PLACEMENTS)
     noise = rob[(rob.reading == reading) & (rob.kind == "noise") & (rob.noise_cells > 0)]
     failing = noise[~noise.beats_identity].noise_cells
@@ -378,7 +378,7 @@ def _adds_text(tables, readings):
 
 
 def make(ctx):
-    config, tables = ctx.config, ctx.result("purpose-tables")
+    config, tables, imitation = ctx.config, ctx.result("purpose-tables"), ctx.result("imitation-tables").summary
     views, checks = ctx.result("view-runs"), ctx.result("rendered-checks")
     readings = [r for r in READINGS if r in set(tables.recognition_summary.reading)]
     seeds = f"seeds 0-{config.evaluation.seeds - 1}, each on its own held-out set"
@@ -386,7 +386,7 @@ def make(ctx):
     _recognition_figure(ctx, tables.recognition_summary, readings, seeds)
     _sweep_figure(ctx, tables.recognition_summary, readings, seeds)
     _robustness_figure(ctx, tables.robustness_summary, readings, seeds)
-    _text(ctx, tables, views, checks, readings, config)
+    _text(ctx, tables, imitation, views, checks, readings, config)
 
 if __name__ == "__main__":
     standalone(make)

@@ -2,20 +2,24 @@
 
 Fig. 7: for every placement, the final trajectories of the median seed
 (observation red, estimation green, imitation blue).  Fig. 8: success
-(circle) or failure (cross) per placement with the success rate over seeds,
-and the error against offset and angle for the TD method and the baselines,
-with bootstrap 95% bands.  Writes ``sweep.csv`` and ``sweep_summary.csv``.
+(circle) or failure (cross) per placement under both criteria of the claims
+(geometric, decisions 15 and 21; imitation, decision 22) beside the paper's
+marks, the error against offset and angle for the TD method and the
+baselines with bootstrap 95% bands, and imitation success with exact 95%
+intervals.  Writes ``sweep.csv``, ``sweep_summary.csv``, ``imitation.csv``
+and ``imitation_summary.csv``.
 """
 
 import numpy as np
 from matplotlib.patches import Rectangle
 from style import ESTIMATION, IMITATION, METHOD_COLOURS, OBSERVATION, WIDTH, image_axes, plt, standalone
 
+from replication.claims import PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG, SUCCESS_RATE, paper_mark
 from replication.results import METHODS
 from replication.sweeps import parallel_offsets
 
 SCRIPT = "figures/fig7_8_sweeps.py"
-NEEDS = ("sweep", "sweep-summary")
+NEEDS = ("sweep", "sweep-summary", "imitation-tables")
 
 
 def _label(series, placement):
@@ -74,67 +78,50 @@ def _trajectories(ctx, sweep, reading: str, seeds: int):
 
 def make(ctx):
     config = ctx.config
-    sweep, summary = ctx.result("sweep"), ctx.result("sweep-summary")
+    sweep, summary, imitation = ctx.result("sweep"), ctx.result("sweep-summary"), ctx.result("imitation-tables")
     ctx.out.table(sweep.table(), "sweep", section="sweeps", script=SCRIPT, show=False,
-                  caption="Every reading, placement, seed and method (sweep.csv).")
-    td = summary[summary.method == "td"]
+                  caption="Every reading, placement, seed and method (sweep.csv): the triangle's errors and shape.")
     ctx.out.table(summary, "sweep_summary", section="sweeps", script=SCRIPT, show=False,
-                  caption="Per reading, series, placement and method: success rate and median RMS error with "
-                          "bootstrap 95% intervals.")
-    ctx.out.table(td[["reading", "series", "right_m", "angle_deg", "seeds", "success_rate", "success_lo",
-                      "success_hi", "median_rms_cells", "median_lo", "median_hi"]],
+                  caption="Per reading, series, placement and method: success rate with its exact 95% interval, "
+                          "median RMS error with a bootstrap 95% interval, and the median shape scores.")
+    td = summary[summary.method == "td"]
+    ctx.out.table(td[["reading", "series", "right_m", "angle_deg", "seeds", "successes", "success_rate", "success_lo",
+                      "success_hi", "median_rms_cells", "median_lo", "median_hi", "median_area_ratio",
+                      "median_procrustes"]],
                   "sweep_summary_td", section="sweeps", script=SCRIPT,
                   caption="The TD method per reading and placement (the full table, all methods, is "
                           "sweep_summary.csv).")
+    ctx.out.table(imitation.episodes, "imitation", section="sweeps", script=SCRIPT, show=False,
+                  caption="Every imitation episode: the object shown and the one named, whether the composer episode "
+                          "touched it, the start error and the path's distance from the true view of self.")
+    ctx.out.table(imitation.summary, "imitation_summary", section="sweeps", script=SCRIPT, show=False,
+                  caption="Imitation per reading, placement and map: success with its exact 95% interval over the "
+                          "episodes, the seeds' own range, whether the placement succeeds by imitation, and how the "
+                          "episodes ended.")
     seeds = config.evaluation.seeds
     representative = {reading: _trajectories(ctx, sweep, reading, seeds) for reading in sweep.runs}
     readings = list(sweep.runs)
-
-    # Fig. 8: success markers with rates per reading, and errors with bands
-    fig, axes = plt.subplots(2, 2, figsize=(WIDTH * 1.3, WIDTH * 0.8), gridspec_kw={"height_ratios": [1.2, 2.2]})
-    back = f"{config.evaluation.parallel_back:g} m back"
-    for column, (series, xname, xlabel) in enumerate((("parallel", "right_m", f"offset to the right [m] ({back})"),
-                                                      ("rotation", "angle_deg", "angle around the table [deg]"))):
-        sub = summary[summary.series == series]
-        ax = axes[0, column]
-        for level, reading in enumerate(readings):
-            tds = sub[(sub.method == "td") & (sub.reading == reading)]
-            for _, row in tds.iterrows():
-                marker = "o" if row.success_rate >= 0.5 else "x"
-                ax.plot(row[xname], -level, marker, ms=8, mfc="none", mec="black", mew=1.3)
-                ax.annotate(f"{row.success_rate:.0%}", (row[xname], -level), xytext=(0, 7),
-                            textcoords="offset points", ha="center", fontsize=6)
-        ax.set_yticks(-np.arange(len(readings)), readings, fontsize=7)
-        ax.set_ylim(-len(readings) + 0.4, 0.8)
-        ax.set_title(f"({'a' if column == 0 else 'b'}) {series}: success (circle) / failure (cross), rate over seeds")
-        ax = axes[1, column]
-        for method in METHODS:
-            for reading in (readings if method == "td" else ["default"]):
-                m = sub[(sub.method == method) & (sub.reading == reading)].sort_values(xname)
-                finite = np.isfinite(m.median_rms_cells)
-                label = method.replace("_", " ") + (f" ({reading})" if method == "td" else "")
-                ax.plot(m[xname][finite], m.median_rms_cells[finite], READING_STYLE[reading], marker="o", ms=3,
-                        color=METHOD_COLOURS[method], label=label)
-                ax.fill_between(m[xname][finite], m.median_lo[finite].clip(upper=1e3),
-                                m.median_hi[finite].clip(upper=1e3), color=METHOD_COLOURS[method], alpha=0.12, lw=0)
-        ax.axhline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8)
-        ax.set_yscale("log")
-        ax.set_ylim(bottom=0.01)  # the exact homography sits near 1e-4: shown on the floor
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("median RMS error [cells]")
-        if column == 0:
-            ax.legend(fontsize=6)
-    fig.tight_layout()
-    ctx.out.figure(fig, "fig8_success", section="sweeps", script=SCRIPT, tables=("sweep_summary", "sweep_summary_td"),
+    fig = _fig8(config, summary, imitation.summary, readings)
+    episodes = int(imitation.summary.episodes.max()) if len(imitation.summary) else 0
+    low, high = config.evaluation.area_ratio_range
+    ctx.out.figure(fig, "fig8_success", section="sweeps", script=SCRIPT,
+                   tables=("sweep_summary", "sweep_summary_td", "imitation_summary"),
                    seeds=f"seeds 0-{seeds - 1} per placement",
-                   caption=f"Fig. 8 regenerated for the {' and the '.join(readings)} reading"
-                           f"{'s' if len(readings) > 1 else ''}. Top: a circle where the TD method succeeds in at "
-                           f"least half of {seeds} seeds, a cross otherwise, annotated with the success rate. "
-                           f"Success: RMS error under {config.evaluation.success_rms_cells:g} cell and every corner in "
-                           "its goal region (decision 15). Bottom: median error of the TD method (solid: default "
-                           "reading; dashed: paper-literal) and of the four baselines (default reading), shaded "
-                           "bootstrap 95% intervals; dotted, the success bound; the oracle homography (exact up to "
-                           f"about 1e-4 cells) lies on the axis floor. Perception: {config.perception.mode}.")
+                   caption=f"Fig. 8 regenerated, under both criteria and for the {' and the '.join(readings)} reading"
+                           f"{'s' if len(readings) > 1 else ''}. (a, b) A circle where a placement succeeds, a cross "
+                           "where it fails; the top row is the paper's claim (success up to "
+                           f"{PARALLEL_LIMIT_M:g} m and {ROTATION_LIMIT_DEG:g} degrees). Geometric: at least "
+                           f"{SUCCESS_RATE:.0%} of {seeds} seeds have an RMS error under "
+                           f"{config.evaluation.success_rms_cells:g} cell, every corner in its goal and an area ratio "
+                           f"in [{low:g}, {high:g}] (decisions 15, 21), annotated with the success rate; imitation: the "
+                           "lower end of the exact 95% interval of the learned T's imitation success is at least "
+                           f"{config.evaluation.imitation_bound:g} (decision 22), annotated with the success rate over "
+                           f"{episodes} episodes. (c, d) Median RMS error over the seeds, with bootstrap 95% bands, of "
+                           "the TD method (solid: default reading; dashed: paper-literal) and of the baselines "
+                           f"(default reading); values under {LOG_FLOOR:g} cell (the oracle homography, exact up to "
+                           "rounding) are drawn as triangles on the floor; dotted, the success bound. (e, f) Imitation "
+                           "success with exact 95% intervals for the learned T and the identity and oracle maps; "
+                           f"dotted, the bound of decision 22. Perception: {config.perception.mode}.")
     plt.close(fig)
     first = parallel_offsets(config)
     ctx.out.text("sweeps", (
@@ -146,6 +133,89 @@ def make(ctx):
         "own place (not physically possible, the control where T = I is right). Representative seeds ("
         + "; ".join(f"{reading}: " + ", ".join(f"{r['placement']}: {r['seed']}" for r in rows)
                     for reading, rows in representative.items()) + ").</p>"))
+
+
+#: The floor of Fig. 8's log axis of errors [cells]; smaller values are drawn on it.
+LOG_FLOOR = 0.05
+SERIES = (("parallel", "right_m", "right offset [m]"), ("rotation", "angle_deg", "angle around the table [deg]"))
+IMITATION_STYLE = {"learned": ("learned T", METHOD_COLOURS["td"]), "identity": ("identity", METHOD_COLOURS["identity"]),
+                   "oracle_affine": ("oracle affine", METHOD_COLOURS["oracle_affine"]),
+                   "oracle_homography": ("oracle homography", METHOD_COLOURS["oracle_homography"])}
+
+
+def _fig8(config, summary, imitation, readings):
+    """Fig. 8: the marks under both criteria beside the paper's, the errors, and imitation success."""
+    back = f"{config.evaluation.parallel_back:g} m back"
+    fig, axes = plt.subplots(3, 2, figsize=(WIDTH * 1.3, WIDTH * 1.25), gridspec_kw={"height_ratios": [1.5, 2, 1.6]})
+    levels = [("the paper", None, None)] + [(f"{reading}, {criterion}", reading, criterion)
+                                            for reading in readings for criterion in ("geometric", "imitation")]
+    for column, (series, xname, xlabel) in enumerate(SERIES):
+        xlabel = xlabel + (f" ({back})" if series == "parallel" else "")
+        sub, imi = summary[summary.series == series], imitation[imitation.series == series]
+        ax = axes[0, column]
+        placements = sub[(sub.method == "td") & (sub.reading == readings[0])]
+        for level, (_, reading, criterion) in enumerate(levels):
+            if reading is None:
+                marks = [(row[xname], paper_mark(series, row.right_m, row.angle_deg) == "success", "")
+                         for _, row in placements.iterrows()]
+            elif criterion == "geometric":
+                rows = sub[(sub.method == "td") & (sub.reading == reading)]
+                marks = [(row[xname], row.success_rate >= SUCCESS_RATE, f"{row.success_rate:.0%}")
+                         for _, row in rows.iterrows()]
+            else:
+                rows = imi[(imi["map"] == "learned") & (imi.reading == reading)]
+                marks = [(row[xname], bool(row.criterion_met), f"{row.success_rate:.0%}") for _, row in rows.iterrows()]
+            for x, good, text in marks:
+                ax.plot(x, -level, "o" if good else "x", ms=7, mfc="none", mec="black", mew=1.2)
+                if text:
+                    ax.annotate(text, (x, -level), xytext=(0, 6), textcoords="offset points", ha="center", fontsize=5)
+        ax.set_yticks(-np.arange(len(levels)), [name for name, _, _ in levels], fontsize=6.5)
+        ax.set_ylim(-len(levels) + 0.5, 0.7)
+        ax.set_xlabel(xlabel)
+        ax.set_title(f"({'ab'[column]}) {series}: success (circle) or failure (cross)")
+        ax = axes[1, column]
+        for method in METHODS:
+            for reading in (readings if method == "td" else readings[:1]):
+                m = sub[(sub.method == method) & (sub.reading == reading)].sort_values(xname)
+                x, y = m[xname].to_numpy(), m.median_rms_cells.to_numpy(float)
+                if not np.isfinite(y).any():
+                    continue
+                label = method.replace("_", " ") + (f" ({reading})" if method == "td" else "")
+                above = np.isfinite(y) & (y >= LOG_FLOOR)
+                colour = METHOD_COLOURS[method]
+                if above.any():
+                    ax.plot(x[above], y[above], READING_STYLE[reading], marker="o", ms=3, color=colour, label=label)
+                    lo, hi = m.median_lo.to_numpy(float), m.median_hi.to_numpy(float)
+                    band = above & np.isfinite(lo) & np.isfinite(hi)
+                    ax.fill_between(x[band], np.maximum(lo[band], LOG_FLOOR), hi[band], color=colour, alpha=0.12, lw=0)
+                below = np.isfinite(y) & (y < LOG_FLOOR)
+                if below.any():
+                    ax.plot(x[below], np.full(below.sum(), LOG_FLOOR), "v", ms=4, color=colour,
+                            label=None if above.any() else label + f" (< {LOG_FLOOR:g})", clip_on=False)
+        ax.axhline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8)
+        ax.set_yscale("log")
+        ax.set_ylim(bottom=LOG_FLOOR)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("median RMS error [cells]")
+        ax.set_title(f"({'cd'[column]}) {series}: triangle error")
+        ax.legend(fontsize=5.5, ncol=2, loc="upper left")
+        ax = axes[2, column]
+        for name, (title, colour) in IMITATION_STYLE.items():
+            for reading in (readings if name == "learned" else readings[:1]):
+                m = imi[(imi["map"] == name) & (imi.reading == reading)].sort_values(xname)
+                if m.empty:
+                    continue
+                ax.errorbar(m[xname], m.success_rate, yerr=[m.success_rate - m.success_lo, m.success_hi - m.success_rate],
+                            color=colour, ls=READING_STYLE[reading], marker="o", ms=3, capsize=1.5, lw=1,
+                            label=title + (f" ({reading})" if name == "learned" else ""))
+        ax.axhline(config.evaluation.imitation_bound, color="black", ls=":", lw=0.8)
+        ax.set_ylim(0, 1.02)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("imitation success")
+        ax.set_title(f"({'ef'[column]}) {series}: imitation")
+        ax.legend(fontsize=5.5, ncol=2, loc="lower left")
+    fig.tight_layout()
+    return fig
 
 
 if __name__ == "__main__":

@@ -286,6 +286,10 @@ class EvalConfig:
 
     success_rms_cells: float = param(1.0, "cells", "success: RMS error of the estimated triangle under one grid cell (decision 15)", "decision 15", within=between(0, 100, low_open=True))
     goal_dilation: int = param(1, "cells", "a vertex is in the goal region if within this many cells of a touching cell (decision 15)", "decision 15", within=between(0, 10))
+    area_ratio_range: tuple[float, float] = param((0.5, 2.0), "-", "the shape guard of success: the estimated corners' signed area over the true corners' must lie in this range, so a triangle collapsed onto a line (ratio near 0) or flipped (negative) never succeeds, whatever its RMS error; fixed before the sweep it judges (decision 21)", "decision 21", within=between(0, 100, low_open=True))
+    threshold_cells: tuple[float, float, float] = param((0.25, 3.0, 0.05), "cells", "the RMS thresholds (from, to, step) at which success is recomputed for the threshold curve, the chosen one always among them; the paper states no threshold (decision 15)", "decision 15", within=between(0, 100, low_open=True))
+    relative_thresholds: tuple[float, float, float] = param((0.05, 1.0, 0.01), "-", "the thresholds (from, to, step) on the corners' RMS error relative to the true triangle's RMS radius, for the threshold curve (decision 15)", "decision 15", within=between(0, 100, low_open=True))
+    imitation_bound: float = param(0.8, "-", "success by imitation: a placement succeeds when the lower end of the exact 95% interval of the learned T's imitation success is at least this; fixed before the imitation sweep ran (decision 22)", "decision 22", within=between(0, 1))
     seeds: int = param(10, "seeds", "independent runs per placement (decision 16)", "decision 16", within=between(1, 1000))
     parallel_right: tuple[float, ...] = param(
         (0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40), "m",
@@ -306,13 +310,20 @@ class EvalConfig:
                                             "success map beyond the paper, rotation series: how much farther from the table than the demonstrator the observer stands", within=OFFSET)
     heldout_seed: int = param(999, "seed", "beyond the paper: the held-out sets' seed; the T of learning seed s is tested on the set drawn from (heldout_seed, s), disjoint from every set that learning used", within=SEEDS)
     heldout_demos: int = param(300, "demonstrations", "beyond the paper: demonstrations in each held-out set (one per learning seed)", within=between(1, 10**5))
-    imitation_demos: int = param(20, "demonstrations", "beyond the paper: held-out demonstrations the observer imitates in composer episodes, per placement, seed and map", within=between(1, 10**4))
+    imitation_demos: int = param(10, "demonstrations", "held-out demonstrations the observer imitates in composer episodes, per placement, seed and map: with 10 seeds, 100 episodes (decision 22); 200 put the full run past its 5-minute target even with episodes made 4.5 times cheaper", within=between(1, 10**4))
     imitation_steps: int = param(60, "steps", "beyond the paper: step limit of an imitation episode (greedy paths are at most about 25 steps)", within=between(1, 10**4))
     noise_levels: tuple[float, ...] = param((0.5, 1.0, 2.0), "cells", "beyond the paper: perception.noise_cells values of the robustness study (0 is the default run)", within=between(0, 10))
     drop_levels: tuple[float, ...] = param((0.1, 0.3), "-", "beyond the paper: perception.drop_fraction values of the robustness study", within=between(0, 1, high_open=True))
 
     def validate(self) -> None:
         check_fields("evaluation", self)
+        low, high = self.area_ratio_range
+        _check(low < high, "evaluation.area_ratio_range", (low, high), "a (low, high) pair with low < high")
+        for name in ("threshold_cells", "relative_thresholds"):
+            low, high, step = getattr(self, name)
+            _check(low < high and step <= high - low and (high - low) / step <= 10**4, f"evaluation.{name}",
+                   (low, high, step), "a (from, to, step) triple with from < to, a step no larger than to - from, "
+                   "and at most 10000 steps")
 
 
 @dataclass(frozen=True)
@@ -393,7 +404,7 @@ class Config:
                 base.evaluation, seeds=2, bootstrap=500, ablation_seeds=2, ablation_demos=3000, rendered_check_demos=20,
                 parallel_right=(0.15, 0.2, 0.3, 0.4), angles=(0.0, 45.0, 90.0, 105.0, 135.0, 180.0),
                 map_back=(0.1, 0.3), map_right=(0.15, 0.3, 0.5), map_angles=(0.0, 90.0, 180.0), map_distance=(0.0, 0.2),
-                heldout_demos=100, imitation_demos=5, noise_levels=(1.0,), drop_levels=(0.3,)),
+                heldout_demos=100, imitation_demos=10, noise_levels=(1.0,), drop_levels=(0.3,)),
             mechanism=dataclasses.replace(base.mechanism, seeds=(100, 101), demos=500, max_evaluations=600,
                                           slice_points=21, map_points=11),
             quick=True, **overrides)

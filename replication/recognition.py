@@ -33,11 +33,13 @@ path to the nearest point of the other, both ways, in cells.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 
-from replication.config import Config
+from replication.baselines import apply_homography, fit_affine, fit_homography
+from replication.config import Config, SceneConfig
 from replication.demonstrations import DemonstrationSet, generate_demonstrations, like_me_demonstrations
 from replication.perception import Frames, perceive_frames
 from replication.results import RunResult
@@ -50,8 +52,10 @@ from replication.view import IDENTITY, apply_affine
 FRACTIONS = tuple(np.round(np.linspace(0.1, 1.0, 10), 2).tolist())
 #: The recognition rules (module docstring), the first of which names the object an imitation reaches.
 RULES = ("highest", "rising")
-#: The maps the observer tries: what it sees, what it learned, and the best affine for the triangle.
+#: The maps the observer recognises with: what it sees, what it learned, and the best affine for the triangle.
 MAPS = ("identity", "learned", "oracle_affine")
+#: The maps it imitates with: those, and the best homography for the triangle (the true model class's best).
+IMITATION_MAPS = (*MAPS, "oracle_homography")
 
 
 def heldout_demonstrations(config: Config, values: Values, seed: int) -> DemonstrationSet:
@@ -67,13 +71,20 @@ def heldout_demonstrations(config: Config, values: Values, seed: int) -> Demonst
     return DemonstrationSet.from_paths(paths, objects)
 
 
-def maps_of(run: RunResult) -> dict[str, np.ndarray]:
-    """The three maps of pixels: identity, the run's learned T, and the oracle affine of its triangle."""
-    from replication.baselines import fit_affine
-
+def maps_of(run: RunResult, names: tuple[str, ...] = MAPS) -> dict[str, np.ndarray]:
+    """Maps of pixels, by name: the identity, the run's learned T, the oracle affine of its triangle (each as the
+    six phi of an affine), and the oracle homography of its triangle (a 3 x 3 matrix)."""
     tri = run.triangle
     seen = tri.visible & np.all(np.isfinite(tri.truth), axis=-1)
-    return {"identity": IDENTITY, "learned": run.phi_px, "oracle_affine": fit_affine(tri.observed[seen], tri.truth[seen])}
+    fits = {"identity": lambda: IDENTITY, "learned": lambda: run.phi_px,
+            "oracle_affine": lambda: fit_affine(tri.observed[seen], tri.truth[seen]),
+            "oracle_homography": lambda: fit_homography(tri.observed[seen], tri.truth[seen])}
+    return {name: fits[name]() for name in names}
+
+
+def apply_map(m: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """A map of :func:`maps_of` applied to pixels: an affine (eq. 5) or a homography."""
+    return apply_homography(m, x) if m.shape == (3, 3) else apply_affine(m, x)
 
 
 def named_objects(values: Values, frames: Frames, phi_px: np.ndarray, rule: str = "highest") -> np.ndarray:
@@ -81,7 +92,7 @@ def named_objects(values: Values, frames: Frames, phi_px: np.ndarray, rule: str 
     if rule not in RULES:
         raise ValueError(f"rule = {rule!r}: expected one of {', '.join(RULES)}")
     mdp, learned = values.observer.mdp, values.observer.learned.values
-    estimate = apply_affine(phi_px, frames.observed)
+    estimate = apply_map(phi_px, frames.observed)
     v = np.stack([mdp.grid.interpolate(learned[k], estimate) for k in range(len(learned))], axis=-1)  # (n, K)
     index = np.arange(len(frames.visible))
     latest_seen = np.maximum.accumulate(np.where(frames.visible, index, -1))  # the last frame seen up to each
@@ -160,19 +171,14 @@ class Imitation:
 def imitate(config: Config, values: Values, heldout: DemonstrationSet, run: RunResult,
             spec: ImitationSpec) -> Imitation:
     """Composer episodes: the observer starts where T says each demonstration started and reaches what it named."""
-    from dm_control import composer
-
-    from replication.sim.tasks import ReachTask
-
     mdp, learned = values.observer.mdp, values.observer.learned.values
     scene = Scene(config.scene)
     robot, camera = scene.self_view, scene.self_view.camera
     demos = heldout.head(config.evaluation.imitation_demos)
     frames = perceive_frames(config, spec.placement, demos)
     cell = mdp.grid.cell_px
-    envs = {}
     out = {key: {} for key in ("recognised", "touched", "success", "start", "path", "steps")}
-    for name, phi in maps_of(run).items():
+    for name, phi in maps_of(run, IMITATION_MAPS).items():
         named = named_objects(values, frames, phi, RULES[0])[:, -1]
         n = len(demos)
         touched, start_error, path, steps = np.zeros(n, bool), np.full(n, np.nan), np.full(n, np.nan), np.zeros(n, int)
@@ -182,17 +188,13 @@ def imitate(config: Config, values: Values, heldout: DemonstrationSet, run: RunR
             if not seen.size:
                 continue
             first = a + seen[0]
-            start_px = apply_affine(phi, frames.observed[first][None])[0]
+            start_px = apply_map(phi, frames.observed[first][None])[0]
             start_error[d] = float(np.linalg.norm((start_px - frames.truth[first]) / cell))
             k = named[d]
             q_start, ok = robot.inverse_kinematics(camera.backproject_to_plane(start_px[None], robot.arm_z))
             if k < 0 or not ok[0]:
                 continue
-            target = mdp.object_names[k]
-            if target not in envs:
-                task = ReachTask(config.scene, target, config.scene.observer_scale, mdp.step_rad)
-                envs[target] = (task, composer.Environment(task, random_state=0))
-            task, env = envs[target]
+            task, env = reach_environment(config.scene, mdp.object_names[k], mdp.step_rad)
             episode = reach(env, task, mdp, learned[k], q_start[0], config.evaluation.imitation_steps)
             touched[d], steps[d] = episode.touched, episode.steps
             path[d] = _path_distance(episode.path, frames.truth[a:b][frames.truth_visible[a:b]], cell)
@@ -201,6 +203,19 @@ def imitate(config: Config, values: Values, heldout: DemonstrationSet, run: RunR
         out["start"][name], out["path"][name], out["steps"][name] = start_error, path, steps
     return Imitation(demos.objects, out["recognised"], out["touched"], out["success"], out["start"], out["path"],
                      out["steps"])
+
+
+@functools.lru_cache(maxsize=16)
+def reach_environment(scene: SceneConfig, target: str, step_rad: float):
+    """The observer's composer :class:`~replication.sim.tasks.ReachTask` for ``target`` and its environment, built
+    once per process: every episode resets the same scene, so building it (about 0.1 s) and compiling it at every
+    reset (composer's default, about 20 ms) would cost more than the episodes themselves."""
+    from dm_control import composer
+
+    from replication.sim.tasks import ReachTask
+
+    task = ReachTask(scene, target, scene.observer_scale, step_rad)
+    return task, composer.Environment(task, random_state=0, recompile_mjcf_every_episode=False)
 
 
 @dataclass(frozen=True)
@@ -220,15 +235,16 @@ def reach(env, task, mdp, value: np.ndarray, q_start: np.ndarray, max_steps: int
     robot = task.geometry
     env.reset()
     task.robot.set_joint_angles(env.physics, q_start)
-    path, timestep = [robot.palm_pixels(task.robot.joint_angles(env.physics))[0]], None
-    for step in range(1, max_steps + 1):
-        uv, _ = robot.palm_pixels(task.robot.joint_angles(env.physics) + mdp.step_rad * ACTIONS)
+    angles, timestep = [task.robot.joint_angles(env.physics)], None
+    for _ in range(max_steps):
+        uv, _ = robot.palm_pixels(angles[-1] + mdp.step_rad * ACTIONS)
         cells = mdp.grid.hash(uv)
         timestep = env.step(ACTIONS[np.argmax(np.where(cells >= 0, value[cells], -1))].astype(int))
-        path.append(robot.palm_pixels(task.robot.joint_angles(env.physics))[0])
+        angles.append(task.robot.joint_angles(env.physics))
         if timestep.last():
-            return Episode(bool(timestep.reward == 1.0), step, np.array(path), timestep)
-    return Episode(False, max_steps, np.array(path), timestep)
+            break
+    path = robot.palm_pixels(np.array(angles))[0]
+    return Episode(bool(timestep.last() and timestep.reward == 1.0), len(angles) - 1, path, timestep)
 
 
 def _path_distance(path: np.ndarray, truth: np.ndarray, cell: np.ndarray) -> float:

@@ -26,7 +26,7 @@ import replication.value as value_module
 import replication.view as view_module
 from replication.cache import atomic_write_text
 from replication.citation import citations
-from replication.claims import claims, discussion
+from replication.claims import claims, criteria_text, discussion, pattern_sentences, rules_text, summary_sentences
 from replication.config import Config, describe
 from replication.pipeline import Output, StageContext
 from replication.summaries import minimiser_summary, terms_summary
@@ -165,7 +165,8 @@ def decisions_html() -> str:
 
 
 def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict], paragraphs: list[str],
-           scripts: dict[str, str] | None = None, verification: Verification | None = None) -> str:
+           scripts: dict[str, str] | None = None, verification: Verification | None = None,
+           patterns: list[str] | None = None) -> str:
     env = jinja2.Environment(loader=jinja2.PackageLoader("replication", "templates"),
                              autoescape=jinja2.select_autoescape(["html", "j2"]))
     sections = [{"key": key, "title": title, "entries": _entries(out, key), "texts": out.texts.get(key, [])}
@@ -179,6 +180,7 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
     parameters = [{**row, "value": _value(row["value"])} for row in describe(config)]
     page = env.get_template("report.html.j2").render(
         config=config, provenance=provenance, sections=sections, parameters=parameters, claims=claim_rows,
+        sentences=summary_sentences(config, claim_rows), claim_rules=rules_text(config), criteria=criteria_text(config), patterns=patterns or [],
         discussion=paragraphs, deviations=deviations(config), equations=_equations(), citation=citations(),
         verification=verification, rules=_rules(),
         config_json=config.to_json(), headline=top, decisions=decisions_html(), fold_rows=FOLD_ROWS,
@@ -201,6 +203,7 @@ def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None =
     out = ctx.out
     scene = out.json(ctx.result("scene"), "scene")
     values, sweep, view = (ctx.available(name) for name in ("values-summary", "sweep-summary", "view-summary"))
+    imitation, thresholds = ctx.available("imitation-tables"), ctx.available("threshold-tables")
     tables = ctx.available("mechanism-tables")
     minima, terms = (None, None) if tables is None else (minimiser_summary(tables), terms_summary(tables))
     info = provenance()
@@ -209,6 +212,8 @@ def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None =
     checked = verify(info["config_hash"], ctx.config.quick, out.out_dir / "tables", written, partial)
     atomic_write_text(out.out_dir / "verification.json", checked.to_json())
     index = out.out_dir / "index.html"
-    atomic_write_text(index, render(ctx.config, out, info, claims(values, sweep), discussion(sweep, view, minima, terms),
-                                    scripts, checked))
+    claim_rows = claims(values, sweep, None if imitation is None else imitation.summary)
+    patterns = [] if thresholds is None else pattern_sentences(ctx.config, thresholds.pattern)
+    atomic_write_text(index, render(ctx.config, out, info, claim_rows, discussion(sweep, view, minima, terms),
+                                    scripts, checked, patterns))
     return str(index)

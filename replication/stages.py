@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from replication import (
+    claims,
     demonstrations,
     mechanism,
     recognition,
@@ -38,10 +39,11 @@ from replication.results import RenderedCheck, RenderedCheckSpec, RunResult, Run
 
 #: What one view-estimation run reads beyond the values and demonstrations it is given.
 RUN_READS = ("scene", "perception", "value.gamma", "value.grid", "view", "evaluation.success_rms_cells", "seed",
-             "evaluation.goal_dilation")
+             "evaluation.goal_dilation", "evaluation.area_ratio_range")
 #: What J at given maps reads (:func:`replication.mechanism.objective_at`).
 J_READS = ("scene", "perception", "value.gamma", "view.reward", "view.triangle_frames",
-           "evaluation.success_rms_cells", "evaluation.goal_dilation", "mechanism.demos")
+           "evaluation.success_rms_cells", "evaluation.goal_dilation", "evaluation.area_ratio_range",
+           "mechanism.demos")
 #: What the landscape of J reads beyond that: the search and the slices.
 LANDSCAPE_READS = J_READS + ("mechanism.starts", "mechanism.start_spread_cells", "mechanism.max_evaluations",
                              "mechanism.slice_points", "mechanism.map_points", "mechanism.translation_cells",
@@ -231,12 +233,18 @@ def _values_and_heldout(ctx: StageContext, config) -> tuple[value.Values, list]:
             ctx.compute("held-out", [(config, seed) for seed in seeds], "held-out sets"))
 
 
+def _judged_placements(sweep: sweeps.Sweep) -> tuple[list, list]:
+    """Where the learned T is put to use: every placement of the sweep, then the Figs. 5-6 placements where the
+    sweep leaves them out (series ``figure``)."""
+    swept = {placement for _, placement in sweep.placements}
+    return list(sweep.placements), [p for _, p in sweeps.FIGURE_PLACEMENTS if p not in swept]
+
+
 def _recognition(ctx: StageContext) -> dict[tuple, recognition.Recognition]:
     """Every sweep run's learned T (and the identity and the oracle affine) on its seed's held-out set, and at
     the Figs. 5-6 placements too where the sweep leaves them out (series ``figure``)."""
     sweep, out, seeds = ctx.result("sweep"), {}, range(ctx.config.evaluation.seeds)
-    swept = {placement for _, placement in sweep.placements}
-    extra = [placement for _, placement in sweeps.FIGURE_PLACEMENTS if placement not in swept]
+    _, extra = _judged_placements(sweep)
     for name, config in sweeps.readings(ctx.config).items():
         values, heldout = _values_and_heldout(ctx, config)
         placed = list(zip(sweep.placements, sweep.runs[name], strict=True))
@@ -252,12 +260,16 @@ def _recognition(ctx: StageContext) -> dict[tuple, recognition.Recognition]:
 
 
 def _imitation(ctx: StageContext) -> dict[tuple, recognition.Imitation]:
-    """Composer episodes imitating held-out demonstrations at the Figs. 5-6 placements, with every seed's T."""
+    """Fig. 8 by use: composer episodes imitating held-out demonstrations at every placement of the sweep and at
+    the Figs. 5-6 placements, under both readings, with every seed's T; keyed by (reading, series, placement,
+    seed)."""
+    swept, extra = _judged_placements(ctx.result("sweep"))
+    placed = swept + [("figure", placement) for placement in extra]
     keys, calls = [], []
     for name, config in sweeps.readings(ctx.config).items():
-        for label, placement in sweeps.FIGURE_PLACEMENTS:
+        for series, placement in placed:
             for seed in range(ctx.config.evaluation.seeds):
-                keys.append((name, label, seed))
+                keys.append((name, series, placement, seed))
                 calls.append((config, recognition.ImitationSpec(placement, seed)))
     return dict(zip(keys, ctx.compute("imitation", calls, "imitation episodes"), strict=True))
 
@@ -294,7 +306,7 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
           renders=lambda config: config.perception.mode == "rendered"),
     Stage("rendered-check", rendered.rendered_check,
           reads=("scene", "perception", "view.triangle_frames", "evaluation.rendered_check_demos",
-                 "evaluation.success_rms_cells", "evaluation.goal_dilation"),
+                 "evaluation.success_rms_cells", "evaluation.goal_dilation", "evaluation.area_ratio_range"),
           needs=("values", "demonstrations"), result=RenderedCheck, params=RenderedCheckSpec,
           inputs=_values_and_demonstrations, renders=lambda config: True),
     Stage("viewer-frames", scene_views.viewer_frames, reads=("scene", "perception", "seed"),
@@ -339,12 +351,17 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
                                           "mechanism.beta_candidates"),
           needs=("objectives", "view-run", "objective-at")),
     Stage("recognition", _recognition, reads=("evaluation.seeds",), needs=("sweep", "values", "held-out", "view-run")),
-    Stage("imitations", _imitation, reads=("evaluation.seeds",), needs=("imitation",)),
+    Stage("imitations", _imitation, reads=("evaluation.seeds",), needs=("imitation", "sweep")),
+    Stage("imitation-tables", lambda ctx: summaries.imitation_tables(ctx.config, ctx.result("imitations")),
+          reads=("evaluation.imitation_steps", "evaluation.imitation_bound"), needs=("imitations",)),
+    Stage("threshold-tables", lambda ctx: claims.threshold_tables(ctx.config, ctx.result("sweep").table()),
+          reads=("evaluation.threshold_cells", "evaluation.relative_thresholds", "evaluation.success_rms_cells"),
+          needs=("sweep",)),
     Stage("robustness", _robustness, reads=("evaluation.seeds", "evaluation.noise_levels", "evaluation.drop_levels"),
           needs=("view-run", "values", "held-out")),
     Stage("purpose-tables", lambda ctx: summaries.purpose_tables(
-        ctx.config, ctx.result("recognition"), ctx.result("imitations"), ctx.result("robustness")),
-          reads=("evaluation.bootstrap", "seed"), needs=("recognition", "imitations", "robustness")),
+        ctx.config, ctx.result("recognition"), ctx.result("robustness")),
+          reads=("evaluation.bootstrap", "seed"), needs=("recognition", "robustness")),
     Stage("mechanism-tables", lambda ctx: summaries.mechanism_tables(
         ctx.result("objectives"), ctx.result("learned-markers"), ctx.result("objective-variants")),
           needs=("objectives", "learned-markers", "objective-variants")),

@@ -8,15 +8,18 @@ seeded bootstrap 95% intervals (decision 16).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
+from scipy.stats import binomtest
 
 from replication.mechanism import MAPS, SHAPE, SLICES, Marker, ObjectiveResult
 from replication.results import RenderedCheck, RunResult
 from replication.seeding import stage_rng
-from replication.sweeps import Ablation, Sweep
+from replication.sim.geometry import Placement
+from replication.sweeps import FIGURE_PLACEMENTS, Ablation, Sweep
 from replication.value import CellMDP, Values, dynamic_programming
 
 
@@ -81,7 +84,6 @@ def view_summary(runs: dict[str, RunResult], checks: dict[str, RenderedCheck]) -
             "demos": result.demos, "td_steps": result.td_steps, "seconds": round(result.seconds, 1),
             "rho_median": round(result.rho_median, 3),
             **{f"{m}_rms_cells": s.rms_cells for m, s in result.scores.items()},
-            "region_affine_rms_cells": result.region_affine_rms_cells,
             "td_vertices_in_goal": score.vertices_in_goal, "td_success": score.success,
             "rendered_frames": check.frames, "rendered_vs_projected_max_px": check.max_px,
             "rendered_vs_projected_median_px": check.median_px,
@@ -91,12 +93,36 @@ def view_summary(runs: dict[str, RunResult], checks: dict[str, RenderedCheck]) -
 
 
 def ablation_summary(ablation: Ablation) -> pd.DataFrame:
-    """Per variant and configuration: median final error, range, the identity's error, success, corners in goal."""
-    return (ablation.table().groupby(["variant", "configuration"], sort=False)
-            .agg(median_rms_cells=("final_rms_cells", "median"), min_rms=("final_rms_cells", "min"),
-                 max_rms=("final_rms_cells", "max"), identity_rms=("identity_rms_cells", "median"),
-                 success_rate=("success", "mean"), corners_in_goal=("vertices_in_goal", "mean"))
-            .reset_index())
+    """Per variant and configuration: median final error, range, the identity's error, success with its exact 95%
+    interval, corners in goal."""
+    summary = (ablation.table().groupby(["variant", "configuration"], sort=False)
+               .agg(median_rms_cells=("final_rms_cells", "median"), min_rms=("final_rms_cells", "min"),
+                    max_rms=("final_rms_cells", "max"), identity_rms=("identity_rms_cells", "median"),
+                    successes=("success", "sum"), runs=("success", "size"), corners_in_goal=("vertices_in_goal", "mean"))
+               .reset_index())
+    return with_rate(summary, "successes", "runs")
+
+
+@functools.lru_cache(maxsize=4096)
+def binomial_interval(successes: int, trials: int, level: float = 0.95) -> tuple[float, float]:
+    """Exact (Clopper-Pearson) interval of a success probability from ``successes`` of ``trials`` (decision 16):
+    0 of 10 gives (0, 0.31), where a percentile bootstrap would give (0, 0)."""
+    if trials == 0:
+        return float("nan"), float("nan")
+    interval = binomtest(int(successes), int(trials)).proportion_ci(level, method="exact")
+    return float(interval.low), float(interval.high)
+
+
+def with_rate(table: pd.DataFrame, successes: str, trials: str, prefix: str = "success") -> pd.DataFrame:
+    """``table`` with ``{prefix}_rate`` and its exact 95% interval ``{prefix}_lo``, ``{prefix}_hi`` from two count
+    columns."""
+    if table.empty:
+        return table.assign(**{f"{prefix}_{name}": [] for name in ("rate", "lo", "hi")})
+    k, n = table[successes].to_numpy(int), table[trials].to_numpy(int)
+    bounds = np.array([binomial_interval(int(a), int(b)) for a, b in zip(k, n, strict=True)]).reshape(-1, 2)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rate = k / n
+    return table.assign(**{f"{prefix}_rate": rate, f"{prefix}_lo": bounds[:, 0], f"{prefix}_hi": bounds[:, 1]})
 
 
 def bootstrap_ci(values: np.ndarray, statistic, n: int, rng: np.random.Generator) -> tuple[float, float]:
@@ -109,22 +135,63 @@ def bootstrap_ci(values: np.ndarray, statistic, n: int, rng: np.random.Generator
     return float(np.nanpercentile(stats, 2.5)), float(np.nanpercentile(stats, 97.5))
 
 
+#: The keys of a placement in the sweep's tables.
+PLACEMENT_KEYS = ["reading", "series", "back_m", "right_m", "angle_deg"]
+
+
 def sweep_summary(config, sweep: Sweep, name: str = "bootstrap") -> pd.DataFrame:
-    """Per reading, series, placement and method: success rate and median error, with bootstrap 95% intervals."""
+    """Per reading, series, placement and method: success rate with its exact 95% interval, the median error with
+    a bootstrap 95% interval, and the median shape scores (decision 21)."""
     table = sweep.table()
     rng = stage_rng(config, name)
     rows = []
-    keys = ["reading", "series", "back_m", "right_m", "angle_deg", "method"]
+    keys = [*PLACEMENT_KEYS, "method"]
     for key, group in table.groupby(keys, sort=False):
-        success = group["success"].to_numpy(float)
+        success = group["success"].to_numpy(bool)
         # an unseen triangle (NaN error) counts as failure and as an infinite error for the median
         errors = group["rms_cells"].fillna(np.inf).to_numpy(float)
-        s_lo, s_hi = bootstrap_ci(success, np.mean, config.evaluation.bootstrap, rng)
         e_lo, e_hi = bootstrap_ci(errors, np.median, config.evaluation.bootstrap, rng)
-        rows.append({**dict(zip(keys, key, strict=True)), "seeds": len(group), "success_rate": success.mean(),
-                     "success_lo": s_lo, "success_hi": s_hi, "median_rms_cells": float(np.median(errors)),
-                     "median_lo": e_lo, "median_hi": e_hi})
+        s_lo, s_hi = binomial_interval(success.sum(), len(success))
+        rows.append({**dict(zip(keys, key, strict=True)), "seeds": len(group), "successes": int(success.sum()),
+                     "success_rate": success.mean(), "success_lo": s_lo, "success_hi": s_hi,
+                     "median_rms_cells": float(np.median(errors)), "median_lo": e_lo, "median_hi": e_hi,
+                     "median_relative_corner_rms": float(group.relative_corner_rms.fillna(np.inf).median()),
+                     "median_area_ratio": float(group.area_ratio.median()),
+                     "median_procrustes": float(group.procrustes.fillna(1.0).median()),
+                     "shape_ok_rate": float(group.shape_ok.mean())})
     return pd.DataFrame(rows)
+
+
+#: The measures a success threshold can be put on: the RMS error in cells (decision 15) and the corners' RMS error
+#: relative to the true triangle's size.
+THRESHOLD_MEASURES = {"rms_cells": "threshold_cells", "relative_corner_rms": "relative_thresholds"}
+
+
+def thresholds(config, measure: str) -> np.ndarray:
+    """The thresholds of the curve on ``measure``, from its (from, to, step) field, and for the RMS error the
+    chosen one (``evaluation.success_rms_cells``)."""
+    e = config.evaluation
+    low, high, step = getattr(e, THRESHOLD_MEASURES[measure])
+    grid = np.round(low + step * np.arange(int(np.floor((high - low) / step + 1e-9)) + 1), 10)
+    return np.union1d(grid, [e.success_rms_cells]) if measure == "rms_cells" else grid
+
+
+def threshold_curve(config, sweep_table: pd.DataFrame) -> pd.DataFrame:
+    """The TD method's success rate at every placement as a function of the threshold on each measure, the other
+    conditions of success (corners in their goal regions, the shape guard) held (decisions 15, 21); with exact 95%
+    intervals.  At the chosen RMS threshold it is the sweep summary's success rate."""
+    td = sweep_table[sweep_table.method == "td"]
+    rows = []
+    for key, group in td.groupby(PLACEMENT_KEYS, sort=False):
+        other = (group.vertices_in_goal.to_numpy() == 3) & group.shape_ok.to_numpy(bool)
+        for measure in THRESHOLD_MEASURES:
+            values = group[measure].fillna(np.inf).to_numpy(float)
+            for threshold in thresholds(config, measure):
+                rows.append({**dict(zip(PLACEMENT_KEYS, key, strict=True)), "measure": measure,
+                             "threshold": float(threshold), "seeds": len(group),
+                             "successes": int(np.sum(other & (values < threshold))),
+                             "chosen": bool(measure == "rms_cells" and threshold == config.evaluation.success_rms_cells)})
+    return with_rate(pd.DataFrame(rows), "successes", "seeds")
 
 
 @dataclass(frozen=True)
@@ -217,15 +284,23 @@ def variants_summary(tables: MechanismTables) -> pd.DataFrame:
 
 @dataclass(frozen=True)
 class PurposeTables:
-    """Beyond the paper: recognition, imitation and robustness (``recognition.csv``, ``imitation.csv``,
-    ``robustness.csv``), per run, and summarised over the seeds with bootstrap 95% intervals."""
+    """Beyond the paper: recognition and robustness (``recognition.csv``, ``robustness.csv``), per run, and
+    summarised over the seeds with bootstrap 95% intervals (success rates: exact intervals)."""
 
     recognition: pd.DataFrame  # reading, series, placement, seed, rule, map, fraction, accuracy (+ earliness rows)
     recognition_summary: pd.DataFrame
-    imitation: pd.DataFrame  # reading, configuration, seed, map, demo, demonstrated, recognised, success, ...
-    imitation_summary: pd.DataFrame
     robustness: pd.DataFrame  # reading, kind, noise, drop, configuration, seed, rms_cells, identity, accuracies
     robustness_summary: pd.DataFrame
+
+
+@dataclass(frozen=True)
+class ImitationTables:
+    """Fig. 8 by use (decision 22): every imitation episode (``imitation.csv``) and, per reading, placement and map,
+    the success rate with its exact 95% interval and whether the placement succeeds by imitation
+    (``imitation_summary.csv``)."""
+
+    episodes: pd.DataFrame
+    summary: pd.DataFrame
 
 
 #: How an imitation episode ends, in the order it is decided (``imitation.csv``'s ``outcome``).
@@ -251,7 +326,7 @@ def _mean_ci(values: np.ndarray, config, rng) -> tuple[float, float, float]:
     return float(values.mean()), lo, hi
 
 
-def purpose_tables(config, recognition: dict, imitation: dict, robustness: dict) -> PurposeTables:
+def purpose_tables(config, recognition: dict, robustness: dict) -> PurposeTables:
     from replication.recognition import FRACTIONS, RULES
 
     rng = stage_rng(config, "bootstrap", "purpose")
@@ -276,30 +351,6 @@ def purpose_tables(config, recognition: dict, imitation: dict, robustness: dict)
         summary.append({**dict(zip(keys[:-1], key, strict=True)), "fraction": "earliness", "seeds": len(group),
                         "accuracy": mean, "accuracy_lo": lo, "accuracy_hi": hi})
     rows = []
-    for (reading, label, seed), result in imitation.items():
-        for name in result.success:
-            for d in range(len(result.demonstrated)):
-                rows.append({"reading": reading, "configuration": label, "seed": seed, "map": name, "demo": d,
-                             "demonstrated": int(result.demonstrated[d]), "recognised": int(result.recognised[name][d]),
-                             "touched": bool(result.touched[name][d]), "success": bool(result.success[name][d]),
-                             "start_error_cells": result.start_error_cells[name][d],
-                             "path_distance_cells": result.path_distance_cells[name][d],
-                             "steps": int(result.steps[name][d])})
-    imi = pd.DataFrame(rows)
-    if len(imi):
-        imi["outcome"] = _imitation_outcomes(imi, config.evaluation.imitation_steps)
-    imi_summary = []
-    for key, group in imi.groupby(["reading", "configuration", "map"], sort=False):
-        per_seed = group.groupby("seed").success.mean()
-        mean, lo, hi = _mean_ci(per_seed.to_numpy(), config, rng)
-        imi_summary.append({"reading": key[0], "configuration": key[1], "map": key[2], "episodes": len(group),
-                            "success_rate": mean, "success_lo": lo, "success_hi": hi,
-                            "recognised_right": float((group.recognised == group.demonstrated).mean()),
-                            "start_error_median_cells": group.start_error_cells.median(),
-                            "path_distance_median_cells": group.path_distance_cells.median(),
-                            **{f"share_{outcome.replace(' ', '_')}": float((group.outcome == outcome).mean())
-                               for outcome in (*IMITATION_OUTCOMES, "other")}})
-    rows = []
     half = FRACTIONS.index(0.5)
     for (reading, kind, noise, drop, label, seed), (run, result) in robustness.items():
         row = {"reading": reading, "kind": kind, "noise_cells": noise, "drop_fraction": drop,
@@ -318,11 +369,56 @@ def purpose_tables(config, recognition: dict, imitation: dict, robustness: dict)
                "configuration": key[4], "seeds": len(group), "median_rms_cells": float(np.median(errors)),
                "median_lo": e_lo, "median_hi": e_hi, "identity_rms_cells": float(group.identity_rms_cells.median()),
                "beats_identity": bool(np.median(errors) < group.identity_rms_cells.median()),
-               "success_rate": float(group.success.mean())}
+               "successes": int(group.success.sum()), "success_rate": float(group.success.mean())}
+        row["success_lo"], row["success_hi"] = binomial_interval(row["successes"], len(group))
         for rule in RULES:
             mean, lo, hi = _mean_ci(group[f"accuracy_half_{rule}"], config, rng)
             row.update({f"accuracy_half_{rule}": mean, f"accuracy_half_{rule}_lo": lo,
                         f"accuracy_half_{rule}_hi": hi,
                         f"identity_accuracy_half_{rule}": float(group[f"identity_accuracy_half_{rule}"].mean())})
         rob_summary.append(row)
-    return PurposeTables(rec, pd.DataFrame(summary), imi, pd.DataFrame(imi_summary), rob, pd.DataFrame(rob_summary))
+    return PurposeTables(rec, pd.DataFrame(summary), rob, pd.DataFrame(rob_summary))
+
+
+def figure_label(placement: Placement) -> str:
+    """``fig5`` or ``fig6`` where a placement is that of Fig. 5 or 6, else empty."""
+    return next((label for label, p in FIGURE_PLACEMENTS if p == placement), "")
+
+
+def imitation_tables(config, imitation: dict) -> ImitationTables:
+    """Every episode, and per reading, placement and map: episodes, successes, the success rate with its exact 95%
+    interval over the episodes, the range of the seeds' own rates, whether the lower bound reaches
+    ``evaluation.imitation_bound`` (decision 22), the share named right, the median start error and path distance,
+    and the share of each outcome."""
+    rows = []
+    for (reading, series, placement, seed), result in imitation.items():
+        where = {"reading": reading, "series": series, "back_m": placement.back, "right_m": placement.right,
+                 "angle_deg": placement.angle_deg, "seed": seed}
+        for name in result.success:
+            for d in range(len(result.demonstrated)):
+                rows.append({**where, "map": name, "demo": d, "demonstrated": int(result.demonstrated[d]),
+                             "recognised": int(result.recognised[name][d]), "touched": bool(result.touched[name][d]),
+                             "success": bool(result.success[name][d]),
+                             "start_error_cells": result.start_error_cells[name][d],
+                             "path_distance_cells": result.path_distance_cells[name][d],
+                             "steps": int(result.steps[name][d])})
+    episodes = pd.DataFrame(rows)
+    if len(episodes):
+        episodes["outcome"] = _imitation_outcomes(episodes, config.evaluation.imitation_steps)
+    summary = []
+    for key, group in episodes.groupby([*PLACEMENT_KEYS, "map"], sort=False):
+        where = dict(zip([*PLACEMENT_KEYS, "map"], key, strict=True))
+        per_seed = group.groupby("seed").success.mean()
+        placement = Placement(where["angle_deg"], where["back_m"], where["right_m"])
+        summary.append({**where, "configuration": figure_label(placement), "seeds": len(per_seed),
+                        "episodes": len(group), "successes": int(group.success.sum()),
+                        "seed_rate_min": float(per_seed.min()), "seed_rate_max": float(per_seed.max()),
+                        "recognised_right": float((group.recognised == group.demonstrated).mean()),
+                        "start_error_median_cells": group.start_error_cells.median(),
+                        "path_distance_median_cells": group.path_distance_cells.median(),
+                        **{f"share_{outcome.replace(' ', '_')}": float((group.outcome == outcome).mean())
+                           for outcome in (*IMITATION_OUTCOMES, "other")}})
+    table = with_rate(pd.DataFrame(summary), "successes", "episodes")
+    if len(table):
+        table["criterion_met"] = table.success_lo >= config.evaluation.imitation_bound
+    return ImitationTables(episodes, table)

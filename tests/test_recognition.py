@@ -153,3 +153,46 @@ def test_robustness_and_recognition_settings_are_checked():
         Config().replace(perception={"noise_cells": -1.0})
     with pytest.raises(ValueError, match="evaluation.heldout_seed"):
         Config().replace(evaluation={"heldout_seed": 3})
+
+
+def test_the_shared_environment_gives_the_episodes_of_a_fresh_one(pipeline, gl):
+    """Imitation builds each target's composer environment once per process and compiles it once; every episode
+    is the one a fresh environment, compiled at every reset (composer's default), would give."""
+    from dm_control import composer
+
+    from replication.sim.tasks import ReachTask
+
+    config, values, heldout, run = _inputs(pipeline, FIG5)
+    mdp, learned = values.observer.mdp, values.observer.learned.values
+    robot = recognition.Scene(config.scene).self_view
+    frames = perceive_frames(config, FIG5, heldout.head(3))
+    for d in range(3):
+        k = int(heldout.objects[d])
+        q, ok = robot.inverse_kinematics(robot.camera.backproject_to_plane(frames.truth[frames.starts[d]][None],
+                                                                           robot.arm_z))
+        assert ok[0]
+        task, env = recognition.reach_environment(config.scene, mdp.object_names[k], mdp.step_rad)
+        shared = recognition.reach(env, task, mdp, learned[k], q[0], config.evaluation.imitation_steps)
+        fresh_task = ReachTask(config.scene, mdp.object_names[k], config.scene.observer_scale, mdp.step_rad)
+        fresh = recognition.reach(composer.Environment(fresh_task, random_state=d), fresh_task, mdp, learned[k],
+                                  q[0], config.evaluation.imitation_steps)
+        assert (shared.touched, shared.steps) == (fresh.touched, fresh.steps)
+        np.testing.assert_array_equal(shared.path, fresh.path)
+
+
+def test_imitation_runs_at_every_sweep_placement_with_exact_intervals(pipeline, gl):
+    from replication.summaries import binomial_interval
+
+    config = pipeline.config
+    tables = pipeline.result("imitation-tables")
+    placements = [p for _, p in pipeline.result("sweep").placements]
+    summary = tables.summary
+    for reading in ("default", "paper-literal"):
+        here = summary[summary.reading == reading]
+        assert len(here) == len(placements) * len(recognition.IMITATION_MAPS)
+        assert set(here["map"]) == set(recognition.IMITATION_MAPS)
+    assert (summary.episodes == config.evaluation.seeds * config.evaluation.imitation_demos).all()
+    for row in summary.itertuples():
+        assert (row.success_lo, row.success_hi) == binomial_interval(row.successes, row.episodes)
+        assert row.criterion_met == (row.success_lo >= config.evaluation.imitation_bound)
+    assert set(summary.configuration) >= {"fig5", "fig6"}

@@ -37,15 +37,17 @@ def test_report_has_every_figure_claim_and_provenance(built):
     index, _, out = built
     text = index.read_text()
     for name in ("fig3_viewer", "fig4_values", "fig5_view", "fig6_view", "view_ablation", "fig7_trajectories",
-                 "fig8_success", "purpose_recognition", "purpose_recognition_sweep", "purpose_robustness"):
+                 "fig8_success", "fig8_thresholds", "purpose_recognition", "purpose_recognition_sweep",
+                 "purpose_robustness", "in-short", "threshold-pattern"):
         assert f'id="{name}"' in text, name
     for section in ("claims", "decisions", "provenance", "cite", "method"):
         assert f'id="{section}"' in text
     assert "Fig. 4: shape of the value functions" in text
-    assert "Rotation around the table up to 105 degrees" in text
+    assert "Rotation around the table: success up to 105 degrees" in text
     assert 'id="quick-banner"' in text
     for table in ("scene.json", "values.csv", "fig5_learning.csv", "fig6_learning.csv", "view_ablation.csv",
-                  "sweep.csv", "sweep_summary.csv", "recognition.csv", "imitation.csv", "robustness.csv"):
+                  "sweep.csv", "sweep_summary.csv", "recognition.csv", "imitation.csv", "imitation_summary.csv",
+                  "threshold_curve.csv", "threshold_pattern.csv", "robustness.csv"):
         assert (out / "tables" / table).exists(), table
     assert (out / "provenance.json").exists()
 
@@ -69,7 +71,7 @@ def test_a_report_shows_only_what_its_own_build_made(tmp_path):
     index = build(tiny_config(seed=7), out_dir=out, cache=cache, only=["fig4"])
     text = index.read_text()
     assert "Fig. 4: shape of the value functions" in text
-    assert "Rotation around the table up to 105 degrees" not in text and "fig8_success" not in text
+    assert "Rotation around the table: success up to 105 degrees" not in text and "fig8_success" not in text
     provenance = (out / "provenance.json").read_text()
     assert '"seed": 7' in provenance and '"sweep"' not in provenance
 
@@ -268,3 +270,25 @@ def test_the_report_states_its_verification_and_both_citations(built):
     cff = citations()
     assert cff.package_bibtex in text and cff.paper_bibtex in text
     assert f"(version {cff.version})" in text
+
+
+@pytest.mark.slow
+def test_the_first_screen_says_in_words_whether_each_claim_holds(built):
+    """One sentence per claim of Figs. 5-8 before the claims table, whose verdicts are the table's; no verdict
+    softens a claim that does not hold."""
+    from replication.claims import CLAIMS
+
+    index, _, out = built
+    text = index.read_text()
+    first = text[text.index('id="in-short"'):text.index('class="list claims"')]
+    table = text[text.index('class="list claims"'):text.index("</table>", text.index('class="list claims"'))]
+    for claim in CLAIMS:
+        sentence = re.search(rf'id="sentence-{claim.key}">(.*?)</p>', first, flags=re.S).group(1)
+        assert f"The paper claims {claim.claimed}" in sentence
+        assert sentence.count("geometrically") == sentence.count("by imitation") == 1
+    assert "partly reproduced" not in text
+    assert table.count("<tr>") == 1 + 1 + len(CLAIMS) * 2  # the header, Fig. 4, each claim under both readings
+    sweep = pd.read_csv(out / "tables" / "sweep_summary.csv")
+    parallel = sweep[(sweep.method == "td") & (sweep.series == "parallel") & (sweep.reading == "default")]
+    rate = parallel.iloc[0]
+    assert f"{rate.successes:.0f} of {rate.seeds:.0f} seeds ({rate.success_lo:.0%}-{rate.success_hi:.0%})" in table

@@ -1,0 +1,96 @@
+"""Fig. 8 judged at every threshold: the TD method's success rate at each placement as a function of the threshold
+on the RMS error and on the corners' RMS error relative to the triangle's size (decisions 15, 21).
+
+One heat map per reading and measure: placements down (the paper's mark beside each), thresholds across, the
+success rate over the seeds as colour. Marked on each row: the TD method's median (white dot), and the floors
+of the oracle affine (the best affine on the triangle) and the region affine (the best affine the demonstrations
+could teach); the vertical line is the chosen threshold. Writes ``threshold_curve.csv`` and
+``threshold_pattern.csv``.
+"""
+
+import numpy as np
+import pandas as pd
+from style import METHOD_COLOURS, WIDTH, plt, standalone
+
+from replication.claims import MEASURE_TEXT, paper_mark
+from replication.summaries import PLACEMENT_KEYS
+
+SCRIPT = "figures/fig8_thresholds.py"
+NEEDS = ("threshold-tables", "sweep-summary")
+FLOORS = {"td": ("o", "white", "TD median"), "oracle_affine": ("|", METHOD_COLOURS["oracle_affine"], "oracle affine"),
+          "region_affine": ("|", METHOD_COLOURS["region_affine"], "region affine")}
+MEDIAN = {"rms_cells": "median_rms_cells", "relative_corner_rms": "median_relative_corner_rms"}
+
+
+def _row_label(row) -> str:
+    where = f"{row.right_m:g} m" if row.series == "parallel" else f"{row.angle_deg:g} deg"
+    mark = "o" if paper_mark(row.series, row.right_m, row.angle_deg) == "success" else "x"
+    return f"{row.series[:3]}. {where} [{mark}]"
+
+
+def make(ctx):
+    config = ctx.config
+    tables, summary = ctx.result("threshold-tables"), ctx.result("sweep-summary")
+    curve, pattern = tables.curve, tables.pattern
+    ctx.out.table(curve, "threshold_curve", section="sweeps", script=SCRIPT, show=False,
+                  caption="The TD method's success at every placement and threshold, on each measure, with exact 95% "
+                          "intervals; the other conditions of success held.")
+    ctx.out.table(pattern, "threshold_pattern", section="sweeps", script=SCRIPT, show=False,
+                  caption="At each threshold: the placements of each series that get the paper's mark, and whether all "
+                          "do.")
+    readings = list(dict.fromkeys(curve.reading))
+    measures = list(MEASURE_TEXT)
+    placements = curve[(curve.reading == readings[0]) & (curve.measure == measures[0])].drop_duplicates(PLACEMENT_KEYS)
+    is_control = (placements.series == "rotation") & (placements.angle_deg == 0)
+    placements = pd.concat([placements[~is_control], placements[is_control]], ignore_index=True)
+    fig, axes = plt.subplots(len(readings), len(measures), figsize=(WIDTH * 1.3, WIDTH * 0.55 * len(readings) + 0.6),
+                             squeeze=False)
+    image = None
+    for r, reading in enumerate(readings):
+        for c, measure in enumerate(measures):
+            ax = axes[r, c]
+            here = curve[(curve.reading == reading) & (curve.measure == measure)]
+            xs = np.unique(here.threshold)
+            rate = np.full((len(placements), len(xs)), np.nan)
+            for i, p in placements.iterrows():
+                row = here[(here.series == p.series) & np.isclose(here.right_m, p.right_m)
+                           & np.isclose(here.angle_deg, p.angle_deg) & np.isclose(here.back_m, p.back_m)]
+                rate[i, np.searchsorted(xs, row.threshold)] = row.success_rate
+                medians = summary[(summary.reading == reading) & (summary.series == p.series)
+                                  & np.isclose(summary.right_m, p.right_m) & np.isclose(summary.angle_deg, p.angle_deg)
+                                  & np.isclose(summary.back_m, p.back_m)].set_index("method")[MEDIAN[measure]]
+                for method, (marker, colour, label) in FLOORS.items():
+                    value = medians.get(method, np.nan)
+                    if np.isfinite(value) and xs[0] <= value <= xs[-1]:
+                        ax.plot(value, i, marker, color=colour, mec="black" if marker == "o" else colour, ms=4,
+                                mew=1.4 if marker == "|" else 0.6, label=label if i == 0 else None)
+            image = ax.pcolormesh(xs, np.arange(len(placements)), rate, vmin=0, vmax=1, cmap="RdYlGn",
+                                  shading="nearest", edgecolors="none", rasterized=True)
+            if measure == "rms_cells":
+                ax.axvline(config.evaluation.success_rms_cells, color="black", lw=1, ls="--", label="chosen threshold")
+            ax.set_yticks(np.arange(len(placements)), [_row_label(p) for p in placements.itertuples()], fontsize=5.5)
+            ax.set_ylim(len(placements) - 0.5, -0.5)
+            name, unit = MEASURE_TEXT[measure]
+            ax.set_xlabel(f"{name}" + (f" [{unit}]" if unit else " [corner RMS / triangle radius]"), fontsize=7)
+            ax.set_title(f"({'abcd'[r * len(measures) + c]}) {reading} reading", fontsize=8)
+            if r == 0:
+                ax.legend(fontsize=5.5, loc="lower right", framealpha=0.9)
+    fig.tight_layout(rect=(0, 0, 0.93, 1))
+    bar = fig.add_axes((0.945, 0.25, 0.015, 0.5))
+    fig.colorbar(image, cax=bar, label="success rate over the seeds")
+    low, high = config.evaluation.area_ratio_range
+    ctx.out.figure(fig, "fig8_thresholds", section="sweeps", script=SCRIPT, tables=("threshold_curve", "sweep_summary"),
+                   seeds=f"seeds 0-{config.evaluation.seeds - 1} per placement", caption=(
+        "Success against threshold: the TD method's success rate over the seeds at each placement (rows; the paper's "
+        "mark in brackets, o success, x failure) as the threshold on the triangle's RMS error (left) or on its "
+        "corners' RMS error relative to the true triangle's RMS radius (right) varies, every corner in its goal and "
+        f"the area ratio in [{low:g}, {high:g}] held. Dashed: the chosen threshold "
+        f"({config.evaluation.success_rms_cells:g} cell, decision 15); white dots: the TD method's median; bars: the "
+        "medians of the oracle affine (the best affine map on the triangle: no affine map does better on it) and of "
+        "the region affine (the least-squares affine of the demonstrations' true correspondences: what they could "
+        "teach an affine map), drawn where they fall inside the range. The control (rotation 0) is the last row."))
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    standalone(make)

@@ -1,0 +1,139 @@
+"""The verdict rules of the claims, on small hand-made tables (replication.claims)."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from replication.claims import (
+    PARALLEL_LIMIT_M,
+    ROTATION_LIMIT_DEG,
+    claims,
+    paper_mark,
+    summary_sentences,
+    threshold_pattern,
+)
+from replication.config import Config
+from replication.sim.geometry import FIG5, FIG6
+
+PARALLEL = [0.15, 0.2, 0.3, 0.4]
+ANGLES = [0.0, 45.0, 105.0, 135.0]
+
+
+def _placements():
+    return ([("parallel", FIG5.back, r, 0.0) for r in PARALLEL]
+            + [("rotation", 0.0, 0.0, a) for a in ANGLES])
+
+
+def _sweep(td_rate, td_error=1.2, identity_error=3.0, reading="default"):
+    """A sweep summary with the TD method's success rate and median error given per placement (functions of the
+    series, right offset and angle), and the identity's."""
+    rows = []
+    for series, back, right, angle in _placements():
+        for method, rate, error in (("td", td_rate(series, right, angle), td_error),
+                                    ("identity", 0.0, identity_error)):
+            rows.append({"reading": reading, "series": series, "back_m": back, "right_m": right, "angle_deg": angle,
+                         "method": method, "seeds": 10, "successes": round(10 * rate), "success_rate": rate,
+                         "success_lo": 0.0, "success_hi": 1.0, "median_rms_cells": error})
+    return pd.DataFrame(rows)
+
+
+def _imitation(learned_met, learned_rate=0.9, identity_rate=0.5, reading="default"):
+    rows = []
+    for series, back, right, angle in _placements():
+        for name, rate, met in (("learned", learned_rate, learned_met(series, right, angle)),
+                                ("identity", identity_rate, False)):
+            rows.append({"reading": reading, "series": series, "back_m": back, "right_m": right, "angle_deg": angle,
+                         "map": name, "episodes": 200, "success_rate": rate, "success_lo": rate - 0.05,
+                         "success_hi": rate + 0.05, "criterion_met": met})
+    return pd.DataFrame(rows)
+
+
+def _paper(series, right, angle):
+    return paper_mark(series, right, angle) == "success"
+
+
+def _verdicts(rows, question):
+    return {(r["key"], r["reading"]): r["answers"][question].verdict for r in rows if r["key"] != "values"}
+
+
+def test_the_papers_pattern_reproduces_every_claim_and_a_failure_everywhere_only_the_crosses():
+    """Marks exactly as footnote 3 and Fig. 8 state reproduce every claim of Figs. 7-8, and not the Fig. 5 claim:
+    the paper calls Fig. 5 (0.3 m right) a success and everything beyond 0.2 m a failure."""
+    rows = claims(None, _sweep(lambda *p: 1.0 if _paper(*p) else 0.0), _imitation(_paper))
+    for question in ("geometric", "imitation"):
+        verdicts = _verdicts(rows, question)
+        assert verdicts.pop(("figures", "default")) == "not reproduced"
+        assert set(verdicts.values()) == {"reproduced"}
+    figures = next(r for r in rows if r["key"] == "figures")["answers"]["geometric"]
+    assert (figures.passed, figures.placements) == (1, 2)
+    failing = claims(None, _sweep(lambda *p: 0.0), _imitation(lambda *p: False))
+    geometric = _verdicts(failing, "geometric")
+    assert geometric["parallel", "default"] == geometric["rotation", "default"] == "not reproduced"
+    assert geometric["figures", "default"] == "not reproduced"
+    assert geometric["parallel-beyond", "default"] == geometric["rotation-beyond", "default"] == "reproduced"
+    sentences = {s["key"]: s["html"] for s in summary_sentences(Config(), failing)}
+    assert "but so do 2 of the 2 placements within the limit" in sentences["parallel-beyond"]
+    assert "<strong>not reproduced</strong>" in sentences["parallel"]
+
+
+def test_success_needs_half_the_seeds_and_every_placement_of_the_claim():
+    just = claims(None, _sweep(lambda *p: 0.5), _imitation(lambda *p: True))
+    assert _verdicts(just, "geometric")["parallel", "default"] == "reproduced"
+    below = claims(None, _sweep(lambda s, r, a: 0.4 if r == 0.2 else 1.0), _imitation(lambda *p: True))
+    answer = next(r for r in below if r["key"] == "parallel")["answers"]["geometric"]
+    assert answer.verdict == "not reproduced" and (answer.passed, answer.placements) == (1, 2)
+    figures = next(r for r in below if r["key"] == "figures")["answers"]["geometric"]
+    assert figures.placements == 2 and "Fig. 5" in figures.detail and "Fig. 6" in figures.detail
+
+
+def test_learning_beats_no_learning_is_asked_apart_from_the_claim():
+    rows = claims(None, _sweep(lambda *p: 0.0, td_error=1.2, identity_error=3.0),
+                  _imitation(lambda *p: False, learned_rate=0.9, identity_rate=0.5))
+    beats = {r["key"]: r["answers"]["beats"].verdict for r in rows if r["key"] != "values"}
+    assert set(beats.values()) == {"yes"}
+    worse = claims(None, _sweep(lambda *p: 0.0, td_error=4.0), _imitation(lambda *p: False, learned_rate=0.9))
+    assert {r["answers"]["beats"].verdict for r in worse if r["key"] != "values"} == {"partly"}
+    none = claims(None, _sweep(lambda *p: 0.0, td_error=4.0), _imitation(lambda *p: False, learned_rate=0.2))
+    assert {r["answers"]["beats"].verdict for r in none if r["key"] != "values"} == {"no"}
+
+
+def test_a_claim_no_placement_covers_is_not_covered():
+    sweep = _sweep(lambda *p: 1.0)
+    sweep = sweep[~((sweep.series == "rotation") & (sweep.angle_deg > ROTATION_LIMIT_DEG))]
+    rows = claims(None, sweep, None)
+    row = next(r for r in rows if r["key"] == "rotation-beyond")
+    assert row["answers"]["geometric"].verdict == "not covered"
+    assert row["answers"]["imitation"].verdict == "not covered"
+    sentence = next(s for s in summary_sentences(Config(), rows) if s["key"] == "rotation-beyond")
+    assert "no placement of this build covers it" in sentence["html"]
+
+
+def _curve(rate_at):
+    """A threshold curve for one reading and measure: each placement's success rate as a function of the
+    threshold."""
+    rows = []
+    for series, back, right, angle in _placements():
+        for threshold in np.round(np.arange(0.5, 3.01, 0.25), 2):
+            rows.append({"reading": "default", "series": series, "back_m": back, "right_m": right,
+                         "angle_deg": angle, "measure": "rms_cells", "threshold": threshold,
+                         "success_rate": rate_at(series, right, angle, threshold)})
+    return pd.DataFrame(rows)
+
+
+def test_a_threshold_reproduces_the_pattern_only_where_every_mark_is_the_papers():
+    # success below a threshold of 1.5 only where the paper claims it
+    curve = _curve(lambda s, r, a, t: float(t >= 1.5 and _paper(s, r, a) or t >= 2.5))
+    pattern = threshold_pattern(curve)
+    both = pattern[pattern.series == "both"].set_index("threshold")
+    assert both.reproduces[[1.5, 1.75, 2.0, 2.25]].all()
+    assert not both.reproduces[[1.25, 2.5, 3.0]].any()
+    assert both.placements.iloc[0] == len(PARALLEL) + len(ANGLES) - 1  # the control is left out
+    assert both.matching[1.25] == sum(not _paper(s, r, a) for s, _, r, a in _placements() if (s, a) != ("rotation", 0))
+
+
+@pytest.mark.parametrize("series, right, angle, mark", [
+    ("parallel", PARALLEL_LIMIT_M, 0.0, "success"), ("parallel", PARALLEL_LIMIT_M + 0.05, 0.0, "failure"),
+    ("rotation", 0.0, ROTATION_LIMIT_DEG, "success"), ("rotation", 0.0, ROTATION_LIMIT_DEG + 15, "failure"),
+    ("rotation", FIG5.right, FIG6.angle_deg, "success")])
+def test_the_papers_marks(series, right, angle, mark):
+    assert paper_mark(series, right, angle) == mark
