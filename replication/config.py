@@ -310,7 +310,7 @@ class EvalConfig:
                                             "success map beyond the paper, rotation series: how much farther from the table than the demonstrator the observer stands", within=OFFSET)
     heldout_seed: int = param(999, "seed", "beyond the paper: the held-out sets' seed; the T of learning seed s is tested on the set drawn from (heldout_seed, s), disjoint from every set that learning used", within=SEEDS)
     heldout_demos: int = param(300, "demonstrations", "beyond the paper: demonstrations in each held-out set (one per learning seed)", within=between(1, 10**5))
-    imitation_demos: int = param(10, "demonstrations", "held-out demonstrations the observer imitates in composer episodes, per placement, seed and map: with 10 seeds, 100 episodes (decision 22); 200 put the full run past its 5-minute target even with episodes made 4.5 times cheaper", within=between(1, 10**4))
+    imitation_demos: int = param(20, "demonstrations", "held-out demonstrations the observer imitates in composer episodes, per placement, seed and map: with 10 seeds, 200 episodes (decision 22)", within=between(1, 10**4))
     imitation_steps: int = param(60, "steps", "beyond the paper: step limit of an imitation episode (greedy paths are at most about 25 steps)", within=between(1, 10**4))
     noise_levels: tuple[float, ...] = param((0.5, 1.0, 2.0), "cells", "beyond the paper: perception.noise_cells values of the robustness study (0 is the default run)", within=between(0, 10))
     drop_levels: tuple[float, ...] = param((0.1, 0.3), "-", "beyond the paper: perception.drop_fraction values of the robustness study", within=between(0, 1, high_open=True))

@@ -121,17 +121,22 @@ def generate_demonstrations(config: Config, demo_mdp: CellMDP, demo_values: np.n
         common = demo_mdp.reachable & (cells >= 0) & observer_mdp.reachable[np.maximum(cells, 0)]
     else:
         common = demo_mdp.reachable
-    paths, objects = [], np.empty(n, int)
-    for i in range(n):
-        k = int(rng.integers(len(demo_mdp.object_names)))
-        starts = np.flatnonzero(common & (demo_values[k] > 0) & ~demo_mdp.goals[k])
-        if starts.size == 0:
+    starts = []
+    for k in range(len(demo_mdp.object_names)):
+        starts.append(np.flatnonzero(common & (demo_values[k] > 0) & ~demo_mdp.goals[k]))
+        if starts[k].size == 0:
             raise ValueError(f"object {demo_mdp.object_names[k]!r} cannot be reached from any start "
                              f"(view.start_region={config.view.start_region!r}): check scene.object_xy")
-        path = greedy_path(demo_mdp, demo_values[k], demo_mdp.goals[k], int(rng.choice(starts)))
-        paths.append(demo_mdp.q_ref[path])
-        objects[i] = k
-    return resample_paths(scene.demonstrator, paths, steps, config.view.speed_ratio), objects
+    drawn = []
+    for _ in range(n):
+        k = int(rng.integers(len(demo_mdp.object_names)))
+        drawn.append((k, int(rng.choice(starts[k]))))
+    # A demonstration is a function of its object and start: greedy paths and their frames are computed once for
+    # each pair drawn (a few hundred), not once per demonstration.
+    unique = list(dict.fromkeys(drawn))
+    paths = [demo_mdp.q_ref[greedy_path(demo_mdp, demo_values[k], demo_mdp.goals[k], start)] for k, start in unique]
+    frames = dict(zip(unique, resample_paths(scene.demonstrator, paths, steps, config.view.speed_ratio), strict=True))
+    return [frames[pair] for pair in drawn], np.array([k for k, _ in drawn], int)
 
 
 @dataclass(frozen=True)
