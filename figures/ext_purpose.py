@@ -5,7 +5,7 @@ imitating it (Sec. II-A, process 3), and how both hold up when perception is noi
 Figures: recognition accuracy against the fraction of a held-out demonstration observed, at the Figs. 5-6
 placements (bands: bootstrap 95% intervals over the learning seeds); accuracy at half the trajectory over the
 sweep placements; the triangle error and recognition under noise and dropped frames. Tables: ``recognition.csv``,
-``imitation.csv``, ``robustness.csv`` and their summaries. Every sentence of the section is computed from them.
+``imitation.csv.gz``, ``robustness.csv`` and their summaries. Every sentence of the section is computed from them.
 """
 
 import numpy as np

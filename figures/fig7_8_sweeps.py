@@ -6,7 +6,7 @@ Fig. 7: for every placement, the final trajectories of the median seed
 (geometric, decisions 15 and 21; imitation, decision 22) beside the paper's
 marks, the error against offset and angle for the TD method and the
 baselines with bootstrap 95% bands, and imitation success with exact 95%
-intervals.  Writes ``sweep.csv``, ``sweep_summary.csv``, ``imitation.csv``
+intervals.  Writes ``sweep.csv``, ``sweep_summary.csv``, ``imitation.csv.gz``
 and ``imitation_summary.csv``.
 """
 
@@ -91,7 +91,7 @@ def make(ctx):
                   "sweep_summary_td", section="sweeps", script=SCRIPT,
                   caption="The TD method per reading and placement (the full table, all methods, is "
                           "sweep_summary.csv).")
-    ctx.out.table(imitation.episodes, "imitation", section="sweeps", script=SCRIPT, show=False,
+    ctx.out.table(imitation.episodes, "imitation", section="sweeps", script=SCRIPT, show=False, compressed=True,
                   caption="Every imitation episode: the object shown and the one named, whether the composer episode "
                           "touched it, the start error and the path's distance from the true view of self.")
     ctx.out.table(imitation.summary, "imitation_summary", section="sweeps", script=SCRIPT, show=False,

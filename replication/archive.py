@@ -53,8 +53,15 @@ def tables_digest(tables: dict[str, dict]) -> str:
 def archived_tables(build_dir: Path) -> list[Path]:
     """The tables of a build that belong in the archive: every CSV and JSON under ``tables/`` except benchmarks
     (which time the machine)."""
-    return sorted(p for p in (build_dir / "tables").glob("*") if p.suffix in (".csv", ".json")
-                  and not p.name.startswith("benchmark"))
+    return sorted(p for p in (build_dir / "tables").glob("*") if is_table(p) and not p.name.startswith("benchmark"))
+
+
+#: What the tables of a build are: CSV, gzipped CSV and JSON.
+TABLE_SUFFIXES = (".csv", ".csv.gz", ".json")
+
+
+def is_table(path: Path) -> bool:
+    return path.name.endswith(TABLE_SUFFIXES)
 
 
 def write_archive(build_dir: Path, provenance: dict, version: str, root: Path = ARCHIVE_ROOT) -> Path:

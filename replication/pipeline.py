@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import ast
 import functools
+import gzip
 import hashlib
 import importlib.util
 import io
@@ -212,9 +213,15 @@ class Output:
                                   seeds=seeds, perception=perception or self.perception))
 
     def table(self, table: pd.DataFrame, name: str, *, section: str, caption: str, script: str,
-              show: bool = True) -> Artifact:
-        path = self.out_dir / "tables" / f"{name}.csv"
-        atomic_write_text(path, table.to_csv(index=False))
+              show: bool = True, compressed: bool = False) -> Artifact:
+        """Save a table as CSV, or with ``compressed`` as gzipped CSV (``.csv.gz``, without a timestamp, so the
+        same table gives the same bytes) for the per-episode tables that would be several MB."""
+        text = table.to_csv(index=False)
+        path = self.out_dir / "tables" / f"{name}.csv{'.gz' if compressed else ''}"
+        if compressed:
+            atomic_write_bytes(path, gzip.compress(text.encode(), mtime=0))
+        else:
+            atomic_write_text(path, text)
         return self._add(Artifact("table", name, path, section, caption, script, table, show))
 
     def json(self, data: Any, name: str) -> Path:

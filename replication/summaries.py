@@ -295,7 +295,7 @@ class PurposeTables:
 
 @dataclass(frozen=True)
 class ImitationTables:
-    """Fig. 8 by use (decision 22): every imitation episode (``imitation.csv``) and, per reading, placement and map,
+    """Fig. 8 by use (decision 22): every imitation episode (``imitation.csv.gz``) and, per reading, placement and map,
     the success rate with its exact 95% interval and whether the placement succeeds by imitation
     (``imitation_summary.csv``)."""
 
@@ -303,7 +303,7 @@ class ImitationTables:
     summary: pd.DataFrame
 
 
-#: How an imitation episode ends, in the order it is decided (``imitation.csv``'s ``outcome``).
+#: How an imitation episode ends, in the order it is decided (``imitation.csv.gz``'s ``outcome``).
 IMITATION_OUTCOMES = ("success", "never seen", "nothing named", "unreachable start", "wrong object", "out of steps")
 
 

@@ -26,6 +26,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from replication.archive import is_table
+
 #: Floating-point tolerance: absolute (in the column's unit) and relative.
 ATOL = 1e-12
 RTOL = 1e-9
@@ -221,9 +223,9 @@ def read_table(path: Path) -> pd.DataFrame | dict:
 
 def compare_directories(archive_tables: Path, run_tables: Path, names: list[str] | None = None) -> list[TableVerdict]:
     """Every archived table against the run's (``names``: the files this build wrote; others are "missing")."""
-    archived = {p.name: p for p in sorted(archive_tables.glob("*")) if p.suffix in (".csv", ".json")}
+    archived = {p.name: p for p in sorted(archive_tables.glob("*")) if is_table(p)}
     written = sorted(names) if names is not None else sorted(
-        p.name for p in run_tables.glob("*") if p.suffix in (".csv", ".json"))
+        p.name for p in run_tables.glob("*") if is_table(p))
     verdicts = []
     for name in sorted(set(archived) | set(written)):
         if name not in written:

@@ -312,7 +312,7 @@ def test_imitation_at_figs_5_and_6_is_unchanged_since_0_2_0_where_its_inputs_are
     if old is None or old_sweep is None:
         pytest.skip("the 0.2.0 archive is not in this checkout's git history")
     tables = archive_dir(kind == "quick") / "tables"
-    new, sweep = pd.read_csv(tables / "imitation.csv"), pd.read_csv(tables / "sweep.csv")
+    new, sweep = pd.read_csv(tables / "imitation.csv.gz"), pd.read_csv(tables / "sweep.csv")
     keys = ["reading", "series", "back_m", "right_m", "angle_deg", "seed"]
     td = [s[s.method == "td"][[*keys, "rms_cells"]] for s in (old_sweep, sweep)]
     same_t = td[0].merge(td[1], on=keys, suffixes=("_old", ""))
