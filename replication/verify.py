@@ -168,7 +168,10 @@ def compare_frames(name: str, archived: pd.DataFrame, found: pd.DataFrame) -> Ta
                     gap = np.where(same, np.nan, np.abs(y - x))
                 largest = float(np.nanmax(gap)) if np.isfinite(gap).any() else None
             else:
-                same = (a.astype(str) == b.astype(str)).to_numpy()
+                # a missing label (an empty CSV field) equals a missing label; pandas' string columns compare
+                # missing values as unequal
+                equal = (a.astype(str) == b.astype(str)).fillna(False).astype(bool)
+                same = (equal | (a.isna() & b.isna())).to_numpy(bool)
                 largest = None
             if not same.all():
                 bad = np.flatnonzero(~same)

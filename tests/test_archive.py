@@ -183,19 +183,44 @@ def test_the_changelog_names_every_archived_state():
     assert next(iter(sections)) == _version()
 
 
+def _changelog_rows(version: str) -> list[list[str]]:
+    """The cells of the Figs. 7-8 table of a version's entry."""
+    body = _changelog_sections()[version][1]
+    return [[c.strip() for c in line.strip("|").split("|")] for line in body.splitlines()
+            if re.match(r"^\| (parallel|rotation) \|", line)]
+
+
 def test_the_changelogs_numbers_for_this_version_are_the_archives():
-    """The 0.2.0 columns of the Figs. 7-8 table are the archived sweep summary's success rates and medians."""
-    body = _changelog_sections()[_version()][1]
+    """The Figs. 7-8 table of this version's entry: success rates, medians and imitation are the archive's."""
     summary = pd.read_csv(archive_dir(False) / "tables" / "sweep_summary.csv")
+    imitation = pd.read_csv(archive_dir(False) / "tables" / "imitation_summary.csv")
     td = summary[summary.method == "td"]
-    rows = [line.strip("|").split("|") for line in body.splitlines() if re.match(r"^\| (parallel|rotation) \|", line)]
+    rows = _changelog_rows(_version())
     assert len(rows) == td.groupby(["series", "right_m", "angle_deg"]).ngroups
-    for series, where, *cells in (map(str.strip, r) for r in rows):
-        at = td[(td.series == series) & ((td.right_m if series == "parallel" else td.angle_deg) == float(where))]
-        for offset, reading in ((2, "default"), (4, "paper-literal")):
+    for series, where, *cells in rows:
+        x = "right_m" if series == "parallel" else "angle_deg"
+        at = td[(td.series == series) & (td[x] == float(where))]
+        for offset, reading in ((0, "default"), (2, "paper-literal")):
             row = at[at.reading == reading].iloc[0]
             assert cells[offset] == f"{row.success_rate:.0%}", (series, where, reading)
             assert cells[offset + 1] == f"{row.median_rms_cells:.2f}", (series, where, reading)
+        for offset, reading in ((4, "default"), (5, "paper-literal")):
+            row = imitation[(imitation.reading == reading) & (imitation["map"] == "learned")
+                            & (imitation.series == series) & (imitation[x] == float(where))].iloc[0]
+            assert cells[offset] == f"{row.success_rate:.1%} [{row.success_lo:.3f}]", (series, where, reading)
+
+
+def test_the_changelogs_sentences_follow_its_table():
+    """The counts this version's entry states are those of its own table, of 0.2.0's, and of the archive."""
+    body = " ".join(_changelog_sections()[_version()][1].split())
+    now, before = _changelog_rows(_version()), {tuple(r[:2]): r for r in _changelog_rows("0.2.0")}
+    same = sum(r[2:6] == before[tuple(r[:2])][4:8] for r in now)
+    assert f"0.2.0's at {same} of the {len(now)} placements" in body
+    imitation = pd.read_csv(archive_dir(False) / "tables" / "imitation_summary.csv")
+    learned = imitation[(imitation["map"] == "learned") & (imitation.series != "figure")]
+    met = learned.groupby("reading").criterion_met.sum()
+    assert (f"succeeds at {met['default']} of the {len(now)} placements under the default reading and at "
+            f"{met['paper-literal']} under the paper-literal reading") in body
 
 
 def test_the_citation_follows_the_release():
@@ -240,9 +265,9 @@ def test_verify_exits_non_zero_and_prints_each_verdict_on_a_difference(tmp_path,
     assert cli.main(["verify", "--quick"]) == 0
 
 
-def test_the_changelogs_sentences_follow_its_table():
+def test_the_0_2_0_entrys_sentences_follow_its_table():
     """The counts and bounds the 0.2.0 entry states are those of its own Figs. 7-8 table."""
-    body = _changelog_sections()[_version()][1]
+    body = _changelog_sections()["0.2.0"][1]
     rows = [[c.strip() for c in line.strip("|").split("|")] for line in body.splitlines()
             if re.match(r"^\| (parallel|rotation) \|", line)]
     number = lambda cell: float(cell.rstrip("%"))  # noqa: E731
