@@ -98,6 +98,10 @@ def make(ctx):
                   caption="Imitation per reading, placement and map: success with its exact 95% interval over the "
                           "episodes, the seeds' own range, whether the placement succeeds by imitation, and how the "
                           "episodes ended.")
+    ctx.out.table(imitation.policies, "imitation_policies", section="sweeps", script=SCRIPT,
+                  caption="The imitation test itself (decision 23): imitation with the exact maps at the control "
+                          "(the identity there; the oracle homography), under each policy, with exact 95% "
+                          "intervals.")
     seeds = config.evaluation.seeds
     representative = {reading: _trajectories(ctx, sweep, reading, seeds) for reading in sweep.runs}
     readings = list(sweep.runs)

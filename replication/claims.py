@@ -276,6 +276,23 @@ def _within(rows: list[dict], claim: Claim, reading: str, criterion: str) -> str
     return f", but so do {a.placements - a.passed} of the {a.placements} placements within the limit"
 
 
+def imitation_check(config, policies: pd.DataFrame, summary: pd.DataFrame) -> str:
+    """How good the imitation test itself is (decision 23): imitation with the exact map at the control under each
+    policy, and the oracle homography's success across the sweep (HTML)."""
+    if policies.empty:
+        return ""
+    parts = [f"{r.successes} of {r.episodes} episodes ({r.success_lo:.0%}-{r.success_hi:.0%}) with the "
+             f"{r.policy} policy{' (the default)' if r.default else ''}"
+             for r in policies[policies["map"] == "identity"].itertuples()]
+    exact = summary[(summary["map"] == "oracle_homography") & (summary.series != "figure")] if len(summary) else summary
+    spread = (f" Across the sweep's placements, imitation with the oracle homography (exact up to rounding) succeeds "
+              f"in {exact.success_rate.min():.1%}-{exact.success_rate.max():.1%} of episodes, lower 95% bounds "
+              f"{exact.success_lo.min():.3f}-{exact.success_lo.max():.3f}.") if len(exact) else ""
+    return ("<p><strong>The imitation test itself (decision 23).</strong> With the exact map (the observer in the "
+            "demonstrator's place, the identity), imitation reaches the demonstrated object in "
+            + "; in ".join(parts) + "." + spread + "</p>")
+
+
 @dataclass(frozen=True)
 class ThresholdTables:
     """The threshold curve (``threshold_curve.csv``) and, at each threshold, how many placements get the paper's

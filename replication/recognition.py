@@ -24,7 +24,8 @@ is tested on its own held-out set, drawn from (``evaluation.heldout_seed``, s).
 Imitation.  In its own composer :class:`~replication.sim.tasks.ReachTask`, the
 observer puts its palm where T says the demonstration started, and reaches the
 object it names from the whole demonstration by the ``highest`` rule, with the greedy policy of
-its own values (a one-step look-ahead through its kinematics).  The episode
+its own values (a one-step look-ahead through its kinematics, the values read by
+``evaluation.imitation_policy``, decision 23).  The episode
 succeeds when it touches the demonstrated object.  Also measured: how far that
 start is from the true start, in cells; and how far its path is from the true
 view of self of the demonstration, as the mean distance from each point of one
@@ -195,7 +196,8 @@ def imitate(config: Config, values: Values, heldout: DemonstrationSet, run: RunR
             if k < 0 or not ok[0]:
                 continue
             task, env = reach_environment(config.scene, mdp.object_names[k], mdp.step_rad)
-            episode = reach(env, task, mdp, learned[k], q_start[0], config.evaluation.imitation_steps)
+            episode = reach(env, task, mdp, learned[k], q_start[0], config.evaluation.imitation_steps,
+                            config.evaluation.imitation_policy)
             touched[d], steps[d] = episode.touched, episode.steps
             path[d] = _path_distance(episode.path, frames.truth[a:b][frames.truth_visible[a:b]], cell)
         out["recognised"][name], out["touched"][name] = named, touched
@@ -228,18 +230,39 @@ class Episode:
     last: object  # the last dm_env.TimeStep
 
 
-def reach(env, task, mdp, value: np.ndarray, q_start: np.ndarray, max_steps: int) -> Episode:
+#: How the imitating observer values a candidate move (``evaluation.imitation_policy``, decision 23).
+POLICIES = ("interpolated", "cells")
+
+
+def reach(env, task, mdp, value: np.ndarray, q_start: np.ndarray, max_steps: int,
+          policy: str = "interpolated") -> Episode:
     """Reach ``task.target`` from ``q_start`` by the greedy policy of ``value``: each step, the action whose next
     palm position (through the robot's own kinematics) has the highest value; at most ``max_steps`` steps, and the
-    episode ends when the task says so (the touch)."""
+    episode ends when the task says so (the touch).
+
+    ``policy`` (decision 23): ``interpolated`` reads the value at the next palm position by eq. (8) and never
+    chooses a move beyond the joint limits (the task would clip it, so its look-ahead would be wrong);
+    ``cells`` reads the value of the next position's cell and does neither (0.2.0's policy).  From a palm that
+    is not at a cell's reference pose, the cell values have plateaus on which the greedy policy can cycle
+    between two cells until it runs out of steps.
+    """
+    if policy not in POLICIES:
+        raise ValueError(f"policy = {policy!r}: expected one of {', '.join(POLICIES)}")
     robot = task.geometry
+    limits, padded = robot.joint_limits, mdp.grid.pad(value)
     env.reset()
     task.robot.set_joint_angles(env.physics, q_start)
     angles, timestep = [task.robot.joint_angles(env.physics)], None
     for _ in range(max_steps):
-        uv, _ = robot.palm_pixels(angles[-1] + mdp.step_rad * ACTIONS)
+        candidates = angles[-1] + mdp.step_rad * ACTIONS
+        uv, _ = robot.palm_pixels(candidates)
         cells = mdp.grid.hash(uv)
-        timestep = env.step(ACTIONS[np.argmax(np.where(cells >= 0, value[cells], -1))].astype(int))
+        if policy == "cells":
+            worth = np.where(cells >= 0, value[cells], -1)
+        else:
+            allowed = (cells >= 0) & np.all((candidates >= limits[:, 0]) & (candidates <= limits[:, 1]), axis=1)
+            worth = np.where(allowed, mdp.grid.interpolate(value, uv, padded), -1)
+        timestep = env.step(ACTIONS[np.argmax(worth)].astype(int))
         angles.append(task.robot.joint_angles(env.physics))
         if timestep.last():
             break

@@ -26,7 +26,15 @@ import replication.value as value_module
 import replication.view as view_module
 from replication.cache import atomic_write_text
 from replication.citation import citations
-from replication.claims import claims, criteria_text, discussion, pattern_sentences, rules_text, summary_sentences
+from replication.claims import (
+    claims,
+    criteria_text,
+    discussion,
+    imitation_check,
+    pattern_sentences,
+    rules_text,
+    summary_sentences,
+)
 from replication.config import Config, describe
 from replication.pipeline import Output, StageContext
 from replication.summaries import minimiser_summary, terms_summary
@@ -214,6 +222,8 @@ def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None =
     index = out.out_dir / "index.html"
     claim_rows = claims(values, sweep, None if imitation is None else imitation.summary)
     patterns = [] if thresholds is None else pattern_sentences(ctx.config, thresholds.pattern)
+    if imitation is not None:
+        patterns = [imitation_check(ctx.config, imitation.policies, imitation.summary), *patterns]
     atomic_write_text(index, render(ctx.config, out, info, claim_rows, discussion(sweep, view, minima, terms),
                                     scripts, checked, patterns))
     return str(index)

@@ -36,6 +36,7 @@ from replication import (
 )
 from replication.pipeline import Stage, StageContext
 from replication.results import RenderedCheck, RenderedCheckSpec, RunResult, RunSpec
+from replication.sim.geometry import SELF
 
 #: What one view-estimation run reads beyond the values and demonstrations it is given.
 RUN_READS = ("scene", "perception", "value.gamma", "value.grid", "view", "evaluation.success_rms_cells", "seed",
@@ -274,6 +275,18 @@ def _imitation(ctx: StageContext) -> dict[tuple, recognition.Imitation]:
     return dict(zip(keys, ctx.compute("imitation", calls, "imitation episodes"), strict=True))
 
 
+def _imitation_policies(ctx: StageContext) -> dict[tuple, recognition.Imitation]:
+    """The check of decision 23: every imitation policy at the control, where the identity (like the oracle
+    homography everywhere) is the exact map, with every seed; keyed by (policy, seed)."""
+    keys, calls = [], []
+    for policy in recognition.POLICIES:
+        config = ctx.config.replace(evaluation={"imitation_policy": policy})
+        for seed in range(ctx.config.evaluation.seeds):
+            keys.append((policy, seed))
+            calls.append((config, recognition.ImitationSpec(SELF, seed)))
+    return dict(zip(keys, ctx.compute("imitation", calls, "imitation policies"), strict=True))
+
+
 def _robustness(ctx: StageContext) -> dict[tuple, tuple[RunResult, recognition.Recognition]]:
     """Learning with noisy or lost observations at the Figs. 5-6 placements, and what it then recognises."""
     e, out = ctx.config.evaluation, {}
@@ -316,7 +329,8 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
                  "evaluation.heldout_seed", "evaluation.heldout_demos", "seed"),
           needs=("values",), result=demonstrations.DemonstrationSet, params=int),
     Stage("imitation", recognition.imitate,
-          reads=("scene", "perception", "value.gamma", "evaluation.imitation_demos", "evaluation.imitation_steps"),
+          reads=("scene", "perception", "value.gamma", "evaluation.imitation_demos", "evaluation.imitation_steps",
+                 "evaluation.imitation_policy"),
           needs=("values", "held-out", "view-run"), result=recognition.Imitation, params=recognition.ImitationSpec,
           inputs=lambda spec: [("values", None), ("held-out", spec.seed), ("view-run", RunSpec(spec.placement, spec.seed))],
           renders=lambda config: True),
@@ -352,8 +366,11 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
           needs=("objectives", "view-run", "objective-at")),
     Stage("recognition", _recognition, reads=("evaluation.seeds",), needs=("sweep", "values", "held-out", "view-run")),
     Stage("imitations", _imitation, reads=("evaluation.seeds",), needs=("imitation", "sweep")),
-    Stage("imitation-tables", lambda ctx: summaries.imitation_tables(ctx.config, ctx.result("imitations")),
-          reads=("evaluation.imitation_steps", "evaluation.imitation_bound"), needs=("imitations",)),
+    Stage("imitation-policies", _imitation_policies, reads=("evaluation.seeds",), needs=("imitation",)),
+    Stage("imitation-tables", lambda ctx: summaries.imitation_tables(ctx.config, ctx.result("imitations"),
+                                                                     ctx.result("imitation-policies")),
+          reads=("evaluation.imitation_steps", "evaluation.imitation_bound", "evaluation.imitation_policy"),
+          needs=("imitations", "imitation-policies")),
     Stage("threshold-tables", lambda ctx: claims.threshold_tables(ctx.config, ctx.result("sweep").table()),
           reads=("evaluation.threshold_cells", "evaluation.relative_thresholds", "evaluation.success_rms_cells"),
           needs=("sweep",)),

@@ -301,6 +301,7 @@ class ImitationTables:
 
     episodes: pd.DataFrame
     summary: pd.DataFrame
+    policies: pd.DataFrame  # the check of decision 23: per policy and map at the control, success and interval
 
 
 #: How an imitation episode ends, in the order it is decided (``imitation.csv.gz``'s ``outcome``).
@@ -385,7 +386,7 @@ def figure_label(placement: Placement) -> str:
     return next((label for label, p in FIGURE_PLACEMENTS if p == placement), "")
 
 
-def imitation_tables(config, imitation: dict) -> ImitationTables:
+def imitation_tables(config, imitation: dict, policies: dict) -> ImitationTables:
     """Every episode, and per reading, placement and map: episodes, successes, the success rate with its exact 95%
     interval over the episodes, the range of the seeds' own rates, whether the lower bound reaches
     ``evaluation.imitation_bound`` (decision 22), the share named right, the median start error and path distance,
@@ -421,4 +422,15 @@ def imitation_tables(config, imitation: dict) -> ImitationTables:
     table = with_rate(pd.DataFrame(summary), "successes", "episodes")
     if len(table):
         table["criterion_met"] = table.success_lo >= config.evaluation.imitation_bound
-    return ImitationTables(episodes, table)
+    rows = []
+    for policy in dict.fromkeys(p for p, _ in policies):
+        for name in IMITATION_MAPS_EXACT:
+            success = np.concatenate([result.success[name] for (p, _), result in policies.items() if p == policy])
+            rows.append({"policy": policy, "default": policy == config.evaluation.imitation_policy, "map": name,
+                         "episodes": len(success), "successes": int(success.sum())})
+    return ImitationTables(episodes, table, with_rate(pd.DataFrame(rows), "successes", "episodes"))
+
+
+#: The maps that are exact at the control (the observer in the demonstrator's place): the identity, and the oracle
+#: homography, exact everywhere up to rounding.
+IMITATION_MAPS_EXACT = ("identity", "oracle_homography")

@@ -1,6 +1,5 @@
 """The artefact a reader cites: the archived results, their verification, the changelog and the citation."""
 
-import io
 import json
 import re
 import shutil
@@ -15,7 +14,6 @@ import replication
 from replication.archive import ARCHIVE_ROOT, archive_dir, history, read_manifest, sha256, tables_digest, write_archive
 from replication.citation import citations
 from replication.config import Config, config_hash
-from replication.sim.geometry import FIG5, FIG6
 from replication.verify import ATOL, RTOL, verification_from_json, verify
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -308,53 +306,3 @@ def test_the_threshold_curve_at_the_chosen_threshold_is_the_sweep_summarys_succe
     assert (both.successes == both.successes_summary).all()
     np.testing.assert_array_equal(both.success_rate, both.success_rate_summary)
     np.testing.assert_array_equal(both.success_lo, both.success_lo_summary)
-
-
-def _archived_at(version: str, kind: str, table: str) -> pd.DataFrame | None:
-    """A table of the archive as ``version`` left it, from git history (None where history is not at hand)."""
-    import subprocess
-
-    def git(*args):
-        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=True).stdout
-
-    try:
-        commits = git("log", "--format=%H", "--", f"results/{kind}/MANIFEST.json").split()
-        for commit in commits:
-            if json.loads(git("show", f"{commit}:results/{kind}/MANIFEST.json"))["version"] == version:
-                return pd.read_csv(io.StringIO(git("show", f"{commit}:results/{kind}/tables/{table}")))
-    except (subprocess.CalledProcessError, FileNotFoundError, KeyError, ValueError):
-        return None
-    return None
-
-
-@pytest.mark.parametrize("kind", KINDS)
-def test_imitation_at_figs_5_and_6_is_unchanged_since_0_2_0_where_its_inputs_are(kind):
-    """0.2.0 imitated at the Figs. 5-6 placements only, with the identity, the learned T and the oracle affine.
-    Where the learned T is unchanged (the TD method's triangle error there is the same), every one of those
-    episodes is the same now."""
-    old = _archived_at("0.2.0", kind, "imitation.csv")
-    old_sweep = _archived_at("0.2.0", kind, "sweep.csv")
-    if old is None or old_sweep is None:
-        pytest.skip("the 0.2.0 archive is not in this checkout's git history")
-    tables = archive_dir(kind == "quick") / "tables"
-    new, sweep = pd.read_csv(tables / "imitation.csv.gz"), pd.read_csv(tables / "sweep.csv")
-    keys = ["reading", "series", "back_m", "right_m", "angle_deg", "seed"]
-    td = [s[s.method == "td"][[*keys, "rms_cells"]] for s in (old_sweep, sweep)]
-    same_t = td[0].merge(td[1], on=keys, suffixes=("_old", ""))
-    same_t = same_t[same_t.rms_cells_old == same_t.rms_cells]
-    compared = 0
-    for label, placement in (("fig5", FIG5), ("fig6", FIG6)):
-        here = same_t[np.isclose(same_t.right_m, placement.right) & np.isclose(same_t.angle_deg, placement.angle_deg)
-                      & np.isclose(same_t.back_m, placement.back)]
-        for row in here.itertuples():
-            was = old[(old.configuration == label) & (old.reading == row.reading) & (old.seed == row.seed)]
-            now = new[(new.reading == row.reading) & (new.series == row.series) & np.isclose(new.right_m, row.right_m)
-                      & np.isclose(new.angle_deg, row.angle_deg) & (new.seed == row.seed)]
-            both = now.merge(was, on=["map", "demo"], suffixes=("", "_old"))
-            assert len(both) == len(now[now["map"].isin(set(was["map"])) & (now.demo <= was.demo.max())]) > 0
-            for column in ("demonstrated", "recognised", "touched", "success", "start_error_cells",
-                           "path_distance_cells", "steps", "outcome"):
-                pd.testing.assert_series_equal(both[column], both[f"{column}_old"], check_names=False)
-            compared += len(both)
-    if not compared:
-        pytest.skip("the learned T changed at every Figs. 5-6 run since 0.2.0: nothing is left to compare")

@@ -196,3 +196,66 @@ def test_imitation_runs_at_every_sweep_placement_with_exact_intervals(pipeline, 
         assert (row.success_lo, row.success_hi) == binomial_interval(row.successes, row.episodes)
         assert row.criterion_met == (row.success_lo >= config.evaluation.imitation_bound)
     assert set(summary.configuration) >= {"fig5", "fig6"}
+
+
+def _archived_at(version: str, kind: str, table: str):
+    """A table of the archive as ``version`` left it, from git history (None where history is not at hand)."""
+    import io
+    import json
+    import subprocess
+    from pathlib import Path
+
+    import pandas as pd
+
+    root = Path(__file__).resolve().parents[1]
+
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout
+
+    try:
+        for commit in git("log", "--format=%H", "--", f"results/{kind}/MANIFEST.json").split():
+            if json.loads(git("show", f"{commit}:results/{kind}/MANIFEST.json"))["version"] == version:
+                return pd.read_csv(io.StringIO(git("show", f"{commit}:results/{kind}/tables/{table}")))
+    except (subprocess.CalledProcessError, FileNotFoundError, KeyError, ValueError):
+        return None
+    return None
+
+
+@pytest.fixture(scope="module")
+def quick_cells(tmp_path_factory):
+    """The quick configuration with 0.2.0's imitation policy."""
+    config = Config.quick_config().replace(evaluation={"imitation_policy": "cells"})
+    return Pipeline(config, STAGES, Cache(tmp_path_factory.mktemp("cache")))
+
+
+@pytest.mark.parametrize("label, placement", [("fig5", FIG5), ("fig6", FIG6)])
+def test_imitation_at_figs_5_and_6_is_0_2_0s_where_its_inputs_are(quick_cells, gl, label, placement):
+    """0.2.0 imitated at the Figs. 5-6 placements only, with the identity, the learned T and the oracle affine, by
+    the policy now called ``cells``. With that policy, every one of those episodes is the same now: imitation at
+    every placement, the shared environments and the fourth map changed none of them."""
+    old = _archived_at("0.2.0", "quick", "imitation.csv")
+    if old is None:
+        pytest.skip("the 0.2.0 archive is not in this checkout's git history")
+    for seed in range(quick_cells.config.evaluation.seeds):
+        result = _one(quick_cells, "imitation", recognition.ImitationSpec(placement, seed))
+        was = old[(old.reading == "default") & (old.configuration == label) & (old.seed == seed)]
+        assert len(was) and set(was["map"]) == set(recognition.MAPS)
+        for row in was.itertuples():
+            assert result.demonstrated[row.demo] == row.demonstrated
+            assert result.recognised[row.map][row.demo] == row.recognised
+            assert result.success[row.map][row.demo] == row.success
+            assert result.steps[row.map][row.demo] == row.steps
+            np.testing.assert_equal(result.start_error_cells[row.map][row.demo], row.start_error_cells)
+            np.testing.assert_equal(result.path_distance_cells[row.map][row.demo], row.path_distance_cells)
+
+
+def test_with_the_exact_map_the_default_policy_always_reaches_the_demonstrated_object(quick_cells, gl):
+    """Decision 23's rule: at the control the identity is the exact map, and imitation by the default policy
+    reaches the object shown in every episode."""
+    config = Config.quick_config()
+    assert config.evaluation.imitation_policy == "interpolated"
+    pipeline = Pipeline(config, STAGES, quick_cells.cache)
+    for seed in range(config.evaluation.seeds):
+        result = _one(pipeline, "imitation", recognition.ImitationSpec(SELF, seed))
+        for name in ("identity", "oracle_homography"):
+            assert result.success[name].all(), (seed, name)
