@@ -276,9 +276,10 @@ def _within(rows: list[dict], claim: Claim, reading: str, criterion: str) -> str
     return f", but so do {a.placements - a.passed} of the {a.placements} placements within the limit"
 
 
-def imitation_check(config, policies: pd.DataFrame, summary: pd.DataFrame) -> str:
+def imitation_check(config, policies: pd.DataFrame, summary: pd.DataFrame, sweep: pd.DataFrame | None) -> str:
     """How good the imitation test itself is (decision 23): imitation with the exact map at the control under each
-    policy, and the oracle homography's success across the sweep (HTML)."""
+    policy, the oracle homography's success across the sweep, and what imitation says where the learned triangle
+    has lost its shape (HTML)."""
     if policies.empty:
         return ""
     parts = [f"{r.successes} of {r.episodes} episodes ({r.success_lo:.0%}-{r.success_hi:.0%}) with the "
@@ -290,7 +291,28 @@ def imitation_check(config, policies: pd.DataFrame, summary: pd.DataFrame) -> st
               f"{exact.success_lo.min():.3f}-{exact.success_lo.max():.3f}.") if len(exact) else ""
     return ("<p><strong>The imitation test itself (decision 23).</strong> With the exact map (the observer in the "
             "demonstrator's place, the identity), imitation reaches the demonstrated object in "
-            + "; in ".join(parts) + "." + spread + "</p>")
+            + "; in ".join(parts) + "." + spread + _shapeless(config, summary, sweep) + "</p>")
+
+
+def _shapeless(config, summary: pd.DataFrame, sweep: pd.DataFrame | None) -> str:
+    """Where the learned triangle fails the shape guard, how often imitation still succeeds."""
+    if sweep is None or summary.empty:
+        return ""
+    low, high = config.evaluation.area_ratio_range
+    parts = []
+    for reading in sweep.reading.unique():
+        td = sweep[(sweep.reading == reading) & (sweep.method == "td")]
+        bad = td[~td.median_area_ratio.between(low, high)]
+        imi = _paired(summary[summary.reading == reading], "learned", key="map")
+        met = bad.merge(imi, on=PLACEMENT_KEYS, suffixes=("", "_imitation"))
+        if len(bad):
+            parts.append(f"under the {reading} reading, the median learned triangle's area ratio is outside "
+                         f"[{low:g}, {high:g}] (collapsed or flipped) at {len(bad)} placements, and imitation still "
+                         f"succeeds (decision 22) at {int(met.criterion_met.sum())} of them")
+    if not parts:
+        return ""
+    return (" The test is blind to shape: " + "; ".join(parts) + ". Imitation needs the mapped start and the named "
+            "object right, not the trajectory's shape, so the two criteria answer different questions.")
 
 
 @dataclass(frozen=True)

@@ -223,7 +223,7 @@ def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None =
     claim_rows = claims(values, sweep, None if imitation is None else imitation.summary)
     patterns = [] if thresholds is None else pattern_sentences(ctx.config, thresholds.pattern)
     if imitation is not None:
-        patterns = [imitation_check(ctx.config, imitation.policies, imitation.summary), *patterns]
+        patterns = [imitation_check(ctx.config, imitation.policies, imitation.summary, sweep), *patterns]
     atomic_write_text(index, render(ctx.config, out, info, claim_rows, discussion(sweep, view, minima, terms),
                                     scripts, checked, patterns))
     return str(index)
