@@ -12,7 +12,18 @@ and ``imitation_summary.csv``.
 
 import numpy as np
 from matplotlib.patches import Rectangle
-from style import ESTIMATION, IMITATION, METHOD_COLOURS, OBSERVATION, WIDTH, image_axes, plt, standalone
+from style import (
+    ESTIMATION,
+    IMITATION,
+    METHOD_COLOURS,
+    OBSERVATION,
+    READING_STYLE,
+    READING_SUFFIX,
+    WIDTH,
+    image_axes,
+    plt,
+    standalone,
+)
 
 from replication.claims import PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG, SUCCESS_RATE, paper_mark
 from replication.results import METHODS
@@ -26,7 +37,6 @@ def _label(series, placement):
     return f"{placement.right:.2f} m" if series == "parallel" else f"{placement.angle_deg:g} deg"
 
 
-READING_STYLE = {"default": "-", "paper-literal": "--"}
 
 
 def _trajectories(ctx, sweep, reading: str, seeds: int):
@@ -66,7 +76,7 @@ def _trajectories(ctx, sweep, reading: str, seeds: int):
     handles, labels = axes.ravel()[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
-    suffix = "" if reading == "default" else "_literal"
+    suffix = READING_SUFFIX[reading]
     ctx.out.figure(fig, f"fig7_trajectories{suffix}", section="sweeps", script=SCRIPT, tables=("sweep",),
                    seeds=f"the median of seeds 0-{seeds - 1} at each placement, named in its title",
                    caption=f"Fig. 7 regenerated, {reading} reading: final trajectories at every placement, in the "
@@ -121,7 +131,7 @@ def make(ctx):
                            "lower end of the exact 95% interval of the learned T's imitation success is at least "
                            f"{config.evaluation.imitation_bound:g} (decision 22), annotated with the success rate over "
                            f"{episodes} episodes. (c, d) Median RMS error over the seeds, with bootstrap 95% bands, of "
-                           "the TD method (solid: default reading; dashed: paper-literal) and of the baselines "
+                           "the TD method (solid: default reading; dashed: paper-literal; dotted: footnote-3 view) and of the baselines "
                            f"(default reading); values under {LOG_FLOOR:g} cell (the oracle homography, exact up to "
                            "rounding) are drawn as triangles on the floor; dotted, the success bound. (e, f) Imitation "
                            "success with exact 95% intervals for the learned T and the identity and oracle maps; "

@@ -72,7 +72,7 @@ def make(ctx):
             ax.set_ylim(len(placements) - 0.5, -0.5)
             name, unit = MEASURE_TEXT[measure]
             ax.set_xlabel(f"{name}" + (f" [{unit}]" if unit else " [corner RMS / triangle radius]"), fontsize=7)
-            ax.set_title(f"({'abcd'[r * len(measures) + c]}) {reading} reading", fontsize=8)
+            ax.set_title(f"({'abcdefgh'[r * len(measures) + c]}) {reading} reading", fontsize=8)
             if r == 0:
                 ax.legend(fontsize=5.5, loc="lower right", framealpha=0.9)
     fig.tight_layout(rect=(0, 0, 0.93, 1))

@@ -23,6 +23,10 @@ plt.rcParams.update({
 })
 
 WIDTH = 7.0  # inches, a two-column page
+#: Line styles of the readings (decisions 17-19): the default, the paper-literal one, and the footnote-3 view.
+READING_STYLE = {"default": "-", "paper-literal": "--", "footnote-3 view": ":"}
+#: The file-name suffix of a reading's own figures.
+READING_SUFFIX = {"default": "", "paper-literal": "_literal", "footnote-3 view": "_footnote"}
 
 
 def image_axes(ax, width: int, height: int) -> None:

@@ -15,10 +15,13 @@ demonstrator's place, decision 2), in grid cells along each image axis:
   shape);
 - whether each corner lands in the goal region of the right object.
 
-Success (decisions 15 and 21): RMS under ``evaluation.success_rms_cells``
-cells, every corner in its goal region, and the area ratio within
+Success (decisions 15, 19 and 21): RMS under ``evaluation.success_rms_cells``
+cells, every corner in its goal region, the area ratio within
 ``evaluation.area_ratio_range``, so that neither a collapsed nor a flipped
-triangle succeeds however small its RMS error.
+triangle succeeds however small its RMS error, and every frame of the
+triangle seen: what the observer does not watch it cannot be said to
+estimate.  The errors are taken over the frames seen, and not at all where
+fewer than half are.
 """
 
 from __future__ import annotations
@@ -104,6 +107,7 @@ def score_triangle(config: Config, mdp: CellMDP, estimated_px: np.ndarray, truth
     shape_ok = bool(low <= area_ratio <= high)
     return TriangleScore(
         float(np.sqrt(np.mean(err_px**2))), rms_cells, float(err_cells.max()), int(sum(in_goal)),
-        bool(rms_cells < config.evaluation.success_rms_cells and all(in_goal) and shape_ok), float(visible.mean()),
+        bool(rms_cells < config.evaluation.success_rms_cells and all(in_goal) and shape_ok and visible.all()),
+        float(visible.mean()),
         corner_rms, corner_rms / radius, area_ratio,
         procrustes_distance(estimated_px[seen] / cell, truth_px[seen] / cell), shape_ok)

@@ -74,13 +74,14 @@ def heldout_demonstrations(config: Config, values: Values, seed: int) -> Demonst
 
 def maps_of(run: RunResult, names: tuple[str, ...] = MAPS) -> dict[str, np.ndarray]:
     """Maps of pixels, by name: the identity, the run's learned T, the oracle affine of its triangle (each as the
-    six phi of an affine), and the oracle homography of its triangle (a 3 x 3 matrix)."""
+    six phi of an affine), and the oracle homography of its triangle (a 3 x 3 matrix).  An oracle needs at least
+    four frames of the triangle seen; where fewer are (decision 19), it is left out."""
     tri = run.triangle
     seen = tri.visible & np.all(np.isfinite(tri.truth), axis=-1)
     fits = {"identity": lambda: IDENTITY, "learned": lambda: run.phi_px,
             "oracle_affine": lambda: fit_affine(tri.observed[seen], tri.truth[seen]),
             "oracle_homography": lambda: fit_homography(tri.observed[seen], tri.truth[seen])}
-    return {name: fits[name]() for name in names}
+    return {name: fits[name]() for name in names if not name.startswith("oracle") or seen.sum() >= 4}
 
 
 def apply_map(m: np.ndarray, x: np.ndarray) -> np.ndarray:

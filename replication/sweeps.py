@@ -18,6 +18,7 @@ from replication.config import Config
 from replication.results import RunResult
 from replication.selection import LITERAL, literal
 from replication.sim.geometry import FIG5, FIG6, SELF, Placement, Scene
+from replication.visibility import footnote_reading
 
 #: The placements of Figs. 5 and 6.
 FIGURE_PLACEMENTS = (("fig5", FIG5), ("fig6", FIG6))
@@ -26,11 +27,18 @@ FIGURE_PLACEMENTS = (("fig5", FIG5), ("fig6", FIG6))
 CONTROL_AND_FIGURES = (("control", SELF),) + FIGURE_PLACEMENTS
 
 
-def readings(config: Config) -> dict[str, Config]:
-    """The readings swept: the run's configuration (the default), and the paper-literal one beside it if it differs."""
+#: The reading of the default with the head of footnote 3 (decision 19), beside the wide view of the others.
+FOOTNOTE = "footnote-3 view"
+
+
+def readings(config: Config, views: bool = True) -> dict[str, Config]:
+    """The readings swept: the run's configuration (the default), the paper-literal one beside it if it differs,
+    and (``views``) the default with the footnote-3 view (decision 19) if the run's head is the wide view."""
     out = {"default": config}
     if literal(config) != config:
         out["paper-literal"] = literal(config)
+    if views and config.scene.gaze == "objects":
+        out[FOOTNOTE] = footnote_reading(config)
     return out
 
 
@@ -97,7 +105,9 @@ def _rows(name: str, series: str, placement: Placement, runs: list[RunResult]) -
             td = method == "td"
             rows.append({"reading": name, "series": series, "back_m": placement.back, "right_m": placement.right,
                          "angle_deg": placement.angle_deg, "seed": result.spec.seed, "method": method,
-                         **dataclasses.asdict(score), "demos": result.demos if td else 0,
+                         **dataclasses.asdict(score),
+                         "demos_visible_fraction": result.visible_fraction_demos if td else float("nan"),
+                         "demos": result.demos if td else 0,
                          "td_steps": result.td_steps if td else 0, "seconds": round(result.seconds, 3) if td else 0.0})
     return rows
 

@@ -227,11 +227,18 @@ class Robot:
 
     @property
     def camera_axes_local(self) -> np.ndarray:
-        """Camera x (image right), y (image up), z (backwards) axes as columns, in the robot frame."""
-        # gaze "body": the orientation the head has when fixating from the demonstrator's place
+        """Camera x (image right), y (image up), z (backwards) axes as columns, in the robot frame.
+
+        ``gaze='objects'``: the head fixates the objects' centroid from wherever the robot stands.
+        ``gaze='body'``: the head keeps, in the body, the orientation it has when fixating from the demonstrator's
+        place; at any other placement (where the robot watches, not acts) it is turned ``scene.head_yaw_deg`` to
+        the left of that (decision 19).
+        """
         base_xy, yaw = (self.base_xy, self.yaw) if self.scene.gaze == "objects" else base_pose(self.scene, SELF)
         target_local = (self.gaze_target - np.array([*base_xy, 0.0])) @ rot_z(yaw)
         forward = target_local - self.camera_local
+        if self.scene.gaze == "body" and not self.placement.is_self:
+            forward = rot_z(np.deg2rad(self.scene.head_yaw_deg)) @ forward
         forward /= np.linalg.norm(forward)
         right = np.cross(forward, [0.0, 0.0, 1.0])
         right /= np.linalg.norm(right)
