@@ -1,5 +1,5 @@
 """Sessions: ``nox -s tests``, ``nox -s figures [-- --quick]``, ``nox -s verify [-- --quick]``, ``nox -s archive``,
-``nox -s lint``, ``nox -s benchmark``.
+``nox -s convergence``, ``nox -s lint``, ``nox -s benchmark``.
 
 Every session installs the package with the exact versions in
 ``constraints.txt``, so a rerun next year gets the same environment.
@@ -63,3 +63,11 @@ def benchmark(session):
     """Learning, rendering and pipeline throughput, written to reports/tables/benchmark.json (``-- --quick``)."""
     install(session)
     session.run("python", "-m", "replication", "benchmark", *session.posargs, env=ENV)
+
+
+@nox.session
+def convergence(session):
+    """The convergence study (learned error against demonstrations, decision 12), which takes longer than the full
+    build may; writes results/convergence/, which every report shows: ``python -m replication convergence``."""
+    install(session)
+    session.run("python", "-m", "replication", "convergence", *session.posargs, env=ENV)

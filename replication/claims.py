@@ -247,17 +247,20 @@ def summary_sentences(config, rows: list[dict]) -> list[dict]:
                                + _within(rows, claim, reading, criterion) for reading, a in answers
                                if a.verdict != "not covered")
             verdicts = {a.verdict for _, a in answers}
-            either = "both readings" if len(answers) > 1 else f"the {answers[0][0]} reading"
+            n = len(answers)
+            every = {1: f"the {answers[0][0]} reading", 2: "both readings"}.get(n, f"all {n} readings")
+            anyone = {1: f"the {answers[0][0]} reading", 2: "either reading"}.get(n, f"any of the {n} readings")
             if verdicts == {"not covered"}:
                 parts.append(f"{how}, no placement of this build covers it")
                 continue
             if verdicts == {"reproduced"}:
-                verdict = f"<strong>reproduced</strong> under {either}"
+                verdict = f"<strong>reproduced</strong> under {every}"
             elif "reproduced" not in verdicts:
-                verdict = "<strong>not reproduced</strong> under " + ("either reading" if len(answers) > 1 else either)
+                verdict = f"<strong>not reproduced</strong> under {anyone}"
             else:
                 reproduced = [reading for reading, a in answers if a.verdict == "reproduced"]
-                verdict = f"<strong>reproduced</strong> under the {' and '.join(reproduced)} reading only"
+                verdict = (f"<strong>reproduced</strong> under the {' and '.join(reproduced)} "
+                           f"reading{'s' if len(reproduced) > 1 else ''} only")
             parts.append(f"{how} {verdict} ({counts})")
         out.append({"key": claim.key, "verdicts": [row["answers"][c].verdict for row in here for c in CRITERIA],
                     "html": f"<strong>{claim.title}.</strong> The paper claims {claim.claimed}: "

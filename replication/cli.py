@@ -54,6 +54,9 @@ def _parser() -> argparse.ArgumentParser:
     _build_arguments(verify)
     archive = sub.add_parser("archive", help="build the full (or --quick) run and replace its archive in results/")
     _build_arguments(archive, out=False)
+    convergence = sub.add_parser("convergence", help="the convergence study (decision 12): learned error against "
+                                                     "demonstrations, into results/convergence/")
+    _build_arguments(convergence, out=False)
     bench = sub.add_parser("benchmark", help="measure learning, rendering and pipeline throughput")
     bench.add_argument("--out", type=Path, default=Path("reports/tables/benchmark.json"))
     bench.add_argument("--quick", action="store_true", help="time the quick pipeline instead of the full one")
@@ -72,6 +75,8 @@ def main(argv: list[str] | None = None) -> int:
             return _verify(parser, args)
         if args.command == "archive":
             return _archive(parser, args)
+        if args.command == "convergence":
+            return _convergence(parser, args)
         return _figures(parser, args)
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted; every result finished so far is in the cache, and a rerun resumes from it",
@@ -143,4 +148,31 @@ def _archive(parser: argparse.ArgumentParser, args) -> int:
     print(f"archived {len(list((destination / 'tables').glob('*')))} tables of version {__version__} (config "
           f"{provenance['config_hash']}, commit {str(provenance['git_commit'])[:12]}) in {destination}, built in "
           f"{seconds:.1f} s on {where}")
+    return 0
+
+
+def _convergence(parser: argparse.ArgumentParser, args) -> int:
+    """The convergence study, apart from the full build (it does not fit the build's time target)."""
+    from replication import convergence
+    from replication.build import REPO_ROOT
+    from replication.pipeline import Pipeline
+    from replication.provenance import collect
+    from replication.stages import STAGES
+
+    try:
+        config = Config.quick_config() if args.quick else Config()
+        cache = Cache(args.cache_dir, enabled=not args.no_cache)
+        executor = make_executor(args.jobs, args.scheduler, args.oversubscribe)
+        cache.check_writable()
+    except ValueError as error:
+        parser.error(str(error))
+    with executor:
+        pipeline = Pipeline(config, STAGES, cache, executor)
+        start = time.perf_counter()
+        table = pipeline.result("convergence")
+        seconds = time.perf_counter() - start
+        provenance = collect(config, pipeline.stats, REPO_ROOT, executor.description)
+    directory = convergence.DIRECTORY.parent / ("convergence-quick" if args.quick else "convergence")
+    convergence.write(table, provenance, seconds, directory)
+    print(f"convergence: {len(table)} rows in {directory}, in {seconds:.1f} s on {executor.description}")
     return 0

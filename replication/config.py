@@ -179,6 +179,7 @@ class SceneConfig:
     camera_height: float = param(0.30, "m", "camera above the arm plane (scales with the robot, so the child's camera is lower)", within=LENGTH)
     camera_forward: float = param(0.06, "m", "camera ahead of the torso axis (the face)", within=between(-0.5, 0.5))
     gaze: str = param("objects", "-", "'objects': the head fixates the objects' centroid (the observer watches the demonstration, Sec. II-A); 'body': the head keeps, relative to the body, the orientation it has in the demonstrator's place", choices=("objects", "body"), evidence="ablation: 'head fixed in the body'")
+    head_yaw_deg: float = param(0.0, "deg", "with gaze='body': how far the watching head is turned to the left of the orientation it has in the demonstrator's place (its own view of self keeps that orientation); the footnote-3 reading derives it from footnote 3 and Fig. 5 (decision 19)", "decision 19", within=between(-180, 180), evidence="visibility.csv")
     fovy: float = param(60.0, "deg", "vertical field of view (decision 14)", "decision 14", within=between(1, 179))
     image_width: int = param(320, "px", "camera image width (decision 14); MuJoCo's offscreen framebuffer is 640 x 480", "decision 14", within=between(16, 640))
     image_height: int = param(240, "px", "camera image height (decision 14); MuJoCo's offscreen framebuffer is 640 x 480", "decision 14", within=between(16, 480))
@@ -313,6 +314,9 @@ class EvalConfig:
     imitation_demos: int = param(20, "demonstrations", "held-out demonstrations the observer imitates in composer episodes, per placement, seed and map: with 10 seeds, 200 episodes (decision 22)", within=between(1, 10**4))
     imitation_policy: str = param("interpolated", "-", "how the imitating observer values a move: 'interpolated', by eq. (8) at the next palm position, moves beyond the joint limits excluded; 'cells', by the next position's cell (0.2.0's policy, which stalls in two-cell cycles from some starts). Chosen by a rule that never looks at the claims: the policy with which imitation through the exact map succeeds most often (decision 23)", "decision 23", choices=("interpolated", "cells"), evidence="imitation_policies.csv")
     imitation_steps: int = param(60, "steps", "beyond the paper: step limit of an imitation episode (greedy paths are at most about 25 steps)", within=between(1, 10**4))
+    convergence_demos: int = param(30000, "demonstrations", "the convergence study (nox -s convergence, decision 12): demonstrations per run, three times the sweep's", "decision 12", within=between(1, 10**6))
+    convergence_every: int = param(1000, "demonstrations", "the convergence study records the triangle error every so many demonstrations", "decision 12", within=between(1, 10**6))
+    convergence_betas: tuple[float, ...] = param((0.003, 0.01), "-", "the convergence study's values of beta (decision 4)", "decision 4", within=between(0, 1, low_open=True))
     noise_levels: tuple[float, ...] = param((0.5, 1.0, 2.0), "cells", "beyond the paper: perception.noise_cells values of the robustness study (0 is the default run)", within=between(0, 10))
     drop_levels: tuple[float, ...] = param((0.1, 0.3), "-", "beyond the paper: perception.drop_fraction values of the robustness study", within=between(0, 1, high_open=True))
 
@@ -342,6 +346,9 @@ class MechanismConfig:
     translation_cells: float = param(4.0, "cells", "the slices and maps of J shift T* by up to this much", within=between(0, 30, low_open=True))
     scale_range: tuple[float, float] = param((0.5, 1.5), "-", "the slices and maps of J scale T* about the triangle's centre within this range", within=between(0, 10, low_open=True))
     rotation_deg: float = param(30.0, "deg", "the rotation slice of J turns T* by up to this much", within=between(0, 180, low_open=True))
+    budget_evaluations: int = param(400, "evaluations", "the error budget (decision 20): Nelder-Mead's budget of J evaluations for each of its two searches (from the learned T and from the region affine)", "decision 20", within=between(10, 10**6))
+    budget_simplex: float = param(0.25, "units", "the error budget's initial simplex: a small step (one unit moves a point at the triangle's edge by about one cell), so the search from the learned T finds the minimiser nearest it", "decision 20", within=between(0, 10, low_open=True))
+    segment_points: int = param(21, "points", "points along each straight segment of J from the learned T to the region affine and to the oracle (decision 20)", "decision 20", within=between(3, 1000))
     coords_candidates: tuple[str, ...] = param(("normalised", "pixels", "standardised"), "-", "coordinates of T among which rule (ii) chooses", choices=("normalised", "pixels", "standardised"))
     beta_candidates: tuple[float, ...] = param((0.001, 0.003, 0.01), "-", "values of beta among which rule (ii) chooses (decision 4)", "decision 4", within=between(0, 1, low_open=True))
 

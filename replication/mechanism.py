@@ -34,6 +34,7 @@ from replication.demonstrations import DemonstrationSet, triangle
 from replication.metrics import goal_regions, score_triangle
 from replication.objective import Objective, step_errors
 from replication.perception import perceive_frames
+from replication.results import TriangleScore
 from replication.seeding import stage_rng
 from replication.sim.geometry import Placement
 from replication.value import Values
@@ -265,3 +266,87 @@ def _minima(config: Config, spec: ObjectiveSpec, at: _Setting, named: dict, star
                                    "initial_simplex": theta0 + np.vstack([np.zeros(6), 0.5 * np.eye(6)])})
         out.append(Minimum(name, float(j_of(to_phi(theta0))[0]), int(result.nfev), at.marker(to_phi(result.x))))
     return out
+
+
+def _search(config: Config, at: _Setting, name: str, phi_px: np.ndarray, evaluations: int, step: float) -> Minimum:
+    """Nelder-Mead on J from ``phi_px``, in the scaled coordinates of :func:`_minima` (one unit moves a point at
+    the triangle's edge by about one cell), with an initial simplex of ``step`` units.  It returns the best map it
+    evaluated, the start among them, so J never ends above where it started."""
+    shapes, j_of = at.shapes, at.j
+    unit = float(np.mean(shapes.cell)) / shapes.radius
+
+    def to_phi(theta: np.ndarray) -> np.ndarray:
+        return shapes.change(tx=theta[0], ty=theta[1], linear=np.eye(2) + unit * theta[2:].reshape(2, 2))
+
+    p = affine_matrix(phi_px) @ np.linalg.inv(shapes.oracle)
+    linear = p[:2, :2]
+    theta0 = np.r_[(linear @ shapes.centre + p[:2, 2] - shapes.centre) / shapes.cell, ((linear - np.eye(2)) / unit).ravel()]
+    result = minimize(lambda th: float(j_of(to_phi(th))[0]), theta0, method="Nelder-Mead",
+                      options={"maxfev": evaluations, "xatol": 1e-2, "fatol": 1e-7,
+                               "initial_simplex": theta0 + np.vstack([np.zeros(6), step * np.eye(6)])})
+    return Minimum(name, float(j_of(phi_px)[0]), int(result.nfev), at.marker(to_phi(result.x)))
+
+
+#: The straight segments of the error budget, from the learned T towards each of these maps.
+SEGMENT_ENDS = ("region", "oracle")
+
+
+@dataclass(frozen=True)
+class BudgetSpec:
+    """The error budget of one sweep run (decision 20): where the observer stands and which set (seed)."""
+
+    placement: Placement
+    seed: int
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Decision 20 for one run: J's minimiser searched from the learned T and from the region affine, J along the
+    straight segments from the learned T to the region affine and to the oracle, and the learned T's shape
+    relative to the oracle (with its shear).  ``seen`` is False where too little of the triangle is watched to
+    judge it (decision 19); then nothing else is measured."""
+
+    seen: bool
+    j_learned: float
+    from_learned: Minimum | None
+    from_region: Minimum | None
+    segment_t: np.ndarray  # (points,) from 0 (the learned T) to 1 (the end)
+    segment_j: np.ndarray  # (len(SEGMENT_ENDS), points)
+    learned_shape: np.ndarray  # SHAPE of the learned T relative to the oracle
+    learned_stretch: np.ndarray  # (2,) the singular values of its linear part relative to the oracle's
+    learned_shear: float  # the symmetric stretch's off-diagonal over its determinant's square root
+    scores: dict[str, TriangleScore]  # the triangle scores of the two minimisers ("from_learned", "from_region")
+
+
+def shear(phi_px: np.ndarray, oracle_px: np.ndarray) -> float:
+    """The shear of a map relative to another: in the polar decomposition L = R U of the linear part of
+    T o T*^-1, U's off-diagonal over the square root of its determinant (0 for a similarity)."""
+    linear = (affine_matrix(phi_px) @ np.linalg.inv(affine_matrix(oracle_px)))[:2, :2]
+    u, s, vt = np.linalg.svd(linear)
+    stretch = vt.T @ np.diag(s) @ vt
+    return float(stretch[0, 1] / np.sqrt(abs(np.linalg.det(stretch))))
+
+
+def error_budget(config: Config, values: Values, demos: DemonstrationSet, run, spec: BudgetSpec) -> Budget:
+    """Decision 20 for one sweep run: from the learned T (``run``), J's nearest minimiser and the one reached
+    from the region affine, and J along the segments to the region affine and the oracle, on the first
+    ``mechanism.demos`` demonstrations of the run's own set."""
+    mech = config.mechanism
+    points = np.linspace(0.0, 1.0, mech.segment_points)
+    tri = run.triangle
+    if np.mean(tri.visible) < 0.5:
+        return Budget(False, float("nan"), None, None, points, np.full((len(SEGMENT_ENDS), len(points)), np.nan),
+                      np.full(len(SHAPE), np.nan), np.full(2, np.nan), float("nan"), {})
+    at = _Setting(config, values, demos, spec.placement, "abs")
+    learned = np.asarray(run.phi_px, float)
+    ends = {"region": at.region, "oracle": at.oracle}
+    segment_j = np.array([at.j(learned[None] + points[:, None] * (ends[name] - learned)[None])
+                          for name in SEGMENT_ENDS])
+    searches = {name: _search(config, at, name, phi, mech.budget_evaluations, mech.budget_simplex)
+                for name, phi in (("learned", learned), ("region", at.region))}
+    scores = {f"from_{name}": score_triangle(config, at.mdp, apply_affine(m.end.phi_px, at.tri.observed), at.tri.truth,
+                                             at.tri.visible, at.regions) for name, m in searches.items()}
+    relative = (affine_matrix(learned) @ np.linalg.inv(affine_matrix(at.oracle)))[:2, :2]
+    return Budget(True, float(at.j(learned)[0]), searches["learned"], searches["region"], points, segment_j,
+                  at.shapes.shape(learned), np.linalg.svd(relative, compute_uv=False), shear(learned, at.oracle),
+                  scores)

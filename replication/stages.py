@@ -20,9 +20,11 @@ A figure script in ``figures/`` is a stage too: it declares ``NEEDS`` and its
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 
 from replication import (
     claims,
+    convergence,
     demonstrations,
     mechanism,
     recognition,
@@ -33,6 +35,7 @@ from replication import (
     summaries,
     sweeps,
     value,
+    visibility,
 )
 from replication.pipeline import Stage, StageContext
 from replication.results import RenderedCheck, RenderedCheckSpec, RunResult, RunSpec
@@ -287,12 +290,57 @@ def _imitation_policies(ctx: StageContext) -> dict[tuple, recognition.Imitation]
     return dict(zip(keys, ctx.compute("imitation", calls, "imitation policies"), strict=True))
 
 
+def _convergence(ctx: StageContext) -> pd.DataFrame:
+    """The convergence study (decision 12): the default reading at the placements the paper claims success at,
+    with ``evaluation.convergence_demos`` demonstrations and each of ``evaluation.convergence_betas``; the
+    triangle error along the way, one row per placement, beta, seed and checkpoint."""
+    e = ctx.config.evaluation
+    placed = pd.DataFrame([{"series": series, "back_m": p.back, "right_m": p.right, "angle_deg": p.angle_deg,
+                            "placement": p} for series, p in sweeps.sweep_placements(ctx.config)])
+    claimed = np.zeros(len(placed), bool)
+    for claim in claims.CLAIMS:
+        if claim.expects == "success":
+            claimed |= np.asarray(claim.covers(placed), bool)
+    calls, keys = [], []
+    for beta in e.convergence_betas:
+        config = ctx.config.replace(view={"demos": e.convergence_demos, "eval_every": e.convergence_every,
+                                          "beta": beta})
+        for row in placed[claimed].itertuples():
+            for seed in range(e.seeds):
+                calls.append((config, RunSpec(row.placement, seed)))
+                keys.append({"series": row.series, "back_m": row.back_m, "right_m": row.right_m,
+                             "angle_deg": row.angle_deg, "beta": beta, "seed": seed})
+    results = ctx.compute("view-run", calls, "convergence")
+    rows = [{**key, "demos": int(d), "rms_cells": float(r)} for key, run in zip(keys, results, strict=True)
+            for d, r in zip(run.curve.demos, run.curve.rms_cells, strict=True)]
+    return pd.DataFrame(rows)
+
+
+#: The readings of the error budget (decision 20): the default under both views (decision 19).
+BUDGET_READINGS = ("default", sweeps.FOOTNOTE)
+
+
+def _budgets(ctx: StageContext) -> dict[tuple, tuple[RunResult, mechanism.Budget]]:
+    """Decision 20 at every sweep placement and seed, under both views of the default reading: each run with its
+    budget; keyed by (reading, series, placement, seed)."""
+    sweep, configs = ctx.result("sweep"), sweeps.readings(ctx.config)
+    keys, calls, runs = [], [], []
+    for name in (n for n in BUDGET_READINGS if n in configs):
+        for (series, placement), placed in zip(sweep.placements, sweep.runs[name], strict=True):
+            for run in placed:
+                keys.append((name, series, placement, run.spec.seed))
+                calls.append((configs[name], mechanism.BudgetSpec(placement, run.spec.seed)))
+                runs.append(run)
+    budgets = ctx.compute("budget", calls, "error budget")
+    return {key: (run, budget) for key, run, budget in zip(keys, runs, budgets, strict=True)}
+
+
 def _robustness(ctx: StageContext) -> dict[tuple, tuple[RunResult, recognition.Recognition]]:
     """Learning with noisy or lost observations at the Figs. 5-6 placements, and what it then recognises."""
     e, out = ctx.config.evaluation, {}
     conditions = [("noise", 0.0, 0.0)] + [("noise", x, 0.0) for x in e.noise_levels] + [("drop", 0.0, x)
                                                                                        for x in e.drop_levels]
-    for name, base in sweeps.readings(ctx.config).items():
+    for name, base in sweeps.readings(ctx.config, views=False).items():
         values, heldout = _values_and_heldout(ctx, base)
         keys, calls = [], []
         for kind, noise, drop in conditions:
@@ -336,6 +384,11 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
           renders=lambda config: True),
     Stage("objective", mechanism.objective_landscape, reads=LANDSCAPE_READS, needs=("values", "demonstrations"),
           result=mechanism.ObjectiveResult, params=mechanism.ObjectiveSpec, inputs=_values_and_demonstrations),
+    Stage("budget", mechanism.error_budget,
+          reads=J_READS + ("mechanism.budget_evaluations", "mechanism.budget_simplex", "mechanism.segment_points"),
+          needs=("values", "demonstrations", "view-run"), result=mechanism.Budget, params=mechanism.BudgetSpec,
+          inputs=lambda spec: [("values", None), ("demonstrations", spec.seed),
+                               ("view-run", RunSpec(spec.placement, spec.seed))]),
     Stage("objective-at", mechanism.objective_at, reads=J_READS, needs=("values", "demonstrations"),
           result=dict[str, mechanism.Marker], params=mechanism.MapsSpec, inputs=_values_and_demonstrations),
     Stage("scene", lambda ctx: scene_views.scene_table(ctx.config), reads=("scene",)),
@@ -366,6 +419,16 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
           needs=("objectives", "view-run", "objective-at")),
     Stage("recognition", _recognition, reads=("evaluation.seeds",), needs=("sweep", "values", "held-out", "view-run")),
     Stage("imitations", _imitation, reads=("evaluation.seeds",), needs=("imitation", "sweep")),
+    Stage("convergence", _convergence, reads=("evaluation.seeds", "evaluation.convergence_demos",
+                                              "evaluation.convergence_every", "evaluation.convergence_betas",
+                                              "evaluation.parallel_right", "evaluation.parallel_back",
+                                              "evaluation.angles"), needs=("view-run",)),
+    Stage("archived-convergence", lambda ctx: convergence.read_archived()),
+    Stage("visibility", lambda ctx: visibility.visibility_table(ctx.config)),
+    Stage("visibility-summary", lambda ctx: summaries.visibility_summary(ctx.result("sweep").table()),
+          needs=("sweep",)),
+    Stage("budgets", _budgets, needs=("sweep", "budget")),
+    Stage("budget-tables", lambda ctx: summaries.budget_tables(ctx.result("budgets")), needs=("budgets",)),
     Stage("imitation-policies", _imitation_policies, reads=("evaluation.seeds",), needs=("imitation",)),
     Stage("imitation-tables", lambda ctx: summaries.imitation_tables(ctx.config, ctx.result("imitations"),
                                                                      ctx.result("imitation-policies")),

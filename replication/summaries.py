@@ -132,7 +132,9 @@ def bootstrap_ci(values: np.ndarray, statistic, n: int, rng: np.random.Generator
         return float("nan"), float("nan")
     draws = rng.integers(0, values.size, size=(n, values.size))
     stats = statistic(values[draws], axis=1)
-    return float(np.nanpercentile(stats, 2.5)), float(np.nanpercentile(stats, 97.5))
+    # an unseen triangle counts as an infinite error: between infinities, take the nearest draw, not inf - inf
+    method = "linear" if np.isfinite(stats).all() else "nearest"
+    return (float(np.nanpercentile(stats, 2.5, method=method)), float(np.nanpercentile(stats, 97.5, method=method)))
 
 
 #: The keys of a placement in the sweep's tables.
@@ -434,3 +436,94 @@ def imitation_tables(config, imitation: dict, policies: dict) -> ImitationTables
 #: The maps that are exact at the control (the observer in the demonstrator's place): the identity, and the oracle
 #: homography, exact everywhere up to rounding.
 IMITATION_MAPS_EXACT = ("identity", "oracle_homography")
+
+
+#: The error budget's parts (decision 20), from the model class's best to the learned T: each column's name, and
+#: what the step from the part before it to it measures.
+BUDGET_PARTS = {"oracle_affine": "the model class (an affine map of a perspective view)",
+                "region_affine": "what the demonstrations can teach an affine map",
+                "minimiser": "the objective's bias (J's minimiser: the lower of the searches from the learned T "
+                             "and from the region affine)",
+                "learned": "the learning's gap (per-step eq. (7) against J's minimiser)"}
+#: The two searches for J's minimiser, reported beside the budget.
+BUDGET_SEARCHES = ("minimiser_from_learned", "minimiser_from_region")
+#: J at the search from the learned T more than this share above J at the search from the region affine: the learned
+#: T sits in a worse local minimum of J.
+TRAPPED_BY = 0.01
+BUDGET_SCORES = ("rms_cells", "relative_corner_rms", "area_ratio", "procrustes")
+
+
+@dataclass(frozen=True)
+class BudgetTables:
+    """Decision 20: every run's budget (``error_budget.csv``), the medians and the dominant part per placement
+    (``error_budget_summary.csv``), J along the straight segments from the learned T (``budget_segments.csv``)
+    and the learned T's shape relative to the oracle (``budget_shapes.csv``)."""
+
+    runs: pd.DataFrame
+    summary: pd.DataFrame
+    segments: pd.DataFrame
+    shapes: pd.DataFrame
+
+
+def budget_tables(budgets: dict) -> BudgetTables:
+    from replication.mechanism import SEGMENT_ENDS, SHAPE
+
+    rows, segments, shapes = [], [], []
+    for (reading, series, placement, seed), (run, budget) in budgets.items():
+        where = {"reading": reading, "series": series, "back_m": placement.back, "right_m": placement.right,
+                 "angle_deg": placement.angle_deg, "seed": seed}
+        if not budget.seen:
+            rows += [{**where, "part": part, "j": np.nan, **dict.fromkeys(BUDGET_SCORES, np.nan)}
+                     for part in (*BUDGET_PARTS, *BUDGET_SEARCHES)]
+            continue
+        searches = {"minimiser_from_learned": (budget.scores["from_learned"], budget.from_learned.end.j),
+                    "minimiser_from_region": (budget.scores["from_region"], budget.from_region.end.j)}
+        found = {"oracle_affine": (run.scores["oracle_affine"], np.nan),
+                 "region_affine": (run.scores["region_affine"], budget.from_region.j_start),
+                 "minimiser": min(searches.values(), key=lambda pair: pair[1]),
+                 "learned": (run.scores["td"], budget.j_learned), **searches}
+        rows += [{**where, "part": part, "j": j, **{k: getattr(score, k) for k in BUDGET_SCORES}}
+                 for part, (score, j) in found.items()]
+        for k, end in enumerate(SEGMENT_ENDS):
+            segments += [{**where, "segment": f"learned to {end}", "t": t, "j": j}
+                         for t, j in zip(budget.segment_t, budget.segment_j[k], strict=True)]
+        shapes.append({**where, **dict(zip(SHAPE, budget.learned_shape.tolist(), strict=True)),
+                       "stretch_major": budget.learned_stretch[0], "stretch_minor": budget.learned_stretch[1],
+                       "shear": budget.learned_shear,
+                       **{f"barrier_to_{end}": _barrier(budget.segment_j[k]) for k, end in enumerate(SEGMENT_ENDS)}})
+    runs = pd.DataFrame(rows)
+    summary = []
+    for key, group in runs.groupby(PLACEMENT_KEYS, sort=False):
+        medians = group.groupby("part", sort=False)[[*BUDGET_SCORES, "j"]].median()
+        j = group.pivot_table(index="seed", columns="part", values="j", dropna=False)
+        row = {**dict(zip(PLACEMENT_KEYS, key, strict=True)), "seeds": group.seed.nunique()}
+        for part in (*BUDGET_PARTS, *BUDGET_SEARCHES):
+            row.update({f"{part}_{score}": medians.loc[part, score] for score in (*BUDGET_SCORES, "j")})
+        trapped = j.minimiser_from_learned > j.minimiser_from_region * (1 + TRAPPED_BY) if len(j.columns) else j
+        row["trapped_seeds"] = int(trapped.sum()) if len(j.columns) else 0
+        steps, before = {}, 0.0
+        for part in BUDGET_PARTS:
+            steps[part] = row[f"{part}_rms_cells"] - before
+            before = row[f"{part}_rms_cells"]
+        row.update({f"step_{part}": value for part, value in steps.items()})
+        finite = {part: v for part, v in steps.items() if np.isfinite(v)}
+        row["dominant"] = max(finite, key=finite.get) if finite else ""
+        row["order"] = " < ".join(sorted(BUDGET_PARTS, key=lambda p: row[f"{p}_rms_cells"])) if finite else ""
+        summary.append(row)
+    return BudgetTables(runs, pd.DataFrame(summary), pd.DataFrame(segments), pd.DataFrame(shapes))
+
+
+def _barrier(j: np.ndarray) -> float:
+    """How far J rises along a segment above the higher of its two ends (0: no barrier between them)."""
+    return float(max(np.max(j) - max(j[0], j[-1]), 0.0)) if np.isfinite(j).all() else float("nan")
+
+
+def visibility_summary(sweep_table: pd.DataFrame) -> pd.DataFrame:
+    """Per reading and placement (decision 19): the share of the triangle's frames and of the demonstrations' frames
+    the observer sees (medians over the seeds), and in how many seeds it sees the whole triangle."""
+    td = sweep_table[sweep_table.method == "td"]
+    return (td.groupby(PLACEMENT_KEYS, sort=False)
+            .agg(seeds=("seed", "size"), triangle_visible=("visible_fraction", "median"),
+                 triangle_whole=("visible_fraction", lambda v: int((v == 1.0).sum())),
+                 demos_visible=("demos_visible_fraction", "median"))
+            .reset_index())

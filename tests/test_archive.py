@@ -306,3 +306,18 @@ def test_the_threshold_curve_at_the_chosen_threshold_is_the_sweep_summarys_succe
     assert (both.successes == both.successes_summary).all()
     np.testing.assert_array_equal(both.success_rate, both.success_rate_summary)
     np.testing.assert_array_equal(both.success_lo, both.success_lo_summary)
+
+
+def test_the_archived_convergence_study_is_of_the_current_defaults():
+    """``nox -s convergence`` made results/convergence/ from a clean tree with today's defaults."""
+    from replication import convergence
+
+    archived = convergence.read_archived()
+    assert archived is not None, "no convergence study in results/convergence: run nox -s convergence"
+    table, manifest = archived
+    config = Config()
+    assert manifest["config_hash"] == config_hash(config), "regenerate it with nox -s convergence"
+    assert manifest["git_dirty"] is False
+    assert set(table.beta) == set(config.evaluation.convergence_betas)
+    assert table.demos.max() == config.evaluation.convergence_demos - config.view.standardise_demos
+    assert table.groupby(["series", "right_m", "angle_deg", "beta"]).seed.nunique().eq(config.evaluation.seeds).all()

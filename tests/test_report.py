@@ -96,7 +96,7 @@ def test_every_internal_link_and_decision_resolves(built):
     ids = set(re.findall(r'\bid="([^"]+)"', text))
     targets = set(re.findall(r'href="#([^"]+)"', text))
     assert targets - ids == set(), sorted(targets - ids)
-    assert {f"decision-{n}" for n in (*range(1, 19), 21, 22)} <= ids
+    assert {f"decision-{n}" for n in range(1, 24)} <= ids
     # no "decision N" is left without its link (outside links, code and listings)
     from replication.report import link_decisions
 

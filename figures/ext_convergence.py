@@ -1,0 +1,58 @@
+"""Beyond the paper: how many demonstrations is "many" (decision 12), from the archived convergence study.
+
+The study runs apart from the full build (``nox -s convergence``, ``replication.convergence``); this script draws
+the archived table: the median triangle error over the seeds against the number of demonstrations, at each
+placement where the paper claims success, for each beta.
+"""
+
+from style import WIDTH, plt, standalone
+
+from replication.convergence import COMMAND, KEYS, plateaus, summary
+from replication.findings import convergence_sentences
+
+SCRIPT = "figures/ext_convergence.py"
+NEEDS = ("archived-convergence",)
+
+
+def make(ctx):
+    archived = ctx.result("archived-convergence")
+    if archived is None:
+        ctx.out.text("budget", f"<p><strong>Convergence.</strong> The convergence study has not been run in this "
+                               f"checkout: <code>{COMMAND}</code> writes it to <code>results/convergence/</code>.</p>")
+        return
+    table, manifest = archived
+    medians = summary(table)
+    flat = plateaus(medians)
+    ctx.out.table(medians, "convergence_summary", section="budget", script=SCRIPT, show=False,
+                  caption="The archived convergence study: the median, lowest and highest triangle error over the "
+                          "seeds at each checkpoint, per placement and beta.")
+    ctx.out.table(flat, "convergence_plateaus", section="budget", script=SCRIPT,
+                  caption="Where each placement's median error reaches its plateau, per beta.")
+    betas = sorted(medians.beta.unique())
+    fig, axes = plt.subplots(1, len(betas), figsize=(WIDTH * 1.3, WIDTH * 0.42), sharey=True, squeeze=False)
+    cmap = plt.get_cmap("viridis")
+    placements = medians.drop_duplicates(KEYS[:-1])
+    for ax, beta in zip(axes[0], betas, strict=True):
+        for i, p in enumerate(placements.itertuples()):
+            rows = medians[(medians.beta == beta) & (medians.series == p.series) & (medians.right_m == p.right_m)
+                           & (medians.angle_deg == p.angle_deg)].sort_values("demos")
+            where = f"{p.right_m:g} m" if p.series == "parallel" else f"{p.angle_deg:g} deg"
+            ax.plot(rows.demos, rows.median_rms_cells, color=cmap(i / max(len(placements) - 1, 1)), lw=1.1,
+                    label=where)
+        ax.set_xlabel("demonstrations")
+        ax.set_title(f"beta = {beta:g}", fontsize=8)
+    axes[0, 0].set_ylabel("median triangle RMS error [cells]")
+    axes[0, 0].legend(fontsize=5.5, ncol=2)
+    fig.tight_layout()
+    ctx.out.figure(fig, "convergence", section="budget", script=SCRIPT, tables=("convergence_summary",),
+                   seeds=f"seeds 0-{int(medians.seeds.max()) - 1} per placement", caption=(
+        "Convergence (decision 12), from the archived study made by " + COMMAND + ": the median triangle error "
+        "over the seeds against the number of demonstrations learned from, at the placements where the paper "
+        "claims success, default reading, for each beta."))
+    plt.close(fig)
+    for paragraph in convergence_sentences(flat, medians, manifest):
+        ctx.out.text("budget", paragraph)
+
+
+if __name__ == "__main__":
+    standalone(make)
