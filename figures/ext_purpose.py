@@ -4,7 +4,7 @@ imitating it (Sec. II-A, process 3), and how both hold up when perception is noi
 
 Figures: recognition accuracy against the fraction of a held-out demonstration observed, at the Figs. 5-6
 placements (bands: bootstrap 95% intervals over the learning seeds); accuracy at half the trajectory over the
-sweep placements; the triangle error and recognition under noise and dropped frames. Tables: ``recognition.csv``,
+sweep placements; the triangle error and recognition under noise and dropped frames. Tables: ``recognition.csv.gz``,
 ``imitation.csv.gz``, ``robustness.csv`` and their summaries. Every sentence of the section is computed from them.
 """
 
@@ -154,7 +154,8 @@ def _tables(ctx, tables):
              "placement and seed: triangle error and recognition at half the trajectory.", False),
             ("robustness_summary", tables.robustness_summary, "Robustness over the seeds: median triangle error "
              "(bootstrap 95% interval) against the identity's, and recognition at half the trajectory.", False)):
-        ctx.out.table(table, name, section="purpose", script=SCRIPT, caption=caption, show=show)
+        ctx.out.table(table, name, section="purpose", script=SCRIPT, caption=caption, show=show,
+                      compressed=name == "recognition")
 
 
 def _text(ctx, tables, imitation, views, checks, readings, config):

@@ -286,7 +286,7 @@ def variants_summary(tables: MechanismTables) -> pd.DataFrame:
 
 @dataclass(frozen=True)
 class PurposeTables:
-    """Beyond the paper: recognition and robustness (``recognition.csv``, ``robustness.csv``), per run, and
+    """Beyond the paper: recognition and robustness (``recognition.csv.gz``, ``robustness.csv``), per run, and
     summarised over the seeds with bootstrap 95% intervals (success rates: exact intervals)."""
 
     recognition: pd.DataFrame  # reading, series, placement, seed, rule, map, fraction, accuracy (+ earliness rows)

@@ -46,7 +46,7 @@ def test_report_has_every_figure_claim_and_provenance(built):
     assert "Rotation around the table: success up to 105 degrees" in text
     assert 'id="quick-banner"' in text
     for table in ("scene.json", "values.csv", "fig5_learning.csv", "fig6_learning.csv", "view_ablation.csv",
-                  "sweep.csv", "sweep_summary.csv", "recognition.csv", "imitation.csv.gz", "imitation_summary.csv",
+                  "sweep.csv", "sweep_summary.csv", "recognition.csv.gz", "imitation.csv.gz", "imitation_summary.csv",
                   "threshold_curve.csv", "threshold_pattern.csv", "robustness.csv"):
         assert (out / "tables" / table).exists(), table
     assert (out / "provenance.json").exists()
