@@ -209,16 +209,22 @@ def test_the_changelogs_numbers_for_this_version_are_the_archives():
 
 
 def test_the_changelogs_sentences_follow_its_table():
-    """The counts this version's entry states are those of its own table, of 0.2.0's, and of the archive."""
+    """The counts this version's entry states are those of its own table, of 0.3.0's, and of the archive."""
     body = " ".join(_changelog_sections()[_version()][1].split())
-    now, before = _changelog_rows(_version()), {tuple(r[:2]): r for r in _changelog_rows("0.2.0")}
-    same = sum(r[2:6] == before[tuple(r[:2])][4:8] for r in now)
-    assert f"0.2.0's at {same} of the {len(now)} placements" in body
+    now, before = _changelog_rows(_version()), {tuple(r[:2]): r for r in _changelog_rows("0.3.0")}
+    same = sum(r[2:8] == before[tuple(r[:2])][2:8] for r in now)
+    assert f"0.3.0's at {same} of the {len(now)} placements" in body
     imitation = pd.read_csv(archive_dir(False) / "tables" / "imitation_summary.csv")
     learned = imitation[(imitation["map"] == "learned") & (imitation.series != "figure")]
     met = learned.groupby("reading").criterion_met.sum()
-    assert (f"succeeds at {met['default']} of the {len(now)} placements under the default reading and at "
-            f"{met['paper-literal']} under the paper-literal reading") in body
+    assert f"succeeds at {met['footnote-3 view']} of the {len(now)} placements under the footnote-3 view" in body
+    visible = pd.read_csv(archive_dir(False) / "tables" / "visibility_summary.csv")
+    footnote = visible[visible.reading == "footnote-3 view"]
+    whole = int((footnote.triangle_whole == footnote.seeds).sum())
+    assert f"It watches it at {whole} of the {len(footnote)} sweep placements" in body
+    table = pd.read_csv(archive_dir(False) / "tables" / "visibility.csv")
+    chosen = table[table.chosen].iloc[0]
+    assert f"limit falls at {chosen.limit_right_m:.3f} m right" in body and f"turned {chosen.head_yaw_deg:.1f} degrees" in body
 
 
 def test_the_citation_follows_the_release():
@@ -289,7 +295,8 @@ def test_the_collapsed_baseline_fails_at_every_archived_placement(kind):
     line = sweep[sweep.method == "collapsed"]
     assert len(line) == len(sweep[sweep.method == "td"]) > 0
     assert not line.success.any() and not line.shape_ok.any()
-    assert (line.area_ratio.abs() < 1e-9).all()
+    judged = line[line.area_ratio.notna()]  # where too little of the triangle is watched, nothing is scored
+    assert len(judged) and (judged.area_ratio.abs() < 1e-9).all()
     curve = pd.read_csv(archive_dir(kind == "quick") / "tables" / "threshold_curve.csv")
     assert curve.threshold.max() >= line.rms_cells.max()  # the curve reaches past the collapsed triangle's error
 

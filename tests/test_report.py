@@ -287,8 +287,9 @@ def test_the_first_screen_says_in_words_whether_each_claim_holds(built):
         assert f"The paper claims {claim.claimed}" in sentence
         assert sentence.count("geometrically") == sentence.count("by imitation") == 1
     assert "partly reproduced" not in text
-    assert table.count("<tr>") == 1 + 1 + len(CLAIMS) * 2  # the header, Fig. 4, each claim under both readings
     sweep = pd.read_csv(out / "tables" / "sweep_summary.csv")
+    # the header, Fig. 4, and each claim under each reading
+    assert table.count("<tr>") == 1 + 1 + len(CLAIMS) * sweep.reading.nunique()
     parallel = sweep[(sweep.method == "td") & (sweep.series == "parallel") & (sweep.reading == "default")]
     rate = parallel.iloc[0]
     assert f"{rate.successes:.0f} of {rate.seeds:.0f} seeds ({rate.success_lo:.0%}-{rate.success_hi:.0%})" in table
