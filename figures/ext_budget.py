@@ -2,12 +2,13 @@
 
 Visibility: the derivation of the footnote-3 view and what it watches at every placement. The error budget at
 every sweep placement, under both views of the default reading: the median triangle error of the oracle affine
-(the model class at its best), the region affine (what the demonstrations can teach), J's minimiser nearest the
-learned T (the objective's bias) and the learned T. The traps: J along the straight segments from the learned T
+(the model class at its best), the region affine (what the demonstrations can teach), J's minimiser (the
+objective's bias) and the learned T. The traps: J along the straight segments from the learned T
 to the region affine and to the oracle. Writes ``visibility.csv``, ``visibility_summary.csv``,
 ``error_budget.csv``, ``error_budget_summary.csv``, ``budget_segments.csv`` and ``budget_shapes.csv``.
 """
 
+import numpy as np
 from style import METHOD_COLOURS, WIDTH, plt, standalone
 
 from replication.findings import TRAPS, budget_sentences, trap_sentences, visibility_sentences
@@ -17,14 +18,18 @@ SCRIPT = "figures/ext_budget.py"
 NEEDS = ("visibility", "visibility-summary", "budget-tables")
 PART_STYLE = {"oracle_affine": ("oracle affine (model class)", METHOD_COLOURS["oracle_affine"], "-"),
               "region_affine": ("region affine (the demonstrations)", METHOD_COLOURS["region_affine"], "-"),
-              "minimiser": ("J's minimiser nearest the learned T (the objective)", "#000000", "--"),
-              "minimiser_from_region": ("J's minimiser from the region affine", "#7f7f7f", ":"),
+              "minimiser": ("J's minimiser, the lower of two searches (the objective)", "#000000", "--"),
+              "minimiser_from_learned": ("J's minimiser searched from the learned T", "#7f7f7f", ":"),
+              "minimiser_from_region": ("J's minimiser searched from the region affine", "#bcbd22", ":"),
               "learned": ("learned T (the learning)", METHOD_COLOURS["td"], "-")}
+#: The floor of the budget's log axis [cells]: the control's oracle fits are exact to rounding, drawn on it.
+FLOOR = 0.05
 SERIES = (("parallel", "right_m", "right offset [m]"), ("rotation", "angle_deg", "angle around the table [deg]"))
 
 
 def _budget_figure(ctx, summary, seeds):
     readings = list(dict.fromkeys(summary.reading))
+    top = 1.5 * float(np.nanmax(summary[[f"{part}_rms_cells" for part in PART_STYLE]].to_numpy(float)))
     fig, axes = plt.subplots(len(readings), 2, figsize=(WIDTH * 1.3, WIDTH * 0.42 * len(readings) + 0.5),
                              squeeze=False, sharey=True)
     for r, reading in enumerate(readings):
@@ -32,8 +37,10 @@ def _budget_figure(ctx, summary, seeds):
             ax = axes[r, c]
             rows = summary[(summary.reading == reading) & (summary.series == series)].sort_values(x)
             for part, (label, colour, style) in PART_STYLE.items():
-                ax.plot(rows[x], rows[f"{part}_rms_cells"], style, marker="o", ms=3, color=colour, label=label)
+                ax.plot(rows[x], rows[f"{part}_rms_cells"].clip(lower=FLOOR), style, marker="o", ms=3, color=colour,
+                        label=label)
             ax.set_yscale("log")
+            ax.set_ylim(FLOOR, top)
             ax.set_xlabel(xlabel)
             ax.set_ylabel("median RMS error [cells]")
             ax.set_title(f"({'abcd'[2 * r + c]}) {reading}: {series}", fontsize=8)
@@ -44,9 +51,10 @@ def _budget_figure(ctx, summary, seeds):
         "The error budget (decision 20) at every sweep placement, under the default reading with the wide view and "
         "with the footnote-3 view: the median triangle error, over the seeds, of the oracle affine (the best affine "
         "map on the triangle: the model class at its best), the region affine (the least-squares affine of the "
-        "demonstrations' true correspondences: what they can teach an affine map), J's minimiser found from the "
-        "learned T (the objective's bias) and from the region affine, and the learned T (the learning's gap). "
-        "Placements where the triangle is not watched have no point."))
+        "demonstrations' true correspondences: what they can teach an affine map), J's minimiser (the lower-J end of "
+        "two searches, from the learned T and from the region affine, each drawn too: the objective's bias), and the "
+        "learned T (the learning's gap). Values under " + f"{FLOOR:g}" + " cell (the control's exact fits) are drawn "
+        "on the floor; placements where the triangle is not watched have no point."))
     plt.close(fig)
 
 
