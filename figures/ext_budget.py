@@ -11,8 +11,8 @@ to the region affine and to the oracle. Writes ``visibility.csv``, ``visibility_
 import numpy as np
 from style import METHOD_COLOURS, WIDTH, plt, standalone
 
-from replication.findings import TRAPS, budget_sentences, trap_sentences, visibility_sentences
-from replication.sweeps import FOOTNOTE
+from replication.experiments.sweeps import FOOTNOTE
+from replication.report.findings import TRAPS, budget_sentences, trap_sentences, visibility_sentences
 
 SCRIPT = "figures/ext_budget.py"
 NEEDS = ("visibility", "visibility-summary", "budget-tables")

@@ -1,14 +1,14 @@
 """Beyond the paper: how many demonstrations is "many" (decision 12), from the archived convergence study.
 
-The study runs apart from the full build (``nox -s convergence``, ``replication.convergence``); this script draws
+The study runs apart from the full build (``nox -s convergence``, ``replication.experiments.convergence``); this script draws
 the archived table: the median triangle error over the seeds against the number of demonstrations, at each
 placement where the paper claims success, for each beta.
 """
 
 from style import WIDTH, plt, standalone
 
-from replication.convergence import COMMAND, KEYS, plateaus, summary
-from replication.findings import convergence_sentences
+from replication.experiments.convergence import COMMAND, KEYS, plateaus, summary
+from replication.report.findings import convergence_sentences
 
 SCRIPT = "figures/ext_convergence.py"
 NEEDS = ("archived-convergence",)

@@ -1,5 +1,5 @@
 """Beyond the paper: the objective J that eq. (7) descends, around the best affine map, and the rules that chose
-the default reading (``replication.mechanism``, ``replication.selection``).
+the default reading (``replication.experiments.mechanism``, ``replication.experiments.selection``).
 
 Figures: J along one-dimensional slices through T* (median over the selection sets, with the interquartile
 band), and two-dimensional maps of J's median, at the control, Fig. 5 and Fig. 6 placements. Tables: the slices
@@ -11,9 +11,9 @@ section is computed from them.
 import numpy as np
 from style import ESTIMATION, WIDTH, plt, standalone
 
-from replication import summaries
-from replication.mechanism import MAPS, SLICES
-from replication.selection import RULES
+from replication.experiments.mechanism import MAPS, SLICES
+from replication.experiments.selection import RULES
+from replication.report import summaries
 
 SCRIPT = "figures/ext_mechanism.py"
 NEEDS = ("mechanism-tables", "selection")

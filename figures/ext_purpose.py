@@ -1,6 +1,6 @@
 """Beyond the paper: what the learned view is for. Recognising the observed behaviour (Sec. II-C, step 4),
 imitating it (Sec. II-A, process 3), and how both hold up when perception is noisy or loses frames
-(``replication.recognition``).
+(``replication.experiments.recognition``).
 
 Figures: recognition accuracy against the fraction of a held-out demonstration observed, at the Figs. 5-6
 placements (bands: bootstrap 95% intervals over the learning seeds); accuracy at half the trajectory over the
@@ -12,9 +12,9 @@ import numpy as np
 from style import METHOD_COLOURS, WIDTH, plt, standalone
 
 from replication.build import FULL_RUN_TARGET_S
-from replication.recognition import RULES
-from replication.summaries import IMITATION_OUTCOMES
-from replication.sweeps import FIGURE_PLACEMENTS
+from replication.experiments.recognition import RULES
+from replication.experiments.sweeps import FIGURE_PLACEMENTS
+from replication.report.summaries import IMITATION_OUTCOMES
 
 SCRIPT = "figures/ext_purpose.py"
 NEEDS = ("purpose-tables", "imitation-tables", "view-runs", "rendered-checks")

@@ -10,8 +10,8 @@ import numpy as np
 from matplotlib import patches
 from style import ESTIMATION, IMITATION, METHOD_COLOURS, OBJECT_COLOURS, OBSERVATION, WIDTH, image_axes, plt, standalone
 
+from replication.experiments.sweeps import FIGURE_PLACEMENTS
 from replication.sim.geometry import Scene
-from replication.sweeps import FIGURE_PLACEMENTS
 
 SCRIPT = "figures/fig5_6_a_view.py"
 NEEDS = ("view-runs", "rendered-checks", "view-summary")

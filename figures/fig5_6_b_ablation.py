@@ -1,6 +1,6 @@
 """The choices that decide whether view estimation works (Sec. II-D, decisions 3-4, 8, 10-11).
 
-Draws the runs of every variant of ``replication.sweeps.ablation_variants`` at
+Draws the runs of every variant of ``replication.experiments.sweeps.ablation_variants`` at
 the Fig. 5 and Fig. 6 placements (the ``ablation`` stage), writes
 ``view_ablation.csv`` and its summary, and states which reading of the paper
 works, computed from the table.
@@ -9,7 +9,7 @@ works, computed from the table.
 import numpy as np
 from style import WIDTH, plt, standalone
 
-from replication.sweeps import is_grid_variant
+from replication.experiments.sweeps import is_grid_variant
 
 SCRIPT = "figures/fig5_6_b_ablation.py"
 NEEDS = ("ablation", "ablation-summary")

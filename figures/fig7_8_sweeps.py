@@ -25,9 +25,9 @@ from style import (
     standalone,
 )
 
-from replication.claims import PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG, SUCCESS_RATE, paper_mark
-from replication.results import METHODS
-from replication.sweeps import parallel_offsets
+from replication.experiments.results import METHODS
+from replication.experiments.sweeps import parallel_offsets
+from replication.report.claims import PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG, SUCCESS_RATE, paper_mark
 
 SCRIPT = "figures/fig7_8_sweeps.py"
 NEEDS = ("sweep", "sweep-summary", "imitation-tables")

@@ -12,8 +12,8 @@ import numpy as np
 import pandas as pd
 from style import METHOD_COLOURS, WIDTH, plt, standalone
 
-from replication.claims import MEASURE_TEXT, paper_mark
-from replication.summaries import PLACEMENT_KEYS
+from replication.report.claims import MEASURE_TEXT, paper_mark
+from replication.report.summaries import PLACEMENT_KEYS
 
 SCRIPT = "figures/fig8_thresholds.py"
 NEEDS = ("threshold-tables", "sweep-summary")

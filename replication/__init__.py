@@ -3,13 +3,13 @@
 The modules mirror the paper:
 
 - :mod:`replication.sim` -- the humanoid simulator of Sec. III-A (dm_control composer);
-- :mod:`replication.perception` -- "simple color image processing" (Sec. III-A);
-- :mod:`replication.value` -- state values learned by TD, eqs. (1)-(4), Sec. II-B and III-B;
-- :mod:`replication.view` -- view estimation by the TD error, eqs. (5)-(9), Sec. II-C to II-E;
-- :mod:`replication.runs`, :mod:`replication.metrics`, :mod:`replication.baselines`, :mod:`replication.sweeps` --
+- :mod:`replication.model.perception` -- "simple color image processing" (Sec. III-A);
+- :mod:`replication.model.value` -- state values learned by TD, eqs. (1)-(4), Sec. II-B and III-B;
+- :mod:`replication.model.view` -- view estimation by the TD error, eqs. (5)-(9), Sec. II-C to II-E;
+- :mod:`replication.experiments.runs`, :mod:`replication.experiments.metrics`, :mod:`replication.experiments.baselines`, :mod:`replication.experiments.sweeps` --
   the triangle test, baselines and sweeps of Sec. III-B, Figs. 7-8;
-- :mod:`replication.report` -- tables, figures and provenance assembled into ``reports/index.html``;
-- :mod:`replication.archive`, :mod:`replication.verify` -- this version's archived results, and the check that a
+- :mod:`replication.report.page` -- tables, figures and provenance assembled into ``reports/index.html``;
+- :mod:`replication.archive.store`, :mod:`replication.archive.verify` -- this version's archived results, and the check that a
   build reproduces them.
 """
 

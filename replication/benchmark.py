@@ -2,11 +2,11 @@
 
 Writes ``reports/tables/benchmark.json``:
 
-- TD steps/s of eq. (7): the reference (:class:`replication.view.ViewEstimator`)
-  and the compiled engine (:mod:`replication.fastview`) on the same
+- TD steps/s of eq. (7): the reference (:class:`replication.model.view.ViewEstimator`)
+  and the compiled engine (:mod:`replication.model.fastview`) on the same
   demonstrations, their ratio, and the largest difference of their phi;
 - renders/s: the perception path (a head-camera render through dm_control and
-  the colour processing of :mod:`replication.perception`) against a raw
+  the colour processing of :mod:`replication.model.perception`) against a raw
   ``mujoco.Renderer`` of the same camera at the same size;
 - the wall time of value learning (both robots, every object);
 - the wall time of every pipeline stage, from an empty cache.
@@ -26,19 +26,19 @@ from pathlib import Path
 
 import numpy as np
 
-from replication.cache import Cache, atomic_write_text, unwritable
 from replication.config import Config
-from replication.executors import available_cores, make_executor
+from replication.engine.cache import Cache, atomic_write_text, unwritable
+from replication.engine.executors import available_cores, make_executor
 from replication.sim.geometry import FIG5
 
 
 def td_engines(config: Config) -> dict:
     """Both engines of eq. (7) on the default run's demonstrations at the Fig. 5 placement."""
-    from replication.demonstrations import demonstration_set
-    from replication.perception import perceive_frames
-    from replication.runs import learner_coordinates
-    from replication.value import learn_robot_values
-    from replication.view import ValueLandscape, learn
+    from replication.experiments.runs import learner_coordinates
+    from replication.model.demonstrations import demonstration_set
+    from replication.model.perception import perceive_frames
+    from replication.model.value import learn_robot_values
+    from replication.model.view import ValueLandscape, learn
 
     start = time.perf_counter()
     values = learn_robot_values(config)
@@ -68,14 +68,14 @@ def td_engines(config: Config) -> dict:
 
 
 def renders(config: Config, frames: int = 1000) -> dict:
-    """Frames/s of the rendered perception path (:func:`replication.perception.render_palms`: render the
+    """Frames/s of the rendered perception path (:func:`replication.model.perception.render_palms`: render the
     observer's head camera, find the palm by its colour) against a raw ``mujoco.Renderer`` of the same camera and
     size that only draws and reads the pixels, over the same arm poses.
 
     The perception path's rate is its steady one, (frames - 200) / (t(frames) - t(200)): building the scene
     and its GL contexts (``setup_s``) happens once per call, e.g. once per rendered check.
     """
-    from replication.perception import render_palms
+    from replication.model.perception import render_palms
     from replication.sim.tasks import ObservationTask
 
     rng = np.random.default_rng(0)
@@ -141,7 +141,7 @@ def main(out: Path, quick: bool = False) -> int:
         print(f"python -m replication benchmark: error: --out={str(out)!r} is not allowed: "
               f"{reason or 'it is a directory'}", file=sys.stderr)
         return 2
-    from replication.provenance import cpu_name
+    from replication.report.provenance import cpu_name
 
     results = {"cpu": cpu_name(), "cores": available_cores(), **td_engines(Config()), "renders": renders(Config()),
                "pipeline": pipeline_stages(Config.quick_config() if quick else Config())}

@@ -7,17 +7,18 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from replication.cache import Cache
 from replication.config import Config
-from replication.executors import Executor
-from replication.pipeline import Output, Pipeline, Stage
-from replication.provenance import collect
-from replication.report import write_report
+from replication.engine.cache import Cache
+from replication.engine.executors import Executor
+from replication.engine.pipeline import Output, Pipeline, Stage
+from replication.engine.stages import STAGES, figure_stage
+from replication.report.page import write_report
+from replication.report.provenance import collect
 from replication.sim import check_gl
-from replication.stages import STAGES, figure_stage
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-FIGURES_DIR = REPO_ROOT / "figures"
+#: The figure scripts: ``figures/`` of the checkout, which an installed package carries as ``replication.figures``.
+FIGURES_DIR = Path(importlib.util.find_spec("replication.figures").submodule_search_locations[0])
 #: The engine's time target for the full run from an empty cache on a 2-core machine, seconds (what a study that
 #: wants to be part of ``nox -s figures`` must fit in).
 FULL_RUN_TARGET_S = 300

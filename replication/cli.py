@@ -12,9 +12,9 @@ import sys
 import time
 from pathlib import Path
 
-from replication.cache import DEFAULT_DIR, Cache
 from replication.config import Config
-from replication.executors import MAX_OVERSUBSCRIPTION, available_cores, make_executor
+from replication.engine.cache import DEFAULT_DIR, Cache
+from replication.engine.executors import MAX_OVERSUBSCRIPTION, available_cores, make_executor
 
 PROG = "python -m replication"
 
@@ -117,7 +117,7 @@ def _figures(parser: argparse.ArgumentParser, args) -> int:
 
 def _verification(pipeline):
     """The build's tables against the archive, as its report states it (``verification.json``)."""
-    from replication.verify import verification_from_json
+    from replication.archive.verify import verification_from_json
 
     return verification_from_json((pipeline.out.out_dir / "verification.json").read_text())
 
@@ -136,7 +136,7 @@ def _archive(parser: argparse.ArgumentParser, args) -> int:
     import tempfile
 
     from replication import __version__
-    from replication.archive import write_archive
+    from replication.archive.store import write_archive
 
     with tempfile.TemporaryDirectory(prefix="archive-build-") as out:
         _, pipeline, _, seconds, where = _build(parser, args, Path(out))
@@ -153,11 +153,11 @@ def _archive(parser: argparse.ArgumentParser, args) -> int:
 
 def _convergence(parser: argparse.ArgumentParser, args) -> int:
     """The convergence study, apart from the full build (it does not fit the build's time target)."""
-    from replication import convergence
     from replication.build import REPO_ROOT
-    from replication.pipeline import Pipeline
-    from replication.provenance import collect
-    from replication.stages import STAGES
+    from replication.engine.pipeline import Pipeline
+    from replication.engine.stages import STAGES
+    from replication.experiments import convergence
+    from replication.report.provenance import collect
 
     try:
         config = Config.quick_config() if args.quick else Config()

@@ -171,7 +171,7 @@ class SceneConfig:
     upper_arm: float = param(0.24, "m", "shoulder-to-elbow length", within=between(0, 2, low_open=True))
     forearm: float = param(0.24, "m", "elbow-to-palm length", within=between(0, 2, low_open=True))
     palm_radius: float = param(0.02, "m", "the demonstrator's palm sphere; 2.5-3 grid cells wide in the images", within=between(0, 0.2, low_open=True))
-    palm: str = param("equal", "-", "contact geometry, on which the paper is silent (it scales 'the length of the arm, body and head'): 'equal', both palms have the observer's absolute size, so an observed touch is one the observer's own palm would make; 'scaled', each palm scales with its robot (the paper-literal reading). Chosen by rule (i) of replication.selection on the selection sets (decision 17)", "decision 17",
+    palm: str = param("equal", "-", "contact geometry, on which the paper is silent (it scales 'the length of the arm, body and head'): 'equal', both palms have the observer's absolute size, so an observed touch is one the observer's own palm would make; 'scaled', each palm scales with its robot (the paper-literal reading). Chosen by rule (i) of replication.experiments.selection on the selection sets (decision 17)", "decision 17",
                       choices=("equal", "scaled"), evidence="rule (i): selection_palm.csv; objective_minimiser_summary.csv")
     shoulder_range: tuple[float, float] = param((-100.0, 60.0), "deg", "shoulder yaw limits, 0 = straight ahead, + = towards the left", within=between(-180, 180))
     elbow_range: tuple[float, float] = param((5.0, 150.0), "deg", "one elbow branch (bends inwards) so inverse kinematics is unique", within=between(0, 180))
@@ -253,10 +253,10 @@ class ValueConfig:
 class ViewConfig:
     """View estimation by the TD error, eqs. (5)-(9), Sec. II-C to II-E."""
 
-    coords: str = param("standardised", "-", "the coordinates T acts in: 'standardised', by the mean and covariance of the palm positions observed in the first view.standardise_demos demonstrations, so the six phi are equally scaled for one beta; 'normalised', centred image coordinates in [-1, 1] (the paper-literal reading, decision 3); 'pixels'. Chosen with beta by rule (ii) of replication.selection (decision 18)", "decisions 3, 18",
+    coords: str = param("standardised", "-", "the coordinates T acts in: 'standardised', by the mean and covariance of the palm positions observed in the first view.standardise_demos demonstrations, so the six phi are equally scaled for one beta; 'normalised', centred image coordinates in [-1, 1] (the paper-literal reading, decision 3); 'pixels'. Chosen with beta by rule (ii) of replication.experiments.selection (decision 18)", "decisions 3, 18",
                         choices=("standardised", "normalised", "pixels"), evidence="rule (ii): selection_learning.csv; ablation: 'T in normalised coordinates', 'T in pixels'")
     standardise_demos: int = param(100, "demonstrations", "with coords='standardised': demonstrations watched, without learning, to fix the statistics; the learner uses only what it has observed (decision 18)", "decision 18", within=between(2, 10**6))
-    beta: float = param(0.01, "-", "update ratio of eq. (7) (Sec. III-B); its scale depends on view.coords, and rule (ii) of replication.selection chose it with them; above 0.05 per-step learning collapsed in the ablation, 1 bounds it", "paper", within=between(0, 1, low_open=True),
+    beta: float = param(0.01, "-", "update ratio of eq. (7) (Sec. III-B); its scale depends on view.coords, and rule (ii) of replication.experiments.selection chose it with them; above 0.05 per-step learning collapsed in the ablation, 1 bounds it", "paper", within=between(0, 1, low_open=True),
                         evidence="rule (ii): selection_learning.csv; ablation: the beta grid, 'beta=0.05'")
     delta_phi: float = param(1e-3, "T's units", "central-difference step of eq. (9), well under a cell (decision 4): a grid cell is 0.067 normalised units, 8-11 px and about 0.5 standardised units", "decision 4", within=between(1e-8, 0.01),
                              evidence="ablation: 'delta_phi=1e-4', 'delta_phi=1e-2'")

@@ -11,10 +11,18 @@ import pandas as pd
 import pytest
 
 import replication
-from replication.archive import ARCHIVE_ROOT, archive_dir, history, read_manifest, sha256, tables_digest, write_archive
-from replication.citation import citations
+from replication.archive.store import (
+    ARCHIVE_ROOT,
+    archive_dir,
+    history,
+    read_manifest,
+    sha256,
+    tables_digest,
+    write_archive,
+)
+from replication.archive.verify import ATOL, RTOL, verification_from_json, verify
 from replication.config import Config, config_hash
-from replication.verify import ATOL, RTOL, verification_from_json, verify
+from replication.report.citation import citations
 
 ROOT = Path(__file__).resolve().parents[1]
 KINDS = {"full": Config(), "quick": Config.quick_config()}
@@ -317,7 +325,7 @@ def test_the_threshold_curve_at_the_chosen_threshold_is_the_sweep_summarys_succe
 
 def test_the_archived_convergence_study_is_of_the_current_defaults():
     """``nox -s convergence`` made results/convergence/ from a clean tree with today's defaults."""
-    from replication import convergence
+    from replication.experiments import convergence
 
     archived = convergence.read_archived()
     assert archived is not None, "no convergence study in results/convergence: run nox -s convergence"

@@ -5,10 +5,10 @@ import pandas as pd
 import pytest
 from helpers import tiny_config
 
-from replication.cache import Cache
-from replication.pipeline import Pipeline
-from replication.stages import BUDGET_READINGS, STAGES
-from replication.summaries import BUDGET_PARTS, BUDGET_SEARCHES
+from replication.engine.cache import Cache
+from replication.engine.pipeline import Pipeline
+from replication.engine.stages import BUDGET_READINGS, STAGES
+from replication.report.summaries import BUDGET_PARTS, BUDGET_SEARCHES
 
 
 @pytest.fixture(scope="module")
@@ -47,8 +47,8 @@ def test_the_budget_is_computed_for_every_placement_and_its_order_is_measured(pi
 
 def test_the_convergence_study_ends_where_its_runs_end(pipeline):
     """Each run's last checkpoint is its final triangle error; the study covers the claimed placements only."""
-    from replication.pipeline import Call
-    from replication.results import RunSpec
+    from replication.engine.pipeline import Call
+    from replication.experiments.results import RunSpec
     from replication.sim.geometry import Placement
 
     config = pipeline.config

@@ -1,4 +1,4 @@
-"""The on-disk cache (replication.cache): no pickle, entries verified against their key inputs, atomic writes."""
+"""The on-disk cache (replication.engine.cache): no pickle, entries verified against their key inputs, atomic writes."""
 
 import json
 import os
@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from replication.cache import MISSING, Cache, CacheEntryWarning, key_of
+from replication.engine.cache import MISSING, Cache, CacheEntryWarning, key_of
 
 
 @dataclass(frozen=True)

@@ -1,10 +1,11 @@
-"""The verdict rules of the claims, on small hand-made tables (replication.claims)."""
+"""The verdict rules of the claims, on small hand-made tables (replication.report.claims)."""
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from replication.claims import (
+from replication.config import Config
+from replication.report.claims import (
     PARALLEL_LIMIT_M,
     ROTATION_LIMIT_DEG,
     claims,
@@ -12,7 +13,6 @@ from replication.claims import (
     summary_sentences,
     threshold_pattern,
 )
-from replication.config import Config
 from replication.sim.geometry import FIG5, FIG6
 
 PARALLEL = [0.15, 0.2, 0.3, 0.4]

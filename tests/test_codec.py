@@ -1,4 +1,4 @@
-"""Results to JSON and arrays and back (replication.codec): exact round trips, and nothing else gets through."""
+"""Results to JSON and arrays and back (replication.engine.codec): exact round trips, and nothing else gets through."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from replication.codec import CodecError, decode, encode
-from replication.results import RunSpec, TriangleScore
+from replication.engine.codec import CodecError, decode, encode
+from replication.experiments.results import RunSpec, TriangleScore
 from replication.sim.geometry import Placement
 
 

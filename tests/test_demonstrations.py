@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 from replication.config import Config
-from replication.demonstrations import OwnSteps, demonstration_set, generate_demonstrations, resample_paths
-from replication.seeding import stage_rng
+from replication.engine.seeding import stage_rng
+from replication.model.demonstrations import OwnSteps, demonstration_set, generate_demonstrations, resample_paths
+from replication.model.value import greedy_path, learn_robot_values
 from replication.sim.geometry import Scene
-from replication.value import greedy_path, learn_robot_values
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,4 @@
-"""Where batches run (replication.executors): local workers die with their parent; a Dask cluster gives the same tables."""
+"""Where batches run (replication.engine.executors): local workers die with their parent; a Dask cluster gives the same tables."""
 
 import os
 import signal
@@ -12,17 +12,17 @@ import pandas as pd
 import pytest
 from helpers import tiny_config
 
-from replication.cache import Cache
-from replication.executors import Executor, LocalExecutor, available_cores, make_executor, run_all
-from replication.pipeline import Pipeline
-from replication.results import METHODS
-from replication.stages import STAGES
+from replication.engine.cache import Cache
+from replication.engine.executors import Executor, LocalExecutor, available_cores, make_executor, run_all
+from replication.engine.pipeline import Pipeline
+from replication.engine.stages import STAGES
+from replication.experiments.results import METHODS
 
 ROOT = Path(__file__).resolve().parents[1]
 
 PARENT = textwrap.dedent("""
     import sys, time
-    from replication.executors import LocalExecutor
+    from replication.engine.executors import LocalExecutor
     pool = LocalExecutor(2, oversubscribe=True)
     results = pool.map(time.sleep, [(600,)] * 4)
     print("ready", flush=True)
@@ -105,7 +105,7 @@ def _sweep_table(executor, cache_dir) -> pd.DataFrame:
 @pytest.mark.slow
 def test_a_local_dask_cluster_gives_the_local_pools_tables(tmp_path):
     distributed = pytest.importorskip("dask.distributed")
-    from replication.executors import DaskExecutor
+    from replication.engine.executors import DaskExecutor
 
     local = _sweep_table(LocalExecutor(2, oversubscribe=True), tmp_path / "local")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",

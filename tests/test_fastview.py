@@ -1,4 +1,4 @@
-"""The compiled loop of eq. (7) (replication.fastview) gives the reference's phi after every demonstration."""
+"""The compiled loop of eq. (7) (replication.model.fastview) gives the reference's phi after every demonstration."""
 
 import numpy as np
 import pytest
@@ -6,14 +6,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from replication.config import Config, ViewConfig
-from replication.demonstrations import demonstration_set
-from replication.perception import perceive_frames
-from replication.results import RunSpec
-from replication.runs import learner_coordinates, run_view_estimation
-from replication.selection import literal
+from replication.experiments.results import RunSpec
+from replication.experiments.runs import learner_coordinates, run_view_estimation
+from replication.experiments.selection import literal
+from replication.model.demonstrations import demonstration_set
+from replication.model.perception import perceive_frames
+from replication.model.value import StateGrid, learn_robot_values
+from replication.model.view import IDENTITY, ValueLandscape, learn
 from replication.sim.geometry import FIG5, FIG6
-from replication.value import StateGrid, learn_robot_values
-from replication.view import IDENTITY, ValueLandscape, learn
 
 CONFIG = Config()
 

@@ -6,14 +6,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from replication.baselines import collapsed
 from replication.config import Config
-from replication.demonstrations import DemonstrationSet, triangle, triangle_vertices
-from replication.metrics import goal_regions, procrustes_distance, score_triangle, signed_area
-from replication.perception import perceive_frames
+from replication.experiments.baselines import collapsed
+from replication.experiments.metrics import goal_regions, procrustes_distance, score_triangle, signed_area
+from replication.model.demonstrations import DemonstrationSet, triangle, triangle_vertices
+from replication.model.perception import perceive_frames
+from replication.model.value import learn_robot_values
+from replication.report.summaries import binomial_interval, with_rate
 from replication.sim.geometry import SELF
-from replication.summaries import binomial_interval, with_rate
-from replication.value import learn_robot_values
 
 angles = st.floats(-np.pi, np.pi)
 scales = st.floats(0.2, 5.0)

@@ -1,5 +1,5 @@
-"""The objective J and its landscape (replication.objective, replication.mechanism), the coordinates of T, the
-like-me control and the selection rules (replication.selection)."""
+"""The objective J and its landscape (replication.model.objective, replication.experiments.mechanism), the coordinates of T, the
+like-me control and the selection rules (replication.experiments.selection)."""
 
 import dataclasses
 
@@ -10,15 +10,15 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from replication.config import Config
-from replication.demonstrations import DemonstrationSet, demonstration_set
-from replication.mechanism import ObjectiveSpec, Shapes, objective_landscape
-from replication.objective import FORMS, Objective, objective_reference
-from replication.perception import perceive_frames
-from replication.runs import learner_coordinates
-from replication.selection import choose_learner, choose_palm, gap, literal
+from replication.experiments.mechanism import ObjectiveSpec, Shapes, objective_landscape
+from replication.experiments.runs import learner_coordinates
+from replication.experiments.selection import choose_learner, choose_palm, gap, literal
+from replication.model.demonstrations import DemonstrationSet, demonstration_set
+from replication.model.objective import FORMS, Objective, objective_reference
+from replication.model.perception import perceive_frames
+from replication.model.value import learn_robot_values
+from replication.model.view import Coordinates, ValueLandscape, affine_matrix, apply_affine
 from replication.sim.geometry import FIG5, FIG6, SELF
-from replication.value import learn_robot_values
-from replication.view import Coordinates, ValueLandscape, affine_matrix, apply_affine
 
 CONFIG = Config().replace(view={"demos": 300})
 
@@ -161,7 +161,7 @@ def test_the_paper_literal_reading_is_the_previous_default():
 
 def test_triangle_frames_form_a_set(values):
     """The evaluation triangle as a one-demonstration set is what the runs and the landscape perceive."""
-    from replication.demonstrations import triangle
+    from replication.model.demonstrations import triangle
 
     tri = DemonstrationSet.from_paths([triangle(CONFIG)], [-1])
     assert len(tri) == 1 and tri.starts.tolist() == [0, 3 * CONFIG.view.triangle_frames + 1]

@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from replication.config import PerceptionConfig, SceneConfig
-from replication.perception import Perceiver, colour_mask, detect
+from replication.model.perception import Perceiver, colour_mask, detect
 from replication.sim.colours import COLOURS
 from replication.sim.geometry import FIG5, FIG6, Placement, palm_object_distance
 from replication.sim.tasks import ObservationTask
@@ -98,7 +98,7 @@ def test_fig3_overview_is_the_scene_after_the_robots_views(gl):
     from dm_control.mujoco.wrapper.core import MjvOption
 
     from replication.config import Config
-    from replication.scene_views import FIG3_ARM_DEG, viewer_frames
+    from replication.experiments.scene_views import FIG3_ARM_DEG, viewer_frames
     from replication.sim.arena import BODY_GROUP
 
     config = Config()

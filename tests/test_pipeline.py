@@ -1,4 +1,4 @@
-"""The stage graph (replication.pipeline, replication.stages): exact keys, nothing recomputed that need not be."""
+"""The stage graph (replication.engine.pipeline, replication.engine.stages): exact keys, nothing recomputed that need not be."""
 
 import shutil
 from pathlib import Path
@@ -7,15 +7,16 @@ import pandas as pd
 import pytest
 from helpers import tiny_config
 
-import replication.pipeline as pipeline_module
-from replication import summaries, sweeps
+import replication.engine.pipeline as pipeline_module
 from replication.build import make_pipeline
-from replication.cache import Cache, CacheEntryWarning
 from replication.config import Config, ConfigView, UndeclaredRead, field_value
-from replication.pipeline import Call, Pipeline, Stage, code_version, execute, module_closure
-from replication.results import RenderedCheckSpec, RunSpec
+from replication.engine.cache import Cache, CacheEntryWarning
+from replication.engine.pipeline import Call, Pipeline, Stage, code_version, execute, module_closure
+from replication.engine.stages import STAGES
+from replication.experiments import sweeps
+from replication.experiments.results import RenderedCheckSpec, RunSpec
+from replication.report import summaries
 from replication.sim.geometry import FIG5
-from replication.stages import STAGES
 
 PACKAGE = Path(pipeline_module.__file__).parent
 RENDERING = ("viewer-frames", "rendered-check", "view-run")
@@ -63,19 +64,19 @@ def test_a_stage_that_reads_an_undeclared_field_fails_at_once():
 
 
 def test_code_dependencies_are_found_from_the_imports():
-    runs = module_closure("replication.runs")
-    for module in ("replication.view", "replication.fastview", "replication.perception", "replication.sim.tasks",
-                   "replication.demonstrations", "replication.metrics", "replication.baselines"):
+    runs = module_closure("replication.experiments.runs")
+    for module in ("replication.model.view", "replication.model.fastview", "replication.model.perception", "replication.sim.tasks",
+                   "replication.model.demonstrations", "replication.experiments.metrics", "replication.experiments.baselines"):
         assert module in runs
-    for module in ("replication.sweeps", "replication.summaries", "replication.stages", "replication.config",
-                   "replication.cache"):
+    for module in ("replication.experiments.sweeps", "replication.report.summaries", "replication.engine.stages", "replication.config",
+                   "replication.engine.cache"):
         assert module not in runs
-    assert "replication.perception" not in module_closure("replication.demonstrations")
+    assert "replication.model.perception" not in module_closure("replication.model.demonstrations")
 
 
 @pytest.mark.parametrize("module", sorted(
     [f"replication.sim.{p.stem}" if p.stem != "__init__" else "replication.sim" for p in (PACKAGE / "sim").glob("*.py")]
-    + ["replication.perception"]))
+    + ["replication.model.perception"]))
 def test_editing_any_file_under_sim_or_perception_invalidates_every_rendered_result(edited, module):
     config = tiny_config()
     before = [Pipeline(config, STAGES).key(call)[0] for call in rendered_calls(config)]
@@ -84,8 +85,8 @@ def test_editing_any_file_under_sim_or_perception_invalidates_every_rendered_res
     assert all(a != b for a, b in zip(before, after, strict=True)), module
 
 
-@pytest.mark.parametrize("module", ["replication.sweeps", "replication.summaries", "replication.stages",
-                                    "replication.claims", "replication.report"])
+@pytest.mark.parametrize("module", ["replication.experiments.sweeps", "replication.report.summaries", "replication.engine.stages",
+                                    "replication.report.claims", "replication.report.page"])
 def test_editing_labels_summaries_or_the_report_keeps_every_run(edited, module):
     config = tiny_config()
     calls = [Call("view-run", config, RunSpec(FIG5, 0)), Call("demonstrations", config, 0), Call("values", config)]

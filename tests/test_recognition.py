@@ -4,17 +4,17 @@ import numpy as np
 import pytest
 from helpers import tiny_config
 
-from replication import recognition
-from replication.cache import Cache
 from replication.config import Config
-from replication.perception import perceive_frames
-from replication.pipeline import Call, Pipeline
-from replication.recognition import FRACTIONS, RULES, named_objects, recognise
-from replication.results import RunSpec
-from replication.runs import degrade, run_view_estimation
+from replication.engine.cache import Cache
+from replication.engine.pipeline import Call, Pipeline
+from replication.engine.stages import STAGES
+from replication.experiments import recognition
+from replication.experiments.recognition import FRACTIONS, RULES, named_objects, recognise
+from replication.experiments.results import RunSpec
+from replication.experiments.runs import degrade, run_view_estimation
+from replication.model.perception import perceive_frames
+from replication.model.view import IDENTITY
 from replication.sim.geometry import FIG5, FIG6, SELF
-from replication.stages import STAGES
-from replication.view import IDENTITY
 
 
 @pytest.fixture(scope="module")
@@ -181,7 +181,7 @@ def test_the_shared_environment_gives_the_episodes_of_a_fresh_one(pipeline, gl):
 
 
 def test_imitation_runs_at_every_sweep_placement_with_exact_intervals(pipeline, gl):
-    from replication.summaries import binomial_interval
+    from replication.report.summaries import binomial_interval
 
     config = pipeline.config
     tables = pipeline.result("imitation-tables")

@@ -12,14 +12,14 @@ import pytest
 from helpers import tiny_config
 
 from replication.build import build, make_pipeline
-from replication.cache import Cache
 from replication.config import Config
-from replication.pipeline import Call, Output, Pipeline
-from replication.provenance import collect
-from replication.report import FOLD_ROWS, render
-from replication.results import RunSpec
-from replication.stages import STAGES
-from replication.sweeps import readings, sweep_placements
+from replication.engine.cache import Cache
+from replication.engine.pipeline import Call, Output, Pipeline
+from replication.engine.stages import STAGES
+from replication.experiments.results import RunSpec
+from replication.experiments.sweeps import readings, sweep_placements
+from replication.report.page import FOLD_ROWS, render
+from replication.report.provenance import collect
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -98,7 +98,7 @@ def test_every_internal_link_and_decision_resolves(built):
     assert targets - ids == set(), sorted(targets - ids)
     assert {f"decision-{n}" for n in range(1, 24)} <= ids
     # no "decision N" is left without its link (outside links, code and listings)
-    from replication.report import link_decisions
+    from replication.report.page import link_decisions
 
     assert link_decisions(text) == text
     assert len(re.findall(r'href="#decision-\d+"', text)) >= 10
@@ -260,7 +260,7 @@ def test_the_purpose_section_states_the_tables_numbers(built):
 
 @pytest.mark.slow
 def test_the_report_states_its_verification_and_both_citations(built):
-    from replication.citation import citations
+    from replication.report.citation import citations
 
     index, _, out = built
     text = html.unescape(index.read_text())
@@ -276,7 +276,7 @@ def test_the_report_states_its_verification_and_both_citations(built):
 def test_the_first_screen_says_in_words_whether_each_claim_holds(built):
     """One sentence per claim of Figs. 5-8 before the claims table, whose verdicts are the table's; no verdict
     softens a claim that does not hold."""
-    from replication.claims import CLAIMS
+    from replication.report.claims import CLAIMS
 
     index, _, out = built
     text = index.read_text()

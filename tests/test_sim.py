@@ -5,7 +5,7 @@ import pytest
 from dm_control import composer
 
 from replication.config import SceneConfig
-from replication.perception import physics_camera
+from replication.model.perception import physics_camera
 from replication.sim.geometry import FIG5, FIG6, Placement, palm_object_distance
 from replication.sim.tasks import ObservationTask, ReachTask, touching
 

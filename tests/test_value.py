@@ -5,8 +5,7 @@ import pytest
 from dm_control import composer
 
 from replication.config import Config, ValueConfig
-from replication.sim.tasks import ReachTask
-from replication.value import (
+from replication.model.value import (
     ACTIONS,
     CellMDP,
     StateGrid,
@@ -18,6 +17,7 @@ from replication.value import (
     td_error,
     td_update,
 )
+from replication.sim.tasks import ReachTask
 
 CONFIG = Config()
 

@@ -6,12 +6,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from replication.config import Config, ViewConfig
-from replication.demonstrations import demonstration_set
-from replication.results import RunSpec
-from replication.runs import run_view_estimation
-from replication.sim.geometry import SELF
-from replication.value import StateGrid, learn_robot_values
-from replication.view import (
+from replication.experiments.results import RunSpec
+from replication.experiments.runs import run_view_estimation
+from replication.model.demonstrations import demonstration_set
+from replication.model.value import StateGrid, learn_robot_values
+from replication.model.view import (
     IDENTITY,
     ValueLandscape,
     ViewEstimator,
@@ -23,6 +22,7 @@ from replication.view import (
     step_gradients,
     td_errors,
 )
+from replication.sim.geometry import SELF
 
 GRID = StateGrid(30, 320, 240)
 finite = st.floats(-3, 3, allow_nan=False)

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from replication import visibility
 from replication.config import Config
+from replication.experiments import visibility
+from replication.experiments.sweeps import FOOTNOTE, readings
 from replication.sim.geometry import FIG5, FIG6, Placement
-from replication.sweeps import FOOTNOTE, readings
 
 
 @pytest.fixture(scope="module")

@@ -1,5 +1,5 @@
 """The flat colours of the scene: emission 1 and no specular light make a rendered pixel exactly its rgba, so the
-colour thresholds of :mod:`replication.perception` are exact.  Plain data, so that perception can use them
+colour thresholds of :mod:`replication.model.perception` are exact.  Plain data, so that perception can use them
 without loading the simulator."""
 
 COLOURS = {

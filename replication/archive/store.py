@@ -1,0 +1,114 @@
+"""The archived results of this version: the full and quick runs' tables under ``results/``, with what made them.
+
+``results/full`` and ``results/quick`` each hold ``tables/`` (every CSV and JSON table of that run, no figures) and
+``MANIFEST.json``: the package version, the configuration hash and the configuration, the commit and whether the
+tree was clean, the versions of Python, MuJoCo, numpy and the rest, the platform and CPU, and each table's
+SHA-256. ``results/history.csv`` has one row per archived state (version, kind, configuration hash, digest of
+the tables, commit), appended whenever the archive changes; ``CHANGELOG.md`` says for each version what changed
+and why, and a test holds the two together.
+
+Made by ``python -m replication archive [--quick]`` (``nox -s archive``), which builds the run from the cache and
+replaces the archive of its kind whole, atomically; checked by ``python -m replication verify``
+(:mod:`replication.archive.verify`).
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import shutil
+from pathlib import Path
+
+from replication.engine.cache import atomic_write_text
+
+ARCHIVE_ROOT = Path(__file__).resolve().parents[2] / "results"
+HISTORY_FIELDS = ("version", "kind", "config_hash", "tables_digest", "git_commit", "generated_utc", "source")
+#: What provenance the manifest keeps of the build.
+KEPT = ("config_hash", "git_commit", "git_dirty", "generated_utc", "python", "platform", "cpu", "cpu_count",
+        "packages", "quick", "seed", "config")
+
+
+def archive_dir(quick: bool, root: Path = ARCHIVE_ROOT) -> Path:
+    return root / ("quick" if quick else "full")
+
+
+def read_manifest(directory: Path) -> dict | None:
+    path = directory / "MANIFEST.json"
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def tables_digest(tables: dict[str, dict]) -> str:
+    """One digest of a set of tables: SHA-256 over their names and SHA-256s, in name order."""
+    return hashlib.sha256("".join(f"{name}:{t['sha256']}\n" for name, t in sorted(tables.items())).encode()
+                          ).hexdigest()[:16]
+
+
+def archived_tables(build_dir: Path) -> list[Path]:
+    """The tables of a build that belong in the archive: every CSV and JSON under ``tables/`` except benchmarks
+    (which time the machine)."""
+    return sorted(p for p in (build_dir / "tables").glob("*") if is_table(p) and not p.name.startswith("benchmark"))
+
+
+#: What the tables of a build are: CSV, gzipped CSV and JSON.
+TABLE_SUFFIXES = (".csv", ".csv.gz", ".json")
+
+
+def is_table(path: Path) -> bool:
+    return path.name.endswith(TABLE_SUFFIXES)
+
+
+def write_archive(build_dir: Path, provenance: dict, version: str, root: Path = ARCHIVE_ROOT) -> Path:
+    """Replace the archive of the build's kind with its tables and manifest, whole: everything is written into
+    a new folder that is then renamed into place, so an interrupted archive leaves the old one intact."""
+    quick = bool(provenance["quick"])
+    destination = archive_dir(quick, root)
+    staging = root / f".{destination.name}.new"
+    shutil.rmtree(staging, ignore_errors=True)
+    (staging / "tables").mkdir(parents=True)
+    tables = {}
+    for path in archived_tables(build_dir):
+        shutil.copy2(path, staging / "tables" / path.name)
+        tables[path.name] = {"sha256": sha256(path), "bytes": path.stat().st_size}
+    manifest = {"version": version, "kind": destination.name, **{k: provenance.get(k) for k in KEPT},
+                "tables": tables, "tables_digest": tables_digest(tables)}
+    atomic_write_text(staging / "MANIFEST.json", json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    old = root / f".{destination.name}.old"
+    shutil.rmtree(old, ignore_errors=True)
+    if destination.exists():
+        os.replace(destination, old)
+    os.replace(staging, destination)
+    shutil.rmtree(old, ignore_errors=True)
+    _record(root, manifest)
+    return destination
+
+
+def history(root: Path = ARCHIVE_ROOT) -> list[dict]:
+    path = root / "history.csv"
+    if not path.exists():
+        return []
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def _record(root: Path, manifest: dict) -> None:
+    """Append the archive's state to ``history.csv`` unless it is the last recorded state of its kind."""
+    rows = history(root)
+    row = {"version": manifest["version"], "kind": manifest["kind"], "config_hash": manifest["config_hash"],
+           "tables_digest": manifest["tables_digest"], "git_commit": manifest["git_commit"],
+           "generated_utc": manifest["generated_utc"], "source": "archive"}
+    same = [r for r in rows if r["kind"] == row["kind"]]
+    keys = ("version", "config_hash", "tables_digest")
+    if same and all(same[-1][k] == row[k] for k in keys):
+        return
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, HISTORY_FIELDS, lineterminator="\n")
+    writer.writeheader()
+    writer.writerows([*rows, row])
+    atomic_write_text(root / "history.csv", buffer.getvalue())

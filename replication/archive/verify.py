@@ -1,0 +1,281 @@
+"""Does this build reproduce the archived results? Every table compared with ``results/``, column by column.
+
+The archive (``results/full``, ``results/quick``; :mod:`replication.archive.store`) holds the tables of one version's
+full and quick runs, with the configuration hash, commit, versions and CPU that made them.  A build is compared
+with the archive of its own kind, and only when its configuration hash is the archive's: another configuration
+is a different experiment, not a failed reproduction.
+
+Tolerances, stated per column (:data:`RULES`, :func:`rule_for`):
+
+* counts, identifiers, flags and labels (every column that is not floating point): exactly equal;
+* floating-point columns: ``|run - archive| <= ATOL + RTOL * |archive|``, NaN equal to NaN, infinities equal in
+  sign.  The same code on the same kind of CPU writes bit-identical tables (the CSVs keep every digit), so these
+  absorb nothing but decimal round trips; a larger difference is reported, never hidden.  MuJoCo's and numpy's
+  results can differ across CPUs, and per-step descent (eq. 7) amplifies a last-bit difference, so a run on
+  another CPU may differ: the verdict then names each table and column;
+* wall-time columns (``seconds``): not compared, since they measure the machine, not the method.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from replication.archive.store import is_table
+
+#: Floating-point tolerance: absolute (in the column's unit) and relative.
+ATOL = 1e-12
+RTOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Rule:
+    kind: str  # "exact", "close" or "ignored"
+    reason: str
+    atol: float = 0.0
+    rtol: float = 0.0
+
+    def describe(self) -> str:
+        if self.kind == "close":
+            return f"|run - archive| <= {self.atol:g} + {self.rtol:g} |archive|"
+        return self.kind
+
+
+EXACT = Rule("exact", "counts, identifiers, flags and labels")
+CLOSE = Rule("close", "floating point: bit-identical on one kind of CPU; the tolerance absorbs decimal round trips",
+             ATOL, RTOL)
+IGNORED = Rule("ignored", "wall time: it measures the machine, not the method")
+#: Columns with a rule of their own, by name; every other column follows its type (EXACT or CLOSE).
+RULES: dict[str, Rule] = {"seconds": IGNORED}
+
+
+def rule_for(column: str, values: pd.Series) -> Rule:
+    return RULES.get(column, CLOSE if pd.api.types.is_float_dtype(values) else EXACT)
+
+
+@dataclass(frozen=True)
+class ColumnDifference:
+    column: str
+    rule: str
+    rows: int  # rows that differ
+    first_row: int
+    archived: str
+    found: str
+    max_abs: float | None = None
+
+
+@dataclass(frozen=True)
+class TableVerdict:
+    table: str
+    status: str  # "match", "differs", "missing" (archived, not built), "new" (built, not archived)
+    rows: int = 0
+    columns: int = 0
+    ignored: tuple[str, ...] = ()
+    problems: tuple[str, ...] = ()  # shape and column-set differences
+    differences: tuple[ColumnDifference, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        return self.status in ("match", "new")
+
+    def line(self) -> str:
+        head = f"{self.table}: {self.status.upper() if not self.ok else self.status}"
+        if self.status == "match":
+            extra = f" ({self.rows} rows, {self.columns} columns" + (
+                f"; not compared: {', '.join(self.ignored)})" if self.ignored else ")")
+            return head + extra
+        if self.status == "missing":
+            return head + " (archived, but this build did not write it)"
+        if self.status == "new":
+            return head + " (not in the archive; not compared)"
+        parts = list(self.problems) + [
+            f"column {d.column} ({d.rule}): {d.rows} {'row differs' if d.rows == 1 else 'rows differ'}, first at row "
+            f"{d.first_row}: archive {d.archived}, "
+            f"this run {d.found}" + (f", largest difference {d.max_abs:.3g}" if d.max_abs is not None else "")
+            for d in self.differences]
+        return head + ": " + "; ".join(parts)
+
+
+@dataclass(frozen=True)
+class Verification:
+    """A build's tables against an archive."""
+
+    status: str  # "verified", "differs", "not comparable", "no archive"
+    archive: str
+    reason: str = ""
+    manifest: dict = field(default_factory=dict)
+    verdicts: tuple[TableVerdict, ...] = ()
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "verified"
+
+    def summary(self) -> str:
+        if self.status in ("no archive", "not comparable"):
+            return f"{self.status}: {self.reason}"
+        compared = [v for v in self.verdicts if v.status in ("match", "differs")]
+        matched = sum(v.status == "match" for v in compared)
+        missing = sum(v.status == "missing" for v in self.verdicts)
+        new = sum(v.status == "new" for v in self.verdicts)
+        m = self.manifest
+        made = (f"archive {self.archive} (version {m.get('version')}, config {m.get('config_hash')}, commit "
+                f"{str(m.get('git_commit'))[:12]}, mujoco {m.get('packages', {}).get('mujoco')}, numpy "
+                f"{m.get('packages', {}).get('numpy')}, CPU {m.get('cpu')})")
+        return (f"{self.status}: {matched} of {len(compared)} tables match {made}"
+                + (f"; {missing} archived tables not built" if missing else "")
+                + (f"; {new} new tables not archived" if new else ""))
+
+    def lines(self) -> list[str]:
+        return [v.line() for v in self.verdicts] + [self.summary()]
+
+    def to_json(self) -> str:
+        return json.dumps(asdict(self), indent=2, default=str)
+
+
+def _text(value) -> str:
+    return repr(value.item() if hasattr(value, "item") else value)
+
+
+def compare_frames(name: str, archived: pd.DataFrame, found: pd.DataFrame) -> TableVerdict:
+    """One table, column by column under :func:`rule_for` of the archived column."""
+    problems = []
+    if list(archived.columns) != list(found.columns):
+        gone = [c for c in archived.columns if c not in found.columns]
+        extra = [c for c in found.columns if c not in archived.columns]
+        problems.append("columns differ" + (f"; missing {', '.join(gone)}" if gone else "")
+                        + (f"; new {', '.join(extra)}" if extra else "")
+                        + ("" if gone or extra else "; same columns in another order"))
+    if len(archived) != len(found):
+        problems.append(f"{len(found)} rows where the archive has {len(archived)}")
+    differences, ignored = [], []
+    if not problems:
+        for column in archived.columns:
+            rule = rule_for(column, archived[column])
+            if rule.kind == "ignored":
+                ignored.append(column)
+                continue
+            a, b = archived[column], found[column]
+            if rule.kind == "close" and pd.api.types.is_numeric_dtype(b):
+                x, y = a.to_numpy(float), b.to_numpy(float)
+                with np.errstate(invalid="ignore"):
+                    same = (np.isclose(y, x, rtol=rule.rtol, atol=rule.atol, equal_nan=True)
+                            | ((x == y) & np.isinf(x)))
+                    gap = np.where(same, np.nan, np.abs(y - x))
+                largest = float(np.nanmax(gap)) if np.isfinite(gap).any() else None
+            else:
+                # a missing label (an empty CSV field) equals a missing label; pandas' string columns compare
+                # missing values as unequal
+                equal = (a.astype(str) == b.astype(str)).fillna(False).astype(bool)
+                same = (equal | (a.isna() & b.isna())).to_numpy(bool)
+                largest = None
+            if not same.all():
+                bad = np.flatnonzero(~same)
+                differences.append(ColumnDifference(column, rule.describe(), int(bad.size), int(bad[0]),
+                                                    _text(a.iloc[bad[0]]), _text(b.iloc[bad[0]]), largest))
+    status = "differs" if problems or differences else "match"
+    return TableVerdict(name, status, len(found), len(found.columns), tuple(ignored), tuple(problems),
+                        tuple(differences))
+
+
+def _flatten(data, prefix="") -> dict[str, object]:
+    if isinstance(data, dict):
+        out = {}
+        for key in sorted(data):
+            out.update(_flatten(data[key], f"{prefix}.{key}" if prefix else str(key)))
+        return out
+    if isinstance(data, list):
+        out = {}
+        for i, item in enumerate(data):
+            out.update(_flatten(item, f"{prefix}[{i}]"))
+        return out
+    return {prefix: data}
+
+
+def compare_json(name: str, archived: dict, found: dict) -> TableVerdict:
+    """A JSON table (``scene.json``), field by field: numbers that are not integers under CLOSE, the rest EXACT."""
+    a, b = _flatten(archived), _flatten(found)
+    problems = []
+    if a.keys() != b.keys():
+        gone, extra = sorted(a.keys() - b.keys()), sorted(b.keys() - a.keys())
+        problems.append("fields differ" + (f"; missing {', '.join(gone)}" if gone else "")
+                        + (f"; new {', '.join(extra)}" if extra else ""))
+    differences = []
+    for i, key in enumerate(k for k in a if k in b):
+        x, y = a[key], b[key]
+        floating = isinstance(x, float) and isinstance(y, int | float) and not isinstance(y, bool)
+        rule = CLOSE if floating else EXACT
+        same = (math.isclose(y, x, rel_tol=rule.rtol, abs_tol=rule.atol) or x == y or (x != x and y != y)
+                if floating else x == y)
+        if not same:
+            differences.append(ColumnDifference(key, rule.describe(), 1, i, repr(x), repr(y),
+                                                abs(y - x) if floating else None))
+    return TableVerdict(name, "differs" if problems or differences else "match", 1, len(b), (), tuple(problems),
+                        tuple(differences))
+
+
+def read_table(path: Path) -> pd.DataFrame | dict:
+    if path.suffix == ".json":
+        return json.loads(path.read_text())
+    return pd.read_csv(path, keep_default_na=True)
+
+
+def compare_directories(archive_tables: Path, run_tables: Path, names: list[str] | None = None) -> list[TableVerdict]:
+    """Every archived table against the run's (``names``: the files this build wrote; others are "missing")."""
+    archived = {p.name: p for p in sorted(archive_tables.glob("*")) if is_table(p)}
+    written = sorted(names) if names is not None else sorted(
+        p.name for p in run_tables.glob("*") if is_table(p))
+    verdicts = []
+    for name in sorted(set(archived) | set(written)):
+        if name not in written:
+            verdicts.append(TableVerdict(name, "missing"))
+        elif name not in archived:
+            verdicts.append(TableVerdict(name, "new"))
+        elif name.endswith(".json"):
+            verdicts.append(compare_json(name, read_table(archived[name]), read_table(run_tables / name)))
+        else:
+            verdicts.append(compare_frames(name, read_table(archived[name]), read_table(run_tables / name)))
+    return verdicts
+
+
+def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | None = None, partial: bool = False,
+           archive_root: Path | None = None) -> Verification:
+    """The build's tables (``run_tables``; ``names``, the files it wrote, by default all there) against the
+    archive of its kind. An archived table the build did not write fails the verification unless the build is
+    ``partial`` (``--only``)."""
+    from replication.archive.store import ARCHIVE_ROOT, archive_dir, read_manifest
+
+    directory = archive_dir(quick, archive_root or ARCHIVE_ROOT)
+    shown = _shown(directory)
+    manifest = read_manifest(directory)
+    if manifest is None:
+        return Verification("no archive", shown, f"no archived results at {shown}")
+    if manifest["config_hash"] != config_hash:
+        return Verification("not comparable", shown, f"this build's configuration ({config_hash}) is not the "
+                            f"archived one ({manifest['config_hash']}, version {manifest.get('version')})", manifest)
+    verdicts = compare_directories(directory / "tables", run_tables, names)
+    failed = [v for v in verdicts if not v.ok and not (partial and v.status == "missing")]
+    matched = any(v.status == "match" for v in verdicts)
+    return Verification("verified" if matched and not failed else "differs", shown,
+                        "a partial build: only the tables it wrote are compared" if partial else "", manifest,
+                        tuple(verdicts))
+
+
+def _shown(directory: Path) -> str:
+    try:
+        return str(directory.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(directory)
+
+
+def verification_from_json(text: str) -> Verification:
+    """A :class:`Verification` read back from :meth:`Verification.to_json` (``verification.json``)."""
+    data = json.loads(text)
+    verdicts = tuple(TableVerdict(**{**v, "ignored": tuple(v["ignored"]), "problems": tuple(v["problems"]),
+                                     "differences": tuple(ColumnDifference(**d) for d in v["differences"])})
+                     for v in data.pop("verdicts"))
+    return Verification(**data, verdicts=verdicts)

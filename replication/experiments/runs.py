@@ -1,0 +1,150 @@
+"""One view-estimation run (Sec. III-B, Figs. 5-8): learn T from a demonstration set, then take the triangle test.
+
+The observer at ``spec.placement`` watches the seed's demonstrations,
+learns T by eq. (7) from the identity (:func:`replication.model.view.learn`, the
+compiled engine unless told otherwise), and the final T, the learning curve
+and the baselines are scored on the evaluation triangle
+(:mod:`replication.experiments.metrics`, :mod:`replication.experiments.baselines`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from replication.config import Config
+from replication.engine.seeding import stage_rng
+from replication.experiments.baselines import baseline_estimates, region_affine
+from replication.experiments.metrics import goal_regions, score_triangle
+from replication.experiments.results import METHODS, LearningCurve, RunResult, RunSpec, Triangle
+from replication.model.demonstrations import DemonstrationSet, OwnSteps, triangle
+from replication.model.perception import Frames, SelfView, perceive_frames, self_view
+from replication.model.value import Values
+from replication.model.view import IDENTITY, Coordinates, ValueLandscape, apply_affine, learn
+from replication.sim.geometry import denormalise, normalise
+
+
+def curve_rows(n_demos: int, eval_every: int) -> np.ndarray:
+    """The demonstrations after which the learning curve is recorded: every ``eval_every``, and the last."""
+    ends = np.arange(eval_every, n_demos + 1, eval_every)
+    if n_demos == 0 or (ends.size and ends[-1] == n_demos):
+        return ends
+    return np.r_[ends, n_demos].astype(int)
+
+
+def learner_coordinates(config: Config, frames: Frames) -> tuple[Coordinates, int]:
+    """T's coordinates (``view.coords``), and how many demonstrations the observer watches to fix them.
+
+    Standardised coordinates use only what the observer has seen: the mean and covariance of the palm positions
+    it saw in the first ``view.standardise_demos`` demonstrations, which it watches without learning.  If those
+    do not span a region (fewer than three positions, or all on a line), it watches twice as many, and so on; if
+    no demonstration would, it watches them all and T stays the identity.
+    """
+    w, h = config.scene.image_width, config.scene.image_height
+    if config.view.coords == "normalised":
+        return Coordinates.normalised(w, h), 0
+    if config.view.coords == "pixels":
+        return Coordinates.pixels(), 0
+    n, k = len(frames.objects), config.view.standardise_demos
+    while True:
+        k = min(k, n)
+        seen = frames.observed[:frames.starts[k]][frames.visible[:frames.starts[k]]]
+        if len(seen) >= 3 and np.linalg.eigvalsh(np.cov(seen.T)).min() > 1e-9:
+            return Coordinates.standardised(seen), k
+        if k == n:
+            return Coordinates.pixels(), n
+        k *= 2
+
+
+@dataclass(frozen=True)
+class SelfViewOfSet:
+    """What a run needs of its demonstration set that does not depend on where the observer stands: the true
+    self view of every frame, and rho, the demonstrator's per-frame travel over the observer's own step there."""
+
+    view: SelfView
+    rho_median: float
+    rho_iqr: tuple[float, float]
+
+
+def self_view_of_set(config: Config, values: Values, demos: DemonstrationSet) -> SelfViewOfSet:
+    truth = self_view(config, demos)
+    segment = np.repeat(np.arange(len(demos)), np.diff(demos.starts))
+    rho = OwnSteps(config, values.observer.mdp).rho(truth.truth, segment)
+    return SelfViewOfSet(truth, float(np.median(rho)), (float(np.percentile(rho, 25)), float(np.percentile(rho, 75))))
+
+
+def degrade(config: Config, spec: RunSpec, frames: Frames) -> Frames:
+    """Beyond the paper: the learner's observations with Gaussian noise of ``perception.noise_cells`` grid cells and
+    a share ``perception.drop_fraction`` of frames lost, drawn from the run's own Generator; unchanged at 0."""
+    noise, drop = config.perception.noise_cells, config.perception.drop_fraction
+    if noise == 0 and drop == 0:
+        return frames
+    rng = stage_rng(config, "perception-noise", spec.placement.label, spec.seed)
+    cell = np.array([config.scene.image_width, config.scene.image_height]) / config.value.grid
+    observed = frames.observed + rng.normal(0.0, noise, frames.observed.shape) * cell if noise else frames.observed
+    visible = frames.visible & (rng.random(len(frames.visible)) >= drop) if drop else frames.visible
+    return dataclasses.replace(frames, observed=observed, visible=visible)
+
+
+def run_view_estimation(config: Config, values: Values, demos: DemonstrationSet, spec: RunSpec,
+                        truth: SelfViewOfSet | None = None, engine: str = "fast") -> RunResult:
+    """One view-estimation run: perception, learning of T, the triangle test and the baselines.
+
+    ``truth`` (the set's :class:`SelfViewOfSet`) is computed here when not given.
+    """
+    start = time.perf_counter()
+    obs_mdp, obs_values = values.observer.mdp, values.observer.learned
+    truth = truth or self_view_of_set(config, values, demos)
+    frames = degrade(config, spec, perceive_frames(config, spec.placement, demos, truth=truth.view))
+    tri = perceive_frames(config, spec.placement, DemonstrationSet.from_paths([triangle(config)], [-1]))
+    coords, watched = learner_coordinates(config, frames)
+    learning = frames.tail(watched)
+    landscape = ValueLandscape(obs_mdp.grid, obs_values.values, obs_mdp.goals, config.value.gamma, coords)
+    # T starts at the identity (Sec. III-B), which is the same map in every coordinate system
+    trace = learn(landscape, config.view, coords.from_pixels(learning.observed), learning.visible, learning.starts,
+                  learning.objects, IDENTITY, engine)
+    regions = goal_regions(obs_mdp, config.evaluation.goal_dilation)
+    tri_obs = coords.from_pixels(tri.observed)
+
+    def score(estimate: np.ndarray):
+        return score_triangle(config, obs_mdp, estimate, tri.truth, tri.visible, regions)
+
+    n_learning = len(learning.objects)
+    ends = curve_rows(n_learning, config.view.eval_every)
+    phis = np.concatenate([IDENTITY[None], trace.phis[ends - 1]])
+    counted, steps = np.r_[0, np.cumsum(trace.counted)], np.r_[0, np.cumsum(trace.steps)]
+    blocks = np.split(trace.mean_abs_td, ends[:-1]) if len(ends) else []
+    block_means = [np.nan] + [float(np.nanmean(block)) if np.isfinite(block).any() else np.nan for block in blocks]
+    estimates = [coords.to_pixels(apply_affine(p, tri_obs)) for p in phis]
+    scores = [score(e) for e in estimates]
+    curve = LearningCurve(
+        demos=np.r_[0, counted[ends]], td_steps=np.r_[0, steps[ends]], mean_abs_td=np.array(block_means),
+        rms_px=np.array([s.rms_px for s in scores]), rms_cells=np.array([s.rms_cells for s in scores]),
+        max_cells=np.array([s.max_cells for s in scores]),
+        vertices_in_goal=np.array([s.vertices_in_goal for s in scores]), phi=phis)
+    phi = trace.phis[-1] if n_learning else IDENTITY.copy()
+    phi_region = region_affine(config, frames)  # in normalised coordinates, whatever T's are
+    w, h = config.scene.image_width, config.scene.image_height
+    region_est = (denormalise(apply_affine(phi_region, normalise(tri.observed, w, h)), w, h)
+                  if phi_region is not None else np.full_like(tri.observed, np.nan))
+    final = {"td": coords.to_pixels(apply_affine(phi, tri_obs)), **baseline_estimates(config, tri),
+             "region_affine": region_est}
+    methods = {name: final[name] for name in METHODS}
+    return RunResult(
+        spec=spec, perception=config.perception.mode, coords=coords, phi=phi, phi_px=coords.phi_in_pixels(phi),
+        demos=int(counted[-1]), td_steps=int(steps[-1]), scores={name: score(e) for name, e in methods.items()},
+        curve=curve, triangle=Triangle(tri.observed, tri.truth, tri.visible, methods),
+        transit=np.array(estimates) if spec.snapshots else None,
+        rho_median=truth.rho_median, rho_iqr=truth.rho_iqr,
+        visible_fraction_demos=float(frames.visible.mean()), frames_per_demo=float(len(frames.q) / max(len(demos), 1)),
+        seconds=time.perf_counter() - start)
+
+
+
+def run_on_inputs(config: Config, values: Values, demos: DemonstrationSet, truth: SelfViewOfSet,
+                  spec: RunSpec) -> RunResult:
+    """:func:`run_view_estimation` with the pipeline's order of arguments: the stage's inputs, then its spec."""
+    return run_view_estimation(config, values, demos, spec, truth)

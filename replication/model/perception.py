@@ -1,0 +1,207 @@
+"""Perception of Sec. III-A: "simple color image processing" on the head-camera image, or its analytic twin.
+
+One interface, two modes (``PerceptionConfig.mode``):
+
+``rendered``
+    render the robot's head camera offscreen, threshold the palm's and the
+    objects' flat colours, and return pixel centroids with a visible flag;
+``projected``
+    project the palm sphere (its exact image-ellipse centre) and the objects'
+    top faces through the same camera's pose and field of view.
+
+``tests/test_perception.py`` proves the two agree to within 0.5 px on the palm.
+:func:`perceive_frames` applies either mode to a set of demonstrations seen
+from a placement, beside the true "view of self during imitation": the
+observer's own palm at the same point, seen by its own camera in the
+demonstrator's place (decision 2).
+Robot bodies sit in :data:`replication.sim.arena.BODY_GROUP`, which the
+robots' cameras do not draw, so one robot's torso never hides the other's palm.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from replication.config import Config, PerceptionConfig
+from replication.model.demonstrations import DemonstrationSet
+from replication.sim.colours import COLOURS
+from replication.sim.geometry import Camera, Placement, Scene
+
+
+@dataclass(frozen=True)
+class Detection:
+    """Where a coloured thing is in an image: centroid (u, v) in pixels, whether it is seen, and its pixel count."""
+
+    uv: np.ndarray
+    visible: bool
+    pixels: int
+
+
+@dataclass(frozen=True)
+class Percept:
+    palm: Detection
+    objects: dict[str, Detection]
+
+
+def colour_mask(image: np.ndarray, colour: str, tolerance: float) -> np.ndarray:
+    """Pixels whose every channel is within ``tolerance`` of the flat colour (an 8-bit image, 0-255).
+
+    |x - t| <= d for an integer channel value x is ceil(t - d) <= x <= floor(t + d): the test is made on the
+    8-bit image directly, without converting it to floating point.
+    """
+    target = np.asarray(COLOURS[colour][:3]) * 255
+    low = np.clip(np.ceil(target - tolerance * 255), 0, 256).astype(np.int16)
+    high = np.clip(np.floor(target + tolerance * 255), -1, 255).astype(np.int16)
+    pixels = image[..., :3]
+    mask = (pixels[..., 0] >= low[0]) & (pixels[..., 0] <= high[0])
+    for channel in (1, 2):
+        mask &= (pixels[..., channel] >= low[channel]) & (pixels[..., channel] <= high[channel])
+    return mask
+
+
+def detect(image: np.ndarray, colour: str, config: PerceptionConfig) -> Detection:
+    """Centroid of one flat colour; not visible if too few pixels or the blob touches the image border.
+
+    Pixel (row i, column j) has its centre at (j + 0.5, i + 0.5), matching the
+    continuous image coordinates of :class:`replication.sim.geometry.Camera`.
+    """
+    mask = colour_mask(image, colour, config.colour_tolerance)
+    rows, cols = np.nonzero(mask)
+    count = rows.size
+    if count == 0:
+        return Detection(np.array([np.nan, np.nan]), False, 0)
+    uv = np.array([cols.mean() + 0.5, rows.mean() + 0.5])
+    on_border = mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any()
+    return Detection(uv, bool(count >= config.min_pixels and not on_border), int(count))
+
+
+def physics_camera(physics, camera_element, width: int, height: int) -> Camera:
+    """The camera's pose and field of view as the simulator has them."""
+    bound = physics.bind(camera_element)
+    return Camera(np.array(bound.xpos, float), np.array(bound.xmat, float).reshape(3, 3),
+                  float(physics.model.cam_fovy[bound.element_id]), width, height)
+
+
+class Perceiver:
+    """Finds a palm and the objects in one robot's head-camera view, in either mode."""
+
+    def __init__(self, config: PerceptionConfig, width: int, height: int):
+        config.validate()
+        self.config = config
+        self.width = width
+        self.height = height
+        self._camera = None
+        self._key = None
+
+    def render(self, physics, camera_element) -> np.ndarray:
+        """The camera's 8-bit RGB image: the pixels of ``physics.render`` (a test checks it), from one dm_control
+        camera kept for this physics and camera instead of a new camera and scene for every frame."""
+        from dm_control.mujoco.engine import Camera
+
+        camera_id = physics.bind(camera_element).element_id
+        if self._key != (id(physics), camera_id):
+            self._camera, self._key = Camera(physics, self.height, self.width, camera_id), (id(physics), camera_id)
+        return self._camera.render()
+
+    def perceive(self, physics, camera_element, palm_element, props: dict, mode: str | None = None) -> Percept:
+        mode = mode or self.config.mode
+        if mode == "rendered":
+            image = self.render(physics, camera_element)
+            return Percept(detect(image, "palm", self.config),
+                           {name: detect(image, name, self.config) for name in props})
+        if mode == "projected":
+            camera = physics_camera(physics, camera_element, self.width, self.height)
+            palm = physics.bind(palm_element)
+            radius = float(physics.model.geom_size[palm.element_id][0])
+            uv, visible = camera.project_sphere(np.array(palm.xpos, float), radius)
+            objects = {}
+            for name, prop in props.items():
+                geom = physics.bind(prop.geom)
+                top = np.array(geom.xpos, float) + [0, 0, float(physics.model.geom_size[geom.element_id][1])]
+                o_uv, depth = camera.project_points(top)
+                inside = bool(depth > 0 and np.all((o_uv >= 0) & (o_uv < [self.width, self.height])))
+                objects[name] = Detection(o_uv, inside, -1)
+            return Percept(Detection(uv, bool(visible), -1), objects)
+        raise ValueError(f"mode={mode!r} is not allowed: expected 'projected' or 'rendered'")
+
+
+@dataclass(frozen=True)
+class Frames:
+    """Every palm frame of a set of demonstrations as the observer sees it, and as the self view would.
+
+    ``observed`` (o_x) and ``truth`` (the ground truth of d_x) are in pixels;
+    demonstration d is frames ``starts[d]:starts[d + 1]``.
+    """
+
+    q: np.ndarray  # (n, 2) demonstrator joint angles
+    palm: np.ndarray  # (n, 3) world palm centres
+    observed: np.ndarray  # (n, 2) palm in the observer's image at its placement
+    visible: np.ndarray  # (n,) bool: the observer sees the palm
+    truth: np.ndarray  # (n, 2) palm in the self view
+    truth_visible: np.ndarray  # (n,) bool
+    starts: np.ndarray  # (n_demos + 1,)
+    objects: np.ndarray  # (n_demos,) object of each demonstration (-1: none)
+
+    @property
+    def segment(self) -> np.ndarray:
+        """The demonstration each frame belongs to."""
+        return np.repeat(np.arange(len(self.objects)), np.diff(self.starts))
+
+    def tail(self, k: int) -> Frames:
+        """The frames of every demonstration but the first ``k``."""
+        first = int(self.starts[k])
+        return Frames(self.q[first:], self.palm[first:], self.observed[first:], self.visible[first:],
+                      self.truth[first:], self.truth_visible[first:], self.starts[k:] - first, self.objects[k:])
+
+
+@dataclass(frozen=True)
+class SelfView:
+    """A demonstration set as the observer would see it doing the same itself, from the demonstrator's place:
+    the ground truth of d_x (decision 2), the same wherever the observer stands."""
+
+    truth: np.ndarray  # (n, 2) the observer's own palm at the demonstrator's palm centre, in its own image
+    visible: np.ndarray  # (n,) bool
+    palm: np.ndarray  # (n, 3) the demonstrator's palm centres in the world, wherever the observer stands
+
+
+def self_view(config: Config, demos: DemonstrationSet) -> SelfView:
+    scene = Scene(config.scene)
+    palm = scene.demonstrator.palm_position(demos.q)
+    return SelfView(*scene.self_view.camera.project_sphere(palm, scene.self_view.palm_radius), palm)
+
+
+def perceive_frames(config: Config, placement: Placement, demos: DemonstrationSet, mode: str | None = None,
+                    truth: SelfView | None = None) -> Frames:
+    """What the observer at ``placement`` sees of each frame (``mode``, by default ``perception.mode``), and the
+    true self view (``truth``, computed here when not given)."""
+    scene = Scene(config.scene, placement)
+    truth = truth or self_view(config, demos)
+    palm = truth.palm
+    if (mode or config.perception.mode) == "projected":
+        observed, visible = scene.observer.camera.project_sphere(palm, scene.demonstrator.palm_radius)
+    else:
+        observed, visible = render_palms(config, placement, demos.q)
+    return Frames(demos.q, palm, observed, visible, truth.truth, truth.visible, demos.starts, demos.objects)
+
+
+def render_palms(config: Config, placement: Placement, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The demonstrator's palm found by colour processing in the observer's rendered view, for each arm pose."""
+    from dm_control import composer
+
+    from replication.sim import check_gl
+    from replication.sim.tasks import ObservationTask
+
+    check_gl()
+    task = ObservationTask(config.scene, placement)
+    env = composer.Environment(task, random_state=0)
+    env.reset()
+    perceiver = Perceiver(config.perception, config.scene.image_width, config.scene.image_height)
+    observed = np.empty((len(q), 2))
+    visible = np.empty(len(q), bool)
+    for i, angles in enumerate(q):
+        task.demonstrator.set_joint_angles(env.physics, angles)
+        percept = perceiver.perceive(env.physics, task.observer.camera, task.demonstrator.palm, {}, "rendered")
+        observed[i], visible[i] = percept.palm.uv, percept.palm.visible
+    return observed, visible

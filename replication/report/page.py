@@ -1,0 +1,231 @@
+"""The report: the paper's claims beside ours, figures, tables, decisions and provenance, in one HTML file.
+
+It assembles what this build's figure stages made, held in memory, and the
+claims computed from this build's results; it reads no file that another
+build could have left behind.  Figures are embedded as data URIs and the
+decisions (``docs/decisions.md``) and figure scripts are shipped inside it,
+so ``reports/index.html`` opens offline; its only links out of the page are
+to the CSV files this build wrote beside it.  A reader meets the verdicts
+and Fig. 8 first, then a table of contents and the sections in the paper's
+order.  Every "decision N" links to its entry.
+"""
+
+from __future__ import annotations
+
+import base64
+import inspect
+import json
+import re
+from pathlib import Path
+
+import jinja2
+import markdown
+import pandas as pd
+
+import replication.model.value as value_module
+import replication.model.view as view_module
+from replication.archive.verify import CLOSE, EXACT, RULES, Verification, verify
+from replication.config import Config, describe
+from replication.engine.cache import atomic_write_text
+from replication.engine.pipeline import Output, StageContext
+from replication.report.citation import citations
+from replication.report.claims import (
+    claims,
+    criteria_text,
+    discussion,
+    imitation_check,
+    pattern_sentences,
+    rules_text,
+    summary_sentences,
+)
+from replication.report.summaries import minimiser_summary, terms_summary
+
+#: The report's sections, in the paper's order, then what goes beyond it.
+SECTIONS = [
+    ("method", "The method as implemented (Sec. II)"),
+    ("simulator", "Humanoid simulator (Sec. III-A, Fig. 3)"),
+    ("values", "State values learned by TD (Sec. II-B, III-B, Fig. 4)"),
+    ("readings", "What the paper leaves open: two readings, and the rules that chose the default"),
+    ("view", "View estimation (Sec. II-C to II-E, III-B, Figs. 5-6)"),
+    ("sweeps", "Placements around the table (Figs. 7-8)"),
+    ("budget", "Beyond the paper: why the crosses fall where they fall: visibility (footnote 3) and an error budget"),
+    ("map", "Beyond the paper: success over a grid of placements"),
+    ("mechanism", "Beyond the paper: why TD view estimation falls short, and under which reading it works"),
+    ("purpose", "Beyond the paper: recognising and imitating the observed behaviour, and robustness to perception"),
+]
+
+#: The method as implemented: each equation of the paper and the function that computes it.
+EQUATIONS = [
+    ("eq. (4)", "TD error of the state value: Delta V(s_t) = r_t + gamma V(s_{t+1}) - V(s_t)", value_module.td_error),
+    ("eq. (3)", "state-value update: V(s_t) <- V(s_t) + alpha Delta V(s_t)", value_module.td_update),
+    ("Sec. II-D, F_hash", "image position to one of 30 x 30 states", value_module.StateGrid.hash),
+    ("eq. (5), Sec. II-E", "view estimation: d_x = T o_x with the affine T", view_module.apply_affine),
+    ("eq. (8)", "state value interpolated linearly between cell centres", value_module.StateGrid.interpolate),
+    ("eq. (6)", "estimated TD error along an observed demonstration", view_module.td_errors),
+    ("eq. (9)", "central differences of |TD error| over the twelve perturbed phi_ij", view_module.step_gradients),
+    ("eq. (7)", "phi_ij <- phi_ij - beta d|Delta V|/d phi_ij", view_module.update),
+]
+
+
+def _equations() -> list[dict]:
+    rows = []
+    for ref, text, function in EQUATIONS:
+        rows.append({"ref": ref, "text": text, "name": f"{function.__module__}.{function.__qualname__}",
+                     "source": inspect.getsource(function)})
+    return rows
+
+
+#: The figure that carries the result, shown beside the claims at the top.
+HEADLINE = "fig8_success"
+#: Tables longer than this are folded, with a link to their CSV.
+FOLD_ROWS = 15
+#: docs/decisions.md, shipped in the package (``assets/`` links to it, so a wheel carries a copy).
+DECISIONS = Path(__file__).resolve().parent / "assets" / "decisions.md"
+
+
+def _data_uri(data: bytes, fmt: str) -> str:
+    mime = {"svg": "image/svg+xml", "png": "image/png"}[fmt]
+    return f"data:{mime};base64,{base64.b64encode(data).decode()}"
+
+
+def _table_html(table: pd.DataFrame) -> str:
+    return table.to_html(index=False, border=0, classes="data", float_format=lambda v: f"{v:.4g}", na_rep="")
+
+
+def _entries(out: Output, key: str) -> list[dict]:
+    items = []
+    for artifact in out.artifacts:
+        if artifact.section != key or artifact.name == HEADLINE:
+            continue
+        csv = artifact.path.relative_to(out.out_dir).as_posix() if artifact.kind == "table" else None
+        if artifact.kind == "figure":
+            items.append({"kind": "figure", "name": artifact.name, "caption": artifact.caption,
+                          "src": _data_uri(artifact.data, artifact.path.suffix.lstrip(".")),
+                          "made": _made_by(out, artifact)})
+        elif artifact.show:
+            items.append({"kind": "table", "name": artifact.name, "caption": artifact.caption, "csv": csv,
+                          "rows": len(artifact.data), "folded": len(artifact.data) > FOLD_ROWS,
+                          "html": _table_html(artifact.data), "script": artifact.script})
+    return items
+
+
+def _made_by(out: Output, artifact) -> dict:
+    """What made a figure: script, perception, seeds, configuration, and the tables it draws on."""
+    tables = {a.name: a.path.relative_to(out.out_dir).as_posix() for a in out.artifacts if a.kind == "table"}
+    return {"script": artifact.script, "anchor": _script_anchor(artifact.script), "perception": artifact.perception,
+            "seeds": artifact.seeds, "config": out.config_hash,
+            "tables": [(name, tables[name]) for name in artifact.tables if name in tables]}
+
+
+def _script_anchor(script: str) -> str:
+    return "script-" + Path(script).stem
+
+
+def headline(out: Output) -> dict | None:
+    for artifact in out.artifacts:
+        if artifact.name == HEADLINE:
+            return {"name": artifact.name, "caption": artifact.caption, "made": _made_by(out, artifact),
+                    "src": _data_uri(artifact.data, artifact.path.suffix.lstrip("."))}
+    return None
+
+
+def deviations(config: Config) -> list[dict]:
+    """One row per configuration field that departs from or adds to the paper: a numbered decision, or an open
+    choice whose effect the report shows; with its current value and its evidence."""
+    rows = []
+    for row in describe(config):
+        if "decision" in row["source"] or row.get("evidence"):
+            rows.append({"field": f"{row['section']}.{row['name']}", "value": _value(row["value"]),
+                         "source": row["source"], "what": row["reason"], "evidence": row.get("evidence") or ""})
+    return rows
+
+
+def _value(value) -> str:
+    return json.dumps(value) if isinstance(value, tuple) else str(value)
+
+
+_DECISION = re.compile(r"\b(decisions?)\s+(\d+(?:(?:\s*,\s*|\s+and\s+)\d+)*)")
+
+
+def link_decisions(page: str) -> str:
+    """Make every "decision N" (and "decisions N, M and K") in the page's text link to its entry; leaves tags,
+    links, code and listings alone."""
+    out, skip = [], 0
+    for part in re.split(r"(<[^>]+>)", page):
+        if part.startswith("<"):
+            tag = re.match(r"</?\s*(\w+)", part)
+            if tag and tag.group(1).lower() in ("a", "pre", "code", "script", "style", "title", "summary"):
+                skip += -1 if part.startswith("</") else (0 if part.endswith("/>") else 1)
+            out.append(part)
+        elif skip > 0:
+            out.append(part)
+        else:
+            out.append(_DECISION.sub(_decision_links, part))
+    return "".join(out)
+
+
+def _decision_links(match: re.Match) -> str:
+    word, numbers = match.group(1), match.group(2)
+    linked = re.sub(r"\d+", lambda m: f'<a href="#decision-{m.group(0)}">{m.group(0)}</a>', numbers)
+    return f"{word} {linked}"
+
+
+def decisions_html() -> str:
+    return markdown.markdown(DECISIONS.read_text(), extensions=["attr_list"])
+
+
+def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict], paragraphs: list[str],
+           scripts: dict[str, str] | None = None, verification: Verification | None = None,
+           patterns: list[str] | None = None) -> str:
+    env = jinja2.Environment(loader=jinja2.PackageLoader("replication.report", "templates"),
+                             autoescape=jinja2.select_autoescape(["html", "j2"]))
+    sections = [{"key": key, "title": title, "entries": _entries(out, key), "texts": out.texts.get(key, [])}
+                for key, title in SECTIONS]
+    sections = [s for s in sections if s["entries"] or s["texts"] or s["key"] == "method"]
+    top = headline(out)
+    for section in sections:
+        if top and section["key"] == "sweeps":
+            section["texts"] = [f"<p>Fig. 8, the figure that carries the result, is at the <a href='#{HEADLINE}'>top "
+                                "of the report</a>.</p>", *section["texts"]]
+    parameters = [{**row, "value": _value(row["value"])} for row in describe(config)]
+    page = env.get_template("report.html.j2").render(
+        config=config, provenance=provenance, sections=sections, parameters=parameters, claims=claim_rows,
+        sentences=summary_sentences(config, claim_rows), claim_rules=rules_text(config), criteria=criteria_text(config), patterns=patterns or [],
+        discussion=paragraphs, deviations=deviations(config), equations=_equations(), citation=citations(),
+        verification=verification, rules=_rules(),
+        config_json=config.to_json(), headline=top, decisions=decisions_html(), fold_rows=FOLD_ROWS,
+        scripts=[{"name": name, "anchor": _script_anchor(name), "source": source}
+                 for name, source in (scripts or {}).items()])
+    return link_decisions(page)
+
+
+def _rules() -> list[dict]:
+    """The verification's tolerances, as the report states them."""
+    return [{"columns": "any column that is not floating point", "rule": EXACT.describe(), "why": EXACT.reason},
+            {"columns": "floating-point columns", "rule": CLOSE.describe(), "why": CLOSE.reason},
+            *({"columns": f"<code>{name}</code>", "rule": rule.describe(), "why": rule.reason}
+              for name, rule in RULES.items())]
+
+
+def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None = None, partial: bool = False) -> str:
+    """The report stage: scene.json, provenance.json, verification.json and index.html from this build's results
+    and figures; the verification compares the tables this build wrote with the archive of its kind."""
+    out = ctx.out
+    scene = out.json(ctx.result("scene"), "scene")
+    values, sweep, view = (ctx.available(name) for name in ("values-summary", "sweep-summary", "view-summary"))
+    imitation, thresholds = ctx.available("imitation-tables"), ctx.available("threshold-tables")
+    tables = ctx.available("mechanism-tables")
+    minima, terms = (None, None) if tables is None else (minimiser_summary(tables), terms_summary(tables))
+    info = provenance()
+    atomic_write_text(out.out_dir / "provenance.json", json.dumps(info, indent=2, sort_keys=True))
+    written = [a.path.name for a in out.artifacts if a.kind == "table"] + [scene.name]
+    checked = verify(info["config_hash"], ctx.config.quick, out.out_dir / "tables", written, partial)
+    atomic_write_text(out.out_dir / "verification.json", checked.to_json())
+    index = out.out_dir / "index.html"
+    claim_rows = claims(values, sweep, None if imitation is None else imitation.summary)
+    patterns = [] if thresholds is None else pattern_sentences(ctx.config, thresholds.pattern)
+    if imitation is not None:
+        patterns = [imitation_check(ctx.config, imitation.policies, imitation.summary, sweep), *patterns]
+    atomic_write_text(index, render(ctx.config, out, info, claim_rows, discussion(sweep, view, minima, terms),
+                                    scripts, checked, patterns))
+    return str(index)
