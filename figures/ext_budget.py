@@ -11,11 +11,11 @@ to the region affine and to the oracle. Writes ``visibility.csv``, ``visibility_
 import numpy as np
 from style import METHOD_COLOURS, WIDTH, plt, standalone
 
-from replication.experiments.sweeps import FOOTNOTE
-from replication.report.findings import TRAPS, budget_sentences, trap_sentences, visibility_sentences
+from replication.report.findings.budget import TRAPS
 
 SCRIPT = "figures/ext_budget.py"
 NEEDS = ("visibility", "visibility-summary", "budget-tables")
+FINDINGS = ("findings-budget",)
 PART_STYLE = {"oracle_affine": ("oracle affine (model class)", METHOD_COLOURS["oracle_affine"], "-"),
               "region_affine": ("region affine (the demonstrations)", METHOD_COLOURS["region_affine"], "-"),
               "minimiser": ("J's minimiser, the lower of two searches (the objective)", "#000000", "--"),
@@ -105,16 +105,8 @@ def make(ctx):
             ("budget_shapes", budget.shapes, "The learned T relative to the oracle (shift, scale, rotation, shear) "
              "and the barriers of J on the segments, every run.", False)):
         ctx.out.table(data, name, section="budget", script=SCRIPT, caption=caption, show=show)
-    if FOOTNOTE in set(visible.reading):
-        for paragraph in visibility_sentences(table, visible, FOOTNOTE):
-            ctx.out.text("budget", paragraph)
     _budget_figure(ctx, budget.summary, seeds)
-    for paragraph in budget_sentences(budget.summary):
-        ctx.out.text("budget", paragraph)
     _segments_figure(ctx, budget.segments, seeds)
-    for paragraph in trap_sentences(budget.summary, budget.shapes):
-        ctx.out.text("budget", paragraph)
-
 
 if __name__ == "__main__":
     standalone(make)

@@ -7,20 +7,19 @@ placement where the paper claims success, for each beta.
 
 from style import WIDTH, plt, standalone
 
-from replication.experiments.convergence import COMMAND, KEYS, plateaus, summary
-from replication.report.findings import convergence_sentences
+from replication.archive.convergence import COMMAND
+from replication.experiments.convergence import KEYS, plateaus, summary
 
 SCRIPT = "figures/ext_convergence.py"
 NEEDS = ("archived-convergence",)
+FINDINGS = ("findings-convergence",)
 
 
 def make(ctx):
     archived = ctx.result("archived-convergence")
     if archived is None:
-        ctx.out.text("budget", f"<p><strong>Convergence.</strong> The convergence study has not been run in this "
-                               f"checkout: <code>{COMMAND}</code> writes it to <code>results/convergence/</code>.</p>")
         return
-    table, manifest = archived
+    table, _ = archived
     medians = summary(table)
     flat = plateaus(medians)
     ctx.out.table(medians, "convergence_summary", section="budget", script=SCRIPT, show=False,
@@ -46,12 +45,10 @@ def make(ctx):
     fig.tight_layout()
     ctx.out.figure(fig, "convergence", section="budget", script=SCRIPT, tables=("convergence_summary",),
                    seeds=f"seeds 0-{int(medians.seeds.max()) - 1} per placement", caption=(
-        "Convergence (decision 12), from the archived study made by " + COMMAND + ": the median triangle error "
+        "Convergence (decision 12), from the archived study made by {{ command }}: the median triangle error "
         "over the seeds against the number of demonstrations learned from, at the placements where the paper "
-        "claims success, default reading, for each beta."))
+        "claims success, default reading, for each beta."), values={"command": COMMAND})
     plt.close(fig)
-    for paragraph in convergence_sentences(flat, medians, manifest):
-        ctx.out.text("budget", paragraph)
 
 
 if __name__ == "__main__":

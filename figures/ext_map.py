@@ -9,6 +9,7 @@ from style import WIDTH, plt, standalone
 
 SCRIPT = "figures/ext_map.py"
 NEEDS = ("map", "map-summary")
+FINDINGS = ("findings-map",)
 METHODS = {"td": "TD (default reading)", "oracle_affine": "oracle affine", "identity": "identity"}
 GRIDS = (("parallel", "right_m", "back_m", "right offset [m]", "back offset [m]"),
          ("rotation", "angle_deg", "back_m", "angle around the table [deg]", "farther from the table [m]"))
@@ -23,7 +24,6 @@ def make(ctx):
                   caption="The success map per placement and method: success rate and median error with bootstrap "
                           "95% intervals.")
     fig, axes = plt.subplots(len(GRIDS), len(METHODS), figsize=(WIDTH * 1.5, WIDTH * 0.75), squeeze=False)
-    counts = {}
     for r, (series, xname, yname, xlabel, ylabel) in enumerate(GRIDS):
         sub = summary[summary.series == series]
         xs, ys = np.unique(sub[xname]), np.unique(sub[yname])
@@ -42,19 +42,13 @@ def make(ctx):
             ax.set_xlabel(xlabel, fontsize=7)
             ax.set_ylabel(ylabel, fontsize=7)
             ax.set_title(f"{series}: {title}", fontsize=8)
-            counts[series, method] = (int((m.success_rate >= 0.5).sum()), len(m))
     fig.tight_layout()
     ctx.out.figure(fig, "map_success", section="map", script=SCRIPT, tables=("map", "map_summary"),
                    seeds=f"seeds 0-{config.evaluation.seeds - 1} per placement", caption=(
-        f"Success rate over {config.evaluation.seeds} seeds at each placement of the map (green: all seeds "
+        "Success rate over {{ config.evaluation.seeds }} seeds at each placement of the map (green: all seeds "
         "succeed; red: none), for the TD method under the default reading, the oracle affine (the best any affine "
         "map can do on the triangle) and the identity. Empty cells: placements where the bodies overlap."))
     plt.close(fig)
-    ctx.out.text("map", "<p>" + " ".join(
-        f"{series.capitalize()} grid: the TD method succeeds in at least half of the seeds at "
-        f"{counts[series, 'td'][0]} of {counts[series, 'td'][1]} placements, the oracle affine at "
-        f"{counts[series, 'oracle_affine'][0]}, the identity at {counts[series, 'identity'][0]}."
-        for series, *_ in GRIDS) + "</p>")
 
 
 if __name__ == "__main__":

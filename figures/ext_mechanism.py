@@ -4,19 +4,18 @@ the default reading (``replication.experiments.mechanism``, ``replication.experi
 Figures: J along one-dimensional slices through T* (median over the selection sets, with the interquartile
 band), and two-dimensional maps of J's median, at the control, Fig. 5 and Fig. 6 placements. Tables: the slices
 and maps, the minimiser search, the named maps (T*, the identity, the region affine, each learner's final T,
-J's minimiser), J's parts at the truth, the objective variants, and the two rules' tables. Every sentence of the
-section is computed from them.
+J's minimiser), J's parts at the truth, the objective variants, and the two rules' tables. The sections'
+sentences are their findings (``replication.report.findings.mechanism``).
 """
 
 import numpy as np
 from style import ESTIMATION, WIDTH, plt, standalone
 
 from replication.experiments.mechanism import MAPS, SLICES
-from replication.experiments.selection import RULES
-from replication.report import summaries
 
 SCRIPT = "figures/ext_mechanism.py"
-NEEDS = ("mechanism-tables", "selection")
+NEEDS = ("mechanism-tables", "mechanism-summaries", "selection")
+FINDINGS = ("findings-readings", "findings-mechanism")
 READING_COLOURS = {"palm scaled": "#d62728", "palm equal": ESTIMATION, "like-me, palm scaled": "#9467bd"}
 PLACEMENTS = {"control": "control (self place)", "fig5": "Fig. 5 placement", "fig6": "Fig. 6 placement"}
 AXIS = {"tx": "shift tx [cells]", "ty": "shift ty [cells]", "sx": "scale sx", "sy": "scale sy",
@@ -59,11 +58,11 @@ def _slices(ctx, tables, learner: str):
                    tables=("objective_slices", "objective_markers"), seeds=_sets(tables), caption=(
         "J, the mean |TD error| that eq. (7) descends, along slices through T* (grey line: the oracle affine, the "
         "best affine for the evaluated triangle), one per change of the estimated view made about the triangle's "
-        "centre: shifts in grid cells, scales, rotation. Lines: the median over the "
-        f"{tables.slices.seed.nunique()} selection demonstration sets; bands: their interquartile range. Colours: "
+        "centre: shifts in grid cells, scales, rotation. Lines: the median over the {{ "
+        "config.mechanism.seeds | length }} selection demonstration sets; bands: their interquartile range. Colours: "
         "the objective readings (palm scaled with the body, palms of equal size, like-me demonstrations). Triangles "
-        f"on top: J's minimiser (median of its coordinate); diamonds: the {learner} learner's final T; dotted: the "
-        "identity."))
+        "on top: J's minimiser (median of its coordinate); diamonds: the {{ learner }} learner's final T; dotted: "
+        "the identity."), values={"learner": learner})
     plt.close(fig)
 
 
@@ -96,12 +95,12 @@ def _maps(ctx, tables, learner: str):
     ctx.out.figure(fig, "objective_maps", section="mechanism", script=SCRIPT,
                    tables=("objective_maps", "objective_markers"), seeds=_sets(tables), caption=(
         "The median of J over the selection sets, on two-dimensional maps about T* (white cross): shifts (tx, ty) "
-        f"and scales (sx, sy). Orange triangle: J's minimiser; pink diamond: the {learner} learner's final T; "
-        "black cross: the identity (when inside the map)."))
+        "and scales (sx, sy). Orange triangle: J's minimiser; pink diamond: the {{ learner }} learner's final T; "
+        "black cross: the identity (when inside the map)."), values={"learner": learner})
     plt.close(fig)
 
 
-def _tables(ctx, tables, selection):
+def _tables(ctx, tables, mechanism, selection):
     out = ctx.out
     for name, table, caption in (
             ("objective_slices", tables.slices, "J along each slice, every set (reading, configuration, seed, slice, value, J)."),
@@ -118,107 +117,22 @@ def _tables(ctx, tables, selection):
             ("selection_learning", selection.learning_table, "Rule (ii): per candidate coordinates and beta, "
                                                              "placement and set, J at the learned T against J_min.")):
         out.table(table, name, section="mechanism", script=SCRIPT, caption=caption, show=False)
-    minima = summaries.minimiser_summary(tables)
-    out.table(minima, "objective_minimiser_summary", section="mechanism", script=SCRIPT, caption=(
+    out.table(mechanism.minima, "objective_minimiser_summary", section="mechanism", script=SCRIPT, caption=(
         "Where J's minimiser lies (median over the sets; triangle RMS error against the truth, cells; its shift ty "
         "and vertical scale sy relative to T*), J there, at T* and at the identity, and each learner's final T."))
-    terms = summaries.terms_summary(tables)
-    out.table(terms, "objective_terms_summary", section="mechanism", script=SCRIPT, caption=(
+    out.table(mechanism.terms, "objective_terms_summary", section="mechanism", script=SCRIPT, caption=(
         "J's parts (median over the sets) at the truth and at T*: the touch term |1 - V(touch)|, the interior "
         "terms, the touch steps' share of J, V at the observed touch, and the per-frame rise of V."))
-    out.table(summaries.variants_summary(tables), "objective_variants_summary", section="mechanism", script=SCRIPT,
+    out.table(mechanism.variants, "objective_variants_summary", section="mechanism", script=SCRIPT,
               caption="J's minimiser under each objective variant: median and largest triangle error over the sets.")
-    return minima, terms
-
-
-def _rules_text(ctx, selection, config):
-    palm = selection.palm_table.groupby("palm", sort=False).minimiser_rms_cells.median()
-    learning = selection.learning_table.groupby(["coords", "beta"], sort=False).agg(
-        gap=("gap", "median"), learned_rms=("learned_rms_cells", "median")).reset_index()
-    ctx.out.text("readings", "<p>The paper leaves open how large the palms are (decision 17) and in which "
-                 "coordinates T acts, which fixes what its beta = 0.01 means (decisions 3, 4, 18). Two rules, written "
-                 "before any sweep ran, choose the default among the readings; they never look at the paper's claims "
-                 "and are judged on demonstration sets disjoint from the sweeps' (seeds "
-                 f"{', '.join(str(s) for s in config.mechanism.seeds)}).</p><ul>"
-                 + "".join(f"<li><strong>Rule {name}.</strong> {text}</li>" for name, text in RULES) + "</ul>")
-    rows = "".join(f"<tr><td>{p}</td><td>{v:.2f}</td></tr>" for p, v in palm.items())
-    cand = "".join(f"<tr><td>{r.coords}</td><td>{r.beta:g}</td><td>{r.gap:.4f}</td><td>{r.learned_rms:.2f}</td></tr>"
-                   for r in learning.itertuples())
-    agrees = selection.agrees_with(config)
-    ctx.out.text("readings", (
-        f"<p><strong>What the rules chose.</strong> Rule (i): palms <code>{selection.palm}</code> (median distance of "
-        f"J's minimiser from the truth at the control: {'; '.join(f'{p} {v:.2f} cells' for p, v in palm.items())}). "
-        f"Rule (ii), under that palm: T in <code>{selection.coords}</code> coordinates with beta = {selection.beta:g} "
-        f"(median J(T learned) - J_min {learning.gap.min():.4f}, the lowest of {len(learning)} candidates). "
-        + ("This is the configuration of this build (its default reading)."
-           if agrees else "<strong>This build's configuration is not the reading the rules choose</strong> "
-           f"(it has palm {config.scene.palm}, coordinates {config.view.coords}, beta {config.view.beta:g}).")
-        + " The paper-literal reading (palm scaled with the body, normalised coordinates, beta = 0.01) is swept "
-        "beside it.</p>"
-        f"<table class='list'><tr><th>palm</th><th>minimiser's error at the control [cells]</th></tr>{rows}</table>"
-        "<table class='list'><tr><th>coordinates</th><th>beta</th><th>median J(T learned) - J_min</th>"
-        f"<th>median error of the learned T [cells]</th></tr>{cand}</table>"))
-
-
-def _mechanism_text(ctx, minima, terms, variants, selection, config):
-    def at(reading, label, column):
-        row = minima[(minima.reading == reading) & (minima.configuration == label)]
-        return float(row[column].iloc[0]) if not row.empty else float("nan")
-
-    def term(reading, column, where="truth"):
-        row = terms[(terms.reading == reading) & (terms.configuration == "control") & (terms["at"] == where)]
-        return float(row[column].iloc[0]) if not row.empty else float("nan")
-
-    labels = list(PLACEMENTS)
-    paragraphs = []
-    for reading in minima.reading.unique():
-        errors = ", ".join(f"{at(reading, label, 'minimiser_rms_cells'):.2f} ({at(reading, label, 'minimiser_rms_min'):.2f}"
-                           f"-{at(reading, label, 'minimiser_rms_max'):.2f})" for label in labels)
-        paragraphs.append(
-            f"<p><strong>{reading}.</strong> J's minimiser lies a median {errors} cells from the truth at the "
-            "control, Fig. 5 and Fig. 6 placements (range over the sets); "
-            + ("it is under one cell at all three. " if all(at(reading, x, 'minimiser_rms_cells') < 1 for x in labels)
-               else "it is not under one cell at all three. ")
-            + "Relative to T*, the minimiser shifts the estimate by ty = "
-            + ", ".join(f"{at(reading, x, 'minimiser_ty'):+.2f}" for x in labels)
-            + " cells and scales it vertically by sy = "
-            + ", ".join(f"{at(reading, x, 'minimiser_sy'):.2f}" for x in labels)
-            + f". At the truth, J = {term(reading, 'j'):.4f}: the observed touch has a mean V of "
-            f"{term(reading, 'v_touch_mean'):.3f} ({term(reading, 'v_touch_at_one'):.0%} of touches reach V = 1) and "
-            f"the touch steps make {term(reading, 'touch_share'):.0%} of J; interior values rise by a median "
-            f"{term(reading, 'rise_median'):.3f} per frame against 1/gamma = {1 / config.value.gamma:.3f}.</p>")
-    learning = selection.learning_table.groupby(["coords", "beta"], sort=False).gap.median()
-    literal = learning.get(("normalised", 0.01), float("nan"))
-    condition = selection.learning_table["normalised_condition"].median()
-    paragraphs.append(
-        f"<p><strong>Descent against the objective.</strong> Under palms <code>{selection.palm}</code>, per-step "
-        f"eq. (7) from the identity ends a median {learning.min():.4f} above J's minimum in "
-        f"<code>{selection.coords}</code> coordinates with beta = {selection.beta:g}, against {literal:.4f} in "
-        f"normalised coordinates with beta = 0.01 (rule (ii)'s table). The gradient of eq. (9) reaches the six "
-        "phi_ij through the observed positions (x, y, 1) of eq. (5): the condition number of their second moments, "
-        f"which measures how unequal one beta's steps are along the six, is a median {condition:.0f} in normalised "
-        "coordinates (the observer's statistics, over the placements and sets) and 1 in standardised ones.</p>")
-    worst = variants.groupby("variant", sort=False).minimiser_rms_cells.max()
-    paragraphs.append(
-        "<p><strong>Other objectives.</strong> Under the paper-literal palm, J's minimiser at the Fig. 5 and 6 "
-        "placements lies, at the worse of the two, a median "
-        + ", ".join(f"{v:.2f} cells for {name}" for name, v in worst.items())
-        + (" from the truth: none of these brings it under one cell at both placements."
-           if (worst >= 1).all() else " from the truth.") + "</p>")
-    for paragraph in paragraphs:
-        ctx.out.text("mechanism", paragraph)
 
 
 def make(ctx):
-    config = ctx.config
     tables, selection = ctx.result("mechanism-tables"), ctx.result("selection")
     learner = "default"
     _slices(ctx, tables, learner)
     _maps(ctx, tables, learner)
-    minima, terms = _tables(ctx, tables, selection)
-    _rules_text(ctx, selection, config)
-    _mechanism_text(ctx, minima, terms, summaries.variants_summary(tables), selection, config)
-
+    _tables(ctx, tables, ctx.result("mechanism-summaries"), selection)
 
 if __name__ == "__main__":
     standalone(make)

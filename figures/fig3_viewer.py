@@ -5,6 +5,8 @@ Five panels as in the paper: the demonstrator's view and its detections
 and its detections (right).  The observer stands at the Fig. 5(a) placement.
 """
 
+from fractions import Fraction
+
 import pandas as pd
 from style import OBJECT_COLOURS, WIDTH, plt, standalone
 
@@ -34,7 +36,8 @@ def make(ctx):
     _detections(fig.add_subplot(grid[1, 0]), frames.demonstrator, "detection (demonstrator)")
     ax = fig.add_subplot(grid[:, 1:3])
     ax.imshow(frames.overview)
-    ax.set_title("overview: demonstrator (large) and observer (2/3 size)")
+    scale = Fraction(ctx.config.scene.observer_scale).limit_denominator(12)
+    ax.set_title(f"overview: demonstrator (large) and observer ({scale} size)")
     ax.axis("off")
     ax = fig.add_subplot(grid[0, 3])
     ax.imshow(frames.observer.image)
@@ -54,7 +57,8 @@ def make(ctx):
                    caption="Fig. 3 regenerated. Left: demonstrator's head-camera view and the colour detections "
                            "(palm yellow, objects red, green, blue; crosses mark centroids). Centre: overview. "
                            "Right: the observer's view from the Fig. 5(a) placement and its detections. "
-                           f"Perception mode: rendered colour thresholding at {frames.size[0]} x {frames.size[1]}.")
+                           "Perception mode: rendered colour thresholding at {{ size[0] }} x {{ size[1] }}.",
+                   values={"size": frames.size})
     plt.close(fig)
 
 

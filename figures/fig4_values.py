@@ -14,6 +14,7 @@ from replication.sim.geometry import Scene
 
 SCRIPT = "figures/fig4_values.py"
 NEEDS = ("values", "values-summary")
+FINDINGS = ("findings-values",)
 
 
 def make(ctx):
@@ -56,8 +57,9 @@ def make(ctx):
                   caption="The observer's learned values: object, grid row i, column j, V, reachable.")
     ctx.out.figure(fig, "fig4_values", fmt="png", section="values", script=SCRIPT, tables=("values", "values_summary"),
                    seeds=f"value learning from seed {config.seed}", perception="none (values in the self view)",
-                   caption=f"Fig. 4 regenerated: the observer's state values for reaching the red, green and blue "
-                           f"objects over its own {grid.grid} x {grid.grid} image grid (self view). Top: the surfaces "
+                   caption="Fig. 4 regenerated: the observer's state values for reaching the red, green and blue "
+                           "objects over its own {{ config.value.grid }} x {{ config.value.grid }} image grid (self "
+                           "view). Top: the surfaces "
                            "where the palm can be; black on the floor, the edge of the reachable area. Bottom: "
                            "white outline, the reachable area; circles, the objects (thick: the one reached).")
     plt.close(fig)
@@ -65,22 +67,6 @@ def make(ctx):
     ctx.out.table(table, "values_summary", section="values", script=SCRIPT,
                   caption="Value learning per object: cells, sweeps, TD updates, largest difference from exact "
                           "dynamic programming, and the gentlest and steepest mean slope around the goal.")
-    demo_mdp = values_result.demonstrator.mdp
-    ratio = table["steepest_slope_per_cell"] / table["gentlest_slope_per_cell"]
-    ctx.out.text("values", (
-        f"<p>Values are learned by TD(0), eqs. (3)-(4), with gamma = {config.value.gamma}, alpha = "
-        f"{config.value.alpha}, joint increments of {np.rad2deg(mdp.step_rad):.2f} deg (about "
-        f"{config.value.step_cells:g} cell per step), epsilon-greedy look-ahead decaying from "
-        f"{config.value.epsilon} to 0 over {config.value.explore_sweeps} sweeps, then greedy sweeps until no value "
-        f"changes by more than {config.value.tolerance:g}. Episodes start from every one of the "
-        f"{int(mdp.reachable.sum())} reachable cells each sweep. The 30 x 30 grid spans the whole image; the reachable "
-        f"area covers {mdp.reachable.mean():.0%} of it. Largest difference from exact dynamic programming: "
-        f"{table['max_abs_diff_from_DP'].max():.1e}. The demonstrator learns the same way in its own view "
-        f"({int(demo_mdp.reachable.sum())} reachable cells; largest DP difference "
-        f"{summary.demonstrator_dp_diff:.1e}).</p>"
-        f"<p>Shape (paper: \"like a mountain with gentle and steep slopes\", limited by the reachable area): each "
-        f"value function peaks at 1 on its object and falls to 0 at the edge of the reachable area; the steepest "
-        f"mean slope around the peak is {ratio.min():.1f} to {ratio.max():.1f} times the gentlest.</p>"))
 
 
 if __name__ == "__main__":

@@ -10,13 +10,12 @@ import numpy as np
 from matplotlib import patches
 from style import ESTIMATION, IMITATION, METHOD_COLOURS, OBJECT_COLOURS, OBSERVATION, WIDTH, image_axes, plt, standalone
 
-from replication.experiments.sweeps import FIGURE_PLACEMENTS
-from replication.sim.geometry import Scene
+from replication.sim.geometry import FIGURE_PLACEMENTS, Scene
 
 SCRIPT = "figures/fig5_6_a_view.py"
 NEEDS = ("view-runs", "rendered-checks", "view-summary")
-TITLES = {"fig5": "Fig. 5: observer 0.1 m back and 0.3 m right, same orientation",
-          "fig6": "Fig. 6: observer 105 degrees around the table"}
+TITLES = {"fig5": "Fig. 5: observer {p.back:g} m back and {p.right:g} m right, same orientation",
+          "fig6": "Fig. 6: observer {p.angle_deg:g} degrees around the table"}
 
 
 def draw_top_view(ax, scene: Scene) -> None:
@@ -47,7 +46,7 @@ def make(ctx):
     config = ctx.config
     runs, checks = ctx.result("view-runs"), ctx.result("rendered-checks")
     for key, placement in FIGURE_PLACEMENTS:
-        result, check, title = runs[key], checks[key], TITLES[key]
+        result, check, title = runs[key], checks[key], TITLES[key].format(p=placement)
         tri = result.triangle
         w, h = config.scene.image_width, config.scene.image_height
         fig, axes = plt.subplots(1, 4, figsize=(WIDTH * 1.6, WIDTH * 0.42))
@@ -85,11 +84,13 @@ def make(ctx):
         ctx.out.table(curve, f"{key}_learning", section="view", script=SCRIPT, show=False,
                       caption=f"{title}: learning curve (demonstrations seen, TD steps, RMS and max error in cells, phi_ij).")
         ctx.out.figure(fig, f"{key}_view", section="view", script=SCRIPT, tables=(f"{key}_learning", "view_summary"),
-                       seeds=f"demonstration set {result.spec.seed}", caption=(
-            f"{title}, seed {result.spec.seed}, perception: {result.perception} (demonstrations). Final RMS error "
-            f"{score.rms_cells:.2f} cells, {score.vertices_in_goal}/3 corners in their goal regions, "
-            f"{'success' if score.success else 'failure'}. With the triangle seen through colour processing of "
-            f"rendered images, the same T scores {check.td_rms_cells_rendered:.2f} cells."))
+                       seeds=f"demonstration set {result.spec.seed}", values={
+                           "title": title, "seed": result.spec.seed, "perception": result.perception, "score": score,
+                           "rendered": check.td_rms_cells_rendered}, caption=(
+            "{{ title }}, seed {{ seed }}, perception: {{ perception }} (demonstrations). Final RMS error "
+            "{{ score.rms_cells | fmt('.2f') }} cells, {{ score.vertices_in_goal }}/3 corners in their goal regions, "
+            "{{ 'success' if score.success else 'failure' }}. With the triangle seen through colour processing of "
+            "rendered images, the same T scores {{ rendered | fmt('.2f') }} cells."))
         plt.close(fig)
     ctx.out.table(ctx.result("view-summary"), "view_summary", section="view", script=SCRIPT,
                   caption="Figs. 5-6 runs: final errors of the TD method and the baselines on the triangle (cells), "

@@ -26,15 +26,15 @@ from style import (
 )
 
 from replication.experiments.results import METHODS
-from replication.experiments.sweeps import parallel_offsets
 from replication.report.claims import PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG, SUCCESS_RATE, paper_mark
+from replication.report.findings.sweeps import placement_label
+from replication.report.summaries import median_run
 
 SCRIPT = "figures/fig7_8_sweeps.py"
 NEEDS = ("sweep", "sweep-summary", "imitation-tables")
+FINDINGS = ("findings-sweeps",)
 
 
-def _label(series, placement):
-    return f"{placement.right:.2f} m" if series == "parallel" else f"{placement.angle_deg:g} deg"
 
 
 
@@ -48,13 +48,9 @@ def _trajectories(ctx, sweep, reading: str, seeds: int):
     w, h = config.scene.image_width, config.scene.image_height
     fig, axes = plt.subplots(rows, cols, figsize=(WIDTH * 1.4, WIDTH * 0.24 * rows + 0.5), squeeze=False,
                              sharex=True, sharey=True)
-    representative = []
     for index, (ax, (series, placement), group) in enumerate(zip(axes.ravel(), placements, by_placement,
                                                                  strict=False)):
-        errors = np.array([r.scores["td"].rms_cells for r in group])
-        order = np.argsort(np.where(np.isfinite(errors), errors, np.inf))
-        pick = group[order[len(order) // 2]]
-        representative.append({"series": series, "placement": _label(series, placement), "seed": pick.spec.seed})
+        pick = median_run(group)
         tri = pick.triangle
         seen = tri.visible
         ax.add_patch(Rectangle((0, 0), w, h, fill=False, ec="#888888", lw=0.8))
@@ -69,7 +65,7 @@ def _trajectories(ctx, sweep, reading: str, seeds: int):
         if index < len(placements) - cols:
             ax.set_xlabel("")
         score = pick.scores["td"]
-        ax.set_title(f"{series[:3]}. {_label(series, placement)}, seed {pick.spec.seed}: "
+        ax.set_title(f"{series[:3]}. {placement_label(series, placement)}, seed {pick.spec.seed}: "
                      f"{score.rms_cells:.1f} cells", fontsize=7)
     for ax in axes.ravel()[len(placements):]:
         ax.axis("off")
@@ -79,11 +75,12 @@ def _trajectories(ctx, sweep, reading: str, seeds: int):
     suffix = READING_SUFFIX[reading]
     ctx.out.figure(fig, f"fig7_trajectories{suffix}", section="sweeps", script=SCRIPT, tables=("sweep",),
                    seeds=f"the median of seeds 0-{seeds - 1} at each placement, named in its title",
-                   caption=f"Fig. 7 regenerated, {reading} reading: final trajectories at every placement, in the "
-                           f"observer's {w} x {h} px image frame (grey box). Red: observation; green: estimation; "
-                           "blue: imitation (the true view of self).")
+                   values={"reading": reading},
+                   caption="Fig. 7 regenerated, {{ reading }} reading: final trajectories at every placement, in the "
+                           "observer's {{ config.scene.image_width }} x {{ config.scene.image_height }} px image "
+                           "frame (grey box). Red: observation; green: estimation; blue: imitation (the true view of "
+                           "self).")
     plt.close(fig)
-    return representative
 
 
 def make(ctx):
@@ -113,40 +110,34 @@ def make(ctx):
                           "(the identity there; the oracle homography), under each policy, with exact 95% "
                           "intervals.")
     seeds = config.evaluation.seeds
-    representative = {reading: _trajectories(ctx, sweep, reading, seeds) for reading in sweep.runs}
+    for reading in sweep.runs:
+        _trajectories(ctx, sweep, reading, seeds)
     readings = list(sweep.runs)
     fig = _fig8(config, summary, imitation.summary, readings)
     episodes = int(imitation.summary.episodes.max()) if len(imitation.summary) else 0
-    low, high = config.evaluation.area_ratio_range
     ctx.out.figure(fig, "fig8_success", section="sweeps", script=SCRIPT,
                    tables=("sweep_summary", "sweep_summary_td", "imitation_summary"),
                    seeds=f"seeds 0-{seeds - 1} per placement",
-                   caption=f"Fig. 8 regenerated, under both criteria and for the {' and the '.join(readings)} reading"
-                           f"{'s' if len(readings) > 1 else ''}. (a, b) A circle where a placement succeeds, a cross "
-                           "where it fails; the top row is the paper's claim (success up to "
-                           f"{PARALLEL_LIMIT_M:g} m and {ROTATION_LIMIT_DEG:g} degrees). Geometric: at least "
-                           f"{SUCCESS_RATE:.0%} of {seeds} seeds have an RMS error under "
-                           f"{config.evaluation.success_rms_cells:g} cell, every corner in its goal and an area ratio "
-                           f"in [{low:g}, {high:g}] (decisions 15, 21), annotated with the success rate; imitation: the "
-                           "lower end of the exact 95% interval of the learned T's imitation success is at least "
-                           f"{config.evaluation.imitation_bound:g} (decision 22), annotated with the success rate over "
-                           f"{episodes} episodes. (c, d) Median RMS error over the seeds, with bootstrap 95% bands, of "
-                           "the TD method (solid: default reading; dashed: paper-literal; dotted: footnote-3 view) and of the baselines "
-                           f"(default reading); values under {LOG_FLOOR:g} cell (the oracle homography, exact up to "
-                           "rounding) are drawn as triangles on the floor; dotted, the success bound. (e, f) Imitation "
-                           "success with exact 95% intervals for the learned T and the identity and oracle maps; "
-                           f"dotted, the bound of decision 22. Perception: {config.perception.mode}.")
+                   values={"readings": readings, "episodes": episodes, "parallel": PARALLEL_LIMIT_M,
+                           "rotation": ROTATION_LIMIT_DEG, "rate": SUCCESS_RATE, "floor": LOG_FLOOR},
+                   caption="Fig. 8 regenerated, under both criteria and for the {{ readings | join(' and the ') }} "
+                           "reading{{ 's' if readings | length > 1 }}. (a, b) A circle where a placement succeeds, a "
+                           "cross where it fails; the top row is the paper's claim (success up to {{ parallel | "
+                           "fmt('g') }} m and {{ rotation | fmt('g') }} degrees). Geometric: at least {{ rate | "
+                           "fmt('.0%') }} of {{ config.evaluation.seeds }} seeds have an RMS error under {{ "
+                           "config.evaluation.success_rms_cells | fmt('g') }} cell, every corner in its goal and an "
+                           "area ratio in [{{ config.evaluation.area_ratio_range[0] | fmt('g') }}, {{ "
+                           "config.evaluation.area_ratio_range[1] | fmt('g') }}] (decisions 15, 21), annotated with "
+                           "the success rate; imitation: the lower end of the exact 95% interval of the learned T's "
+                           "imitation success is at least {{ config.evaluation.imitation_bound | fmt('g') }} "
+                           "(decision 22), annotated with the success rate over {{ episodes }} episodes. (c, d) "
+                           "Median RMS error over the seeds, with bootstrap 95% bands, of the TD method (solid: "
+                           "default reading; dashed: paper-literal; dotted: footnote-3 view) and of the baselines "
+                           "(default reading); values under {{ floor | fmt('g') }} cell (the oracle homography, exact "
+                           "up to rounding) are drawn as triangles on the floor; dotted, the success bound. (e, f) "
+                           "Imitation success with exact 95% intervals for the learned T and the identity and oracle "
+                           "maps; dotted, the bound of decision 22. Perception: {{ config.perception.mode }}.")
     plt.close(fig)
-    first = parallel_offsets(config)
-    ctx.out.text("sweeps", (
-        f"<p>Parallel series: the observer {config.evaluation.parallel_back:g} m back (Fig. 5) and {first[0]:.2f} "
-        f"to {first[-1]:.2f} m to the right; it starts at {first[0]:.2f} m because closer offsets put the two torsos "
-        f"(radii {config.scene.torso_radius:g} and {config.scene.torso_radius * config.scene.observer_scale:.3f} m) "
-        f"inside each other. Rotation series: {config.evaluation.angles[0]:g} to {config.evaluation.angles[-1]:g} "
-        "degrees around the table at the demonstrator's distance; 0 degrees is the observer in the demonstrator's "
-        "own place (not physically possible, the control where T = I is right). Representative seeds ("
-        + "; ".join(f"{reading}: " + ", ".join(f"{r['placement']}: {r['seed']}" for r in rows)
-                    for reading, rows in representative.items()) + ").</p>"))
 
 
 #: The floor of Fig. 8's log axis of errors [cells]; smaller values are drawn on it.

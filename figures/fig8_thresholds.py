@@ -78,14 +78,15 @@ def make(ctx):
     fig.tight_layout(rect=(0, 0, 0.93, 1))
     bar = fig.add_axes((0.945, 0.25, 0.015, 0.5))
     fig.colorbar(image, cax=bar, label="success rate over the seeds")
-    low, high = config.evaluation.area_ratio_range
     ctx.out.figure(fig, "fig8_thresholds", section="sweeps", script=SCRIPT, tables=("threshold_curve", "sweep_summary"),
                    seeds=f"seeds 0-{config.evaluation.seeds - 1} per placement", caption=(
         "Success against threshold: the TD method's success rate over the seeds at each placement (rows; the paper's "
         "mark in brackets, o success, x failure) as the threshold on the triangle's RMS error (left) or on its "
         "corners' RMS error relative to the true triangle's RMS radius (right) varies, every corner in its goal and "
-        f"the area ratio in [{low:g}, {high:g}] held. Dashed: the chosen threshold "
-        f"({config.evaluation.success_rms_cells:g} cell, decision 15); white dots: the TD method's median; bars: the "
+        "the area ratio in [{{ config.evaluation.area_ratio_range[0] | fmt('g') }}, {{ "
+        "config.evaluation.area_ratio_range[1] | fmt('g') }}] held. Dashed: the chosen threshold ({{ "
+        "config.evaluation.success_rms_cells | fmt('g') }} cell, decision 15); white dots: the TD method's median; "
+        "bars: the "
         "medians of the oracle affine (the best affine map on the triangle: no affine map does better on it) and of "
         "the region affine (the least-squares affine of the demonstrations' true correspondences: what they could "
         "teach an affine map), drawn where they fall inside the range. The control (rotation 0) is the last row."))

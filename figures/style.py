@@ -39,13 +39,14 @@ def image_axes(ax, width: int, height: int) -> None:
 
 
 def standalone(make) -> None:
-    """Run a figure script by itself, with the stages it needs: ``python figures/figN_*.py [--quick]``."""
+    """Run a figure script by itself, with the stages it needs: ``python figures/figN_*.py [--quick]`` is
+    ``python -m replication figures --only figN_* [--quick]`` (the build loads the scripts; the scripts never
+    import the build)."""
     import inspect
+    import subprocess
     import sys
     from pathlib import Path
 
-    from replication.build import build
-    from replication.config import Config
-
-    config = Config.quick_config() if "--quick" in sys.argv else Config()
-    print(build(config, only=[Path(inspect.getfile(make)).stem]))
+    name = Path(inspect.getfile(make)).stem
+    command = [sys.executable, "-m", "replication", "figures", "--only", name, *sys.argv[1:]]
+    raise SystemExit(subprocess.run(command, check=False).returncode)

@@ -10,7 +10,8 @@ from types import ModuleType
 from replication.config import Config
 from replication.engine.cache import Cache
 from replication.engine.executors import Executor
-from replication.engine.pipeline import Output, Pipeline, Stage
+from replication.engine.output import Output
+from replication.engine.pipeline import Pipeline, Stage
 from replication.engine.stages import STAGES, figure_stage
 from replication.report.page import write_report
 from replication.report.provenance import collect
@@ -62,14 +63,16 @@ def make_pipeline(config: Config, out_dir: Path | str = "reports", cache: Cache 
                   progress: bool | None = None) -> Pipeline:
     """The pipeline of a build: every stage, the chosen figures, and the report that needs them."""
     paths = select_figures(only)
-    figures = [figure_stage(load_script(path)) for path in paths]
+    modules = [load_script(path) for path in paths]
+    figures = [figure_stage(module) for module in modules]
     stages = {**STAGES, **{f.name: f for f in figures}}
     pipeline = Pipeline(config, stages, cache, executor, Output(out_dir, config), progress)
     scripts = {f"figures/{path.name}": path.read_text() for path in [*paths, FIGURES_DIR / "style.py"]}
     partial = set(paths) != set(figure_scripts())
+    findings = [name for module in modules for name in getattr(module, "FINDINGS", ())]
     stages["report"] = Stage("report", lambda ctx: write_report(
         ctx, lambda: collect(config, pipeline.stats, REPO_ROOT, pipeline.executor.description), scripts, partial),
-                             needs=("scene", *(f.name for f in figures)))
+                             needs=("scene", *(f.name for f in figures), *findings))
     return pipeline
 
 

@@ -153,10 +153,10 @@ def _archive(parser: argparse.ArgumentParser, args) -> int:
 
 def _convergence(parser: argparse.ArgumentParser, args) -> int:
     """The convergence study, apart from the full build (it does not fit the build's time target)."""
+    from replication.archive import convergence
     from replication.build import REPO_ROOT
     from replication.engine.pipeline import Pipeline
     from replication.engine.stages import STAGES
-    from replication.experiments import convergence
     from replication.report.provenance import collect
 
     try:

@@ -16,133 +16,13 @@ smaller counts, never different code.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import json
 import math
-import typing
 from dataclasses import dataclass, field
 from typing import Any
 
-
-@dataclass(frozen=True)
-class Within:
-    """A closed or open interval of numbers, as a parameter's allowed range."""
-
-    low: float | None = None
-    high: float | None = None
-    low_open: bool = False
-    high_open: bool = False
-
-    def __contains__(self, value: float) -> bool:
-        if self.low is not None and (value < self.low or (self.low_open and value == self.low)):
-            return False
-        return not (self.high is not None and (value > self.high or (self.high_open and value == self.high)))
-
-    def __str__(self) -> str:
-        low = "-inf" if self.low is None else _number(self.low)
-        high = "inf" if self.high is None else _number(self.high)
-        return f"{'(' if self.low_open or self.low is None else '['}{low}, {high}{')' if self.high_open or self.high is None else ']'}"
-
-
-def _number(x: float) -> str:
-    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
-
-
-def between(low: float | None, high: float | None, *, low_open: bool = False, high_open: bool = False) -> Within:
-    return Within(low, high, low_open, high_open)
-
-
-POSITIVE = between(0, None, low_open=True)
-
-
-def param(default: Any, unit: str, reason: str, source: str = "ours", *, within: Within | None = None,
-          choices: tuple | None = None, count: int | None = None, evidence: str | None = None) -> Any:
-    """A dataclass field with its unit, reason, source, allowed values and (for open choices) evidence.
-
-    ``within`` bounds every number (a scalar, or each element of a tuple); ``choices`` lists the allowed values
-    (of a scalar, or of each element); ``count`` fixes a tuple's length; ``evidence`` says where the report
-    shows what a choice of this field does.
-    """
-    if isinstance(default, (list, dict)):
-        raise TypeError("use tuples for sequence defaults so configs stay hashable")
-    metadata = {"unit": unit, "reason": reason, "source": source, "within": within, "choices": choices,
-                "count": count, "evidence": evidence}
-    return field(default=default, metadata=metadata)
-
-
-def _check(condition: bool, name: str, value: Any, allowed: str) -> None:
-    if not condition:
-        raise ValueError(f"{name}={value!r} is not allowed: expected {allowed}")
-
-
-def _kind(annotation: Any) -> str:
-    """What a value of this annotation is, in words."""
-    if annotation is float:
-        return "a finite number"
-    if annotation is int:
-        return "an integer"
-    if annotation is str:
-        return "a string"
-    if annotation is bool:
-        return "true or false"
-    args = typing.get_args(annotation)
-    if typing.get_origin(annotation) is tuple:
-        if len(args) == 2 and args[1] is Ellipsis:
-            return f"a list of {_kind(args[0]).split(' ', 1)[1]}s"
-        return f"a list of {len(args)} {_kind(args[0]).split(' ', 1)[1]}s"
-    return str(annotation)
-
-
-def _is(value: Any, annotation: Any) -> bool:
-    """Whether ``value`` has the annotated type (bools are not numbers; integers are numbers)."""
-    if annotation is float:
-        return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-    if annotation is int:
-        return isinstance(value, int) and not isinstance(value, bool)
-    if annotation in (str, bool):
-        return isinstance(value, annotation)
-    if typing.get_origin(annotation) is tuple:
-        args = typing.get_args(annotation)
-        if not isinstance(value, tuple):
-            return False
-        if len(args) == 2 and args[1] is Ellipsis:
-            return all(_is(v, args[0]) for v in value)
-        return len(value) == len(args) and all(_is(v, a) for v, a in zip(value, args, strict=True))
-    return True
-
-
-def _scalars(value: Any) -> list:
-    if isinstance(value, tuple):
-        return [x for v in value for x in _scalars(v)]
-    return [value]
-
-
-@functools.cache
-def _hints(cls: type) -> dict[str, Any]:
-    return typing.get_type_hints(cls)
-
-
-def check_fields(section: str, obj: Any) -> None:
-    """Every field of a configuration section against its annotated type and its declared range or choices."""
-    hints = _hints(type(obj))
-    for f in dataclasses.fields(obj):
-        value, meta, name = getattr(obj, f.name), f.metadata, f"{section}.{f.name}" if section else f.name
-        if dataclasses.is_dataclass(value):  # a section of Config: checked by its own validate()
-            continue
-        within, choices, count = meta.get("within"), meta.get("choices"), meta.get("count")
-        kind = _kind(hints[f.name])
-        allowed = kind + (f" in {within}" if within else "") + (
-            f" among {', '.join(repr(c) for c in choices)}" if choices else "") + (
-            f", exactly {count} of them" if count else "")
-        _check(_is(value, hints[f.name]), name, value, allowed)
-        _check(count is None or len(value) == count, name, value, allowed)
-        if isinstance(value, tuple) and not value:
-            _check(False, name, value, allowed + ", at least one")
-        scalars = _scalars(value)
-        _check(within is None or all(x in within for x in scalars), name, value, allowed)
-        _check(choices is None or all(x in choices for x in scalars), name, value, allowed)
-
+from replication.params import Section, allowed, between, check, check_fields, param
 
 #: The colours objects can have (the palm is yellow); their values are :data:`replication.sim.colours.COLOURS`.
 OBJECT_COLOURS = ("red", "green", "blue")
@@ -151,13 +31,15 @@ OFFSET = between(-2, 2)
 
 
 @dataclass(frozen=True)
-class SceneConfig:
+class SceneConfig(Section):
     """Geometry of the table scene of Sec. III-A and Fig. 3 (all in one place).
 
     World frame: z up, table centre at the origin, the demonstrator stands on
     the -y side facing +y, so its right hand is +x.  Robot lengths are given
     for the demonstrator (scale 1) and scale with ``Robot.scale``.
     """
+
+    section = "scene"
 
     table_radius: float = param(0.55, "m", "round table, so every angle around it is a valid placement (Figs. 6-8)", within=LENGTH)
     table_height: float = param(0.70, "m", "table-top height; a typical table", within=LENGTH)
@@ -193,28 +75,30 @@ class SceneConfig:
     observer_scale: float = param(2.0 / 3.0, "-", "the observer is 2/3 the demonstrator's size (Sec. III-A)", "paper", within=between(0, 2, low_open=True))
 
     def validate(self) -> None:
-        check_fields("scene", self)
+        super().validate()
         for name in ("shoulder_range", "elbow_range"):
             low, high = getattr(self, name)
-            _check(low < high, f"scene.{name}", (low, high), "a (low, high) pair of joint limits with low < high")
-        _check(len(set(self.object_names)) == len(self.object_names), "scene.object_names", self.object_names,
+            check(low < high, f"scene.{name}", (low, high), "a (low, high) pair of joint limits with low < high")
+        check(len(set(self.object_names)) == len(self.object_names), "scene.object_names", self.object_names,
                "distinct colours")
         xy = self.object_xy
         on_table = all(math.hypot(x, y) + self.object_radius <= self.table_radius for x, y in xy)
-        _check(on_table, "scene.object_xy", xy, f"positions on the table: within table_radius - object_radius = "
+        check(on_table, "scene.object_xy", xy, f"positions on the table: within table_radius - object_radius = "
                f"{self.table_radius - self.object_radius:g} m of its centre")
         apart = all(math.dist(a, b) > 2 * self.object_radius for k, a in enumerate(xy) for b in xy[k + 1:])
-        _check(apart, "scene.object_xy", xy, f"objects that do not overlap: centres more than 2 * object_radius = "
+        check(apart, "scene.object_xy", xy, f"objects that do not overlap: centres more than 2 * object_radius = "
                f"{2 * self.object_radius:g} m apart")
         smallest_palm = self.palm_radius * min(1.0, self.observer_scale)
-        _check(self.object_height < self.arm_clearance + smallest_palm, "scene.object_height", self.object_height,
+        check(self.object_height < self.arm_clearance + smallest_palm, "scene.object_height", self.object_height,
                f"pucks that the palm can touch: below arm_clearance + the smaller palm's radius = "
                f"{self.arm_clearance + smallest_palm:g} m")
 
 
 @dataclass(frozen=True)
-class PerceptionConfig:
+class PerceptionConfig(Section):
     """Simple colour image processing (Sec. III-A) or its analytic twin."""
+
+    section = "perception"
 
     mode: str = param("projected", "-", "projected is the tested-equivalent fast path; rendered is the paper's colour processing", choices=("projected", "rendered"), evidence="the rendered check (view_summary.csv)")
     colour_tolerance: float = param(0.1, "-", "a pixel matches a flat colour when every channel is within this of it (0-1 scale)", within=between(0, 0.5, low_open=True, high_open=True))
@@ -225,12 +109,14 @@ class PerceptionConfig:
                                  evidence="robustness.csv")
 
     def validate(self) -> None:
-        check_fields("perception", self)
+        super().validate()
 
 
 @dataclass(frozen=True)
-class ValueConfig:
+class ValueConfig(Section):
     """State-value learning by TD, eqs. (1)-(4), Sec. III-B."""
+
+    section = "value"
 
     grid: int = param(30, "slots", "each image coordinate is cut into 30 slots (Sec. III-B); at most 100, and cells at least 2 px", "paper", within=between(2, 100))
     grid_span: str = param("image", "-", "the 30 x 30 grid spans the whole image, the literal reading of Sec. III-B", "decision 14", choices=("image",))
@@ -244,14 +130,16 @@ class ValueConfig:
     max_episode_steps: int = param(200, "steps", "episode cap; far more than the longest path", within=between(1, 100000))
 
     def validate(self) -> None:
-        check_fields("value", self)
-        _check(self.max_sweeps > self.explore_sweeps, "value.max_sweeps", self.max_sweeps,
+        super().validate()
+        check(self.max_sweeps > self.explore_sweeps, "value.max_sweeps", self.max_sweeps,
                f"more than value.explore_sweeps = {self.explore_sweeps}, so greedy sweeps can follow")
 
 
 @dataclass(frozen=True)
-class ViewConfig:
+class ViewConfig(Section):
     """View estimation by the TD error, eqs. (5)-(9), Sec. II-C to II-E."""
+
+    section = "view"
 
     coords: str = param("standardised", "-", "the coordinates T acts in: 'standardised', by the mean and covariance of the palm positions observed in the first view.standardise_demos demonstrations, so the six phi are equally scaled for one beta; 'normalised', centred image coordinates in [-1, 1] (the paper-literal reading, decision 3); 'pixels'. Chosen with beta by rule (ii) of replication.experiments.selection (decision 18)", "decisions 3, 18",
                         choices=("standardised", "normalised", "pixels"), evidence="rule (ii): selection_learning.csv; ablation: 'T in normalised coordinates', 'T in pixels'")
@@ -270,9 +158,9 @@ class ViewConfig:
     triangle_frames: int = param(20, "frames per side", "frames along each side of the evaluation triangle", within=between(1, 1000))
 
     def validate(self) -> None:
-        check_fields("view", self)
+        super().validate()
         if self.coords == "standardised":
-            _check(self.standardise_demos < self.demos, "view.standardise_demos", self.standardise_demos,
+            check(self.standardise_demos < self.demos, "view.standardise_demos", self.standardise_demos,
                    f"fewer than view.demos = {self.demos}, so some demonstrations are left to learn from")
 
 
@@ -282,8 +170,10 @@ ANGLES = between(-360, 360)
 
 
 @dataclass(frozen=True)
-class EvalConfig:
+class EvalConfig(Section):
     """Evaluation of Sec. III-B and Figs. 7-8."""
+
+    section = "evaluation"
 
     success_rms_cells: float = param(1.0, "cells", "success: RMS error of the estimated triangle under one grid cell (decision 15)", "decision 15", within=between(0, 100, low_open=True))
     goal_dilation: int = param(1, "cells", "a vertex is in the goal region if within this many cells of a touching cell (decision 15)", "decision 15", within=between(0, 10))
@@ -321,20 +211,22 @@ class EvalConfig:
     drop_levels: tuple[float, ...] = param((0.1, 0.3), "-", "beyond the paper: perception.drop_fraction values of the robustness study", within=between(0, 1, high_open=True))
 
     def validate(self) -> None:
-        check_fields("evaluation", self)
+        super().validate()
         low, high = self.area_ratio_range
-        _check(low < high, "evaluation.area_ratio_range", (low, high), "a (low, high) pair with low < high")
+        check(low < high, "evaluation.area_ratio_range", (low, high), "a (low, high) pair with low < high")
         for name in ("threshold_cells", "relative_thresholds"):
             low, high, step = getattr(self, name)
-            _check(low < high and step <= high - low and (high - low) / step <= 10**4, f"evaluation.{name}",
+            check(low < high and step <= high - low and (high - low) / step <= 10**4, f"evaluation.{name}",
                    (low, high, step), "a (from, to, step) triple with from < to, a step no larger than to - from, "
                    "and at most 10000 steps")
 
 
 @dataclass(frozen=True)
-class MechanismConfig:
+class MechanismConfig(Section):
     """Why view estimation falls short or works: the objective J that eq. (7) descends, and the rules that choose
     the default reading (what the paper leaves open: decisions 17 and 18)."""
+
+    section = "mechanism"
 
     seeds: tuple[int, ...] = param((100, 101, 102, 103, 104), "seeds", "demonstration sets for the objective tables and the selection rules; disjoint from the sweep's seeds, so the rules are judged on other data", within=SEEDS)
     demos: int = param(2000, "demonstrations", "demonstrations of each set (the first ones, or all if the set has fewer) over which J is evaluated", within=between(1, 10**6))
@@ -353,14 +245,14 @@ class MechanismConfig:
     beta_candidates: tuple[float, ...] = param((0.001, 0.003, 0.01), "-", "values of beta among which rule (ii) chooses (decision 4)", "decision 4", within=between(0, 1, low_open=True))
 
     def validate(self) -> None:
-        check_fields("mechanism", self)
-        _check(len(set(self.seeds)) == len(self.seeds), "mechanism.seeds", self.seeds, "distinct seeds")
+        super().validate()
+        check(len(set(self.seeds)) == len(self.seeds), "mechanism.seeds", self.seeds, "distinct seeds")
         low, high = self.scale_range
-        _check(low < high, "mechanism.scale_range", self.scale_range, "a (low, high) pair with low < high")
+        check(low < high, "mechanism.scale_range", self.scale_range, "a (low, high) pair with low < high")
 
 
 @dataclass(frozen=True)
-class Config:
+class Config(Section):
     """The whole experiment: scene, perception, value learning, view estimation, evaluation."""
 
     scene: SceneConfig = field(default_factory=SceneConfig)
@@ -372,32 +264,26 @@ class Config:
     seed: int = param(0, "-", "base seed; every Generator is derived from it and a stage name", within=SEEDS)
     quick: bool = param(False, "-", "a smaller run for CI and previews; the report shows a banner")
 
-    def __post_init__(self) -> None:
-        self.validate()
-
     def validate(self) -> None:
-        """Every field against its type and range, then the fields against each other and the scene's geometry."""
-        sections = {"scene": SceneConfig, "perception": PerceptionConfig, "value": ValueConfig, "view": ViewConfig,
-                    "evaluation": EvalConfig, "mechanism": MechanismConfig}
-        for name, cls in sections.items():
-            section = getattr(self, name)
-            _check(isinstance(section, cls), name, section, f"a {cls.__name__}")
-            section.validate()
+        """The sections (each checked its own fields when it was made), then the fields against each other and the
+        scene's geometry."""
+        for name, cls in SECTIONS.items():
+            check(isinstance(getattr(self, name), cls), name, getattr(self, name), f"a {cls.__name__}")
         check_fields("", self)
         cells = min(self.scene.image_width, self.scene.image_height) / self.value.grid
-        _check(cells >= 2, "value.grid", self.value.grid, f"at most {min(self.scene.image_width, self.scene.image_height) // 2}: "
+        check(cells >= 2, "value.grid", self.value.grid, f"at most {min(self.scene.image_width, self.scene.image_height) // 2}: "
                "cells of at least 2 px in the scene's images")
-        _check(self.evaluation.ablation_demos > self.view.standardise_demos, "evaluation.ablation_demos",
+        check(self.evaluation.ablation_demos > self.view.standardise_demos, "evaluation.ablation_demos",
                self.evaluation.ablation_demos,
                f"more than view.standardise_demos = {self.view.standardise_demos} (the ablation learns in every "
                "coordinate system)")
         used = max(self.evaluation.seeds, self.evaluation.ablation_seeds)
-        _check(not set(self.mechanism.seeds) & set(range(used)), "mechanism.seeds", self.mechanism.seeds,
+        check(not set(self.mechanism.seeds) & set(range(used)), "mechanism.seeds", self.mechanism.seeds,
                f"seeds disjoint from the sweep's and the ablation's (0 to {used - 1})")
-        _check(self.evaluation.heldout_seed >= used and self.evaluation.heldout_seed not in self.mechanism.seeds,
+        check(self.evaluation.heldout_seed >= used and self.evaluation.heldout_seed not in self.mechanism.seeds,
                "evaluation.heldout_seed", self.evaluation.heldout_seed,
                f"a seed that no learning uses: not below {used} and not among mechanism.seeds")
-        from replication.sim.geometry import check_objects  # geometry imports this module
+        from replication.sim.geometry import check_objects  # the kinematics, which need a valid scene first
 
         check_objects(self.scene)
 
@@ -422,12 +308,12 @@ class Config:
         known = {f.name for f in dataclasses.fields(self)}
         changes = {}
         for name, value in sections.items():
-            _check(name in known, "configuration section", name, f"one of {', '.join(sorted(known))}")
+            check(name in known, "configuration section", name, f"one of {', '.join(sorted(known))}")
             current = getattr(self, name)
             if dataclasses.is_dataclass(current) and isinstance(value, dict):
                 fields = {f.name for f in dataclasses.fields(current)}
                 for key in value:
-                    _check(key in fields, f"{name} field", key, f"one of {', '.join(sorted(fields))}")
+                    check(key in fields, f"{name} field", key, f"one of {', '.join(sorted(fields))}")
                 value = dataclasses.replace(current, **value)
             changes[name] = value
         return dataclasses.replace(self, **changes)
@@ -440,30 +326,27 @@ class Config:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Config:
-        _check(isinstance(data, dict), "configuration", data, "a mapping of sections")
-        sections = {f.name: f.type for f in dataclasses.fields(cls)}
+        check(isinstance(data, dict), "configuration", data, "a mapping of sections")
+        known = {f.name for f in dataclasses.fields(cls)}
         kwargs = {}
         for name, value in data.items():
-            if name not in sections:
-                raise ValueError(f"unknown configuration key {name!r}: expected one of {sorted(sections)}")
-            if name in ("scene", "perception", "value", "view", "evaluation", "mechanism"):
-                _check(isinstance(value, dict), name, value, "a mapping of fields")
-            section_cls = {"scene": SceneConfig, "perception": PerceptionConfig, "value": ValueConfig,
-                           "view": ViewConfig, "evaluation": EvalConfig, "mechanism": MechanismConfig}.get(name)
+            if name not in known:
+                raise ValueError(f"unknown configuration key {name!r}: expected one of {sorted(known)}")
+            section_cls = SECTIONS.get(name)
             if section_cls is not None:
-                known = {f.name for f in dataclasses.fields(section_cls)}
-                unknown = set(value) - known
+                check(isinstance(value, dict), name, value, "a mapping of fields")
+                fields = {f.name for f in dataclasses.fields(section_cls)}
+                unknown = set(value) - fields
                 if unknown:
-                    raise ValueError(f"unknown keys in {name}: {sorted(unknown)}; expected some of {sorted(known)}")
-                value = section_cls(**{k: _tuplify(v) for k, v in value.items()})
+                    raise ValueError(f"unknown keys in {name}: {sorted(unknown)}; expected some of {sorted(fields)}")
+                value = section_cls(**value)
             kwargs[name] = value
         return cls(**kwargs)
 
 
-def _tuplify(value: Any) -> Any:
-    if isinstance(value, list):
-        return tuple(_tuplify(v) for v in value)
-    return value
+#: The configuration's sections, by name: each made and checked on its own.
+SECTIONS = {"scene": SceneConfig, "perception": PerceptionConfig, "value": ValueConfig, "view": ViewConfig,
+            "evaluation": EvalConfig, "mechanism": MechanismConfig}
 
 
 def stable_hash(obj: Any, length: int = 12) -> str:
@@ -489,19 +372,6 @@ def config_hash(config: Config) -> str:
     return stable_hash(config)
 
 
-def allowed(owner: type, f: dataclasses.Field) -> str:
-    """What a field may be, in words (its type, range, choices and count)."""
-    meta, kind = f.metadata, _kind(_hints(owner)[f.name])
-    parts = [kind]
-    if meta.get("within"):
-        parts.append(f"in {meta['within']}")
-    if meta.get("choices"):
-        parts.append("among " + ", ".join(repr(c) for c in meta["choices"]))
-    if meta.get("count"):
-        parts.append(f"exactly {meta['count']}")
-    return " ".join(parts)
-
-
 def describe(config: Config) -> list[dict[str, Any]]:
     """Every parameter as a row: section, name, value, unit, source, reason, what is allowed, evidence."""
     rows = []
@@ -515,44 +385,3 @@ def describe(config: Config) -> list[dict[str, Any]]:
             rows.append({"section": "run", "name": section_field.name, "value": section, **section_field.metadata,
                          "allowed": allowed(Config, section_field)})
     return rows
-
-
-class UndeclaredRead(AttributeError):
-    """A stage read a configuration field that it does not declare (its cache key would not cover it)."""
-
-
-def field_value(config: Config, path: str) -> Any:
-    """The value at a dotted configuration path such as ``"view.beta"`` or ``"scene"``."""
-    value: Any = config
-    for name in path.split("."):
-        if not dataclasses.is_dataclass(value) or name not in {f.name for f in dataclasses.fields(value)}:
-            raise ValueError(f"configuration field {path!r} does not exist")
-        value = getattr(value, name)
-    return value
-
-
-class ConfigView:
-    """The part of a configuration that a stage declares it reads; reading anything else raises.
-
-    A stage's cache key hashes the values of the fields it declares, so a
-    stage that could read an undeclared field would have a key that misses one
-    of its inputs.  Stages are computed with a view, which makes that mistake
-    an immediate :class:`UndeclaredRead` instead of a stale result.
-    """
-
-    def __init__(self, target: Any, reads: tuple[str, ...], stage: str, prefix: str = ""):
-        self._target, self._reads, self._stage, self._prefix = target, tuple(reads), stage, prefix
-
-    def __getattr__(self, name: str) -> Any:
-        if name.startswith("_"):
-            raise AttributeError(name)
-        path = self._prefix + name
-        if path in self._reads or any(path.startswith(r + ".") for r in self._reads):
-            return getattr(self._target, name)
-        if any(r.startswith(path + ".") for r in self._reads):
-            return ConfigView(getattr(self._target, name), self._reads, self._stage, path + ".")
-        raise UndeclaredRead(f"stage {self._stage!r} read the configuration field {path!r}, which it does not "
-                             f"declare (it reads {', '.join(self._reads) or 'nothing'})")
-
-    def __repr__(self) -> str:
-        return f"ConfigView({self._stage!r}, reads={self._reads})"

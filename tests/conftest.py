@@ -14,3 +14,27 @@ def gl():
         check_gl()
     except GLUnavailableError as error:
         pytest.skip(f"no OpenGL backend on this machine: {error}")
+
+
+@pytest.fixture(scope="session")
+def values():
+    """Both robots' value functions under the default scene and value learning (Sec. III-B)."""
+    from replication.config import Config
+    from replication.model.value import learn_robot_values
+
+    return learn_robot_values(Config())
+
+
+@pytest.fixture(scope="session")
+def demonstration_sets(values):
+    """Demonstration sets of the default values, made once per (configuration, seed) for the whole session."""
+    from replication.model.demonstrations import demonstration_set
+
+    made = {}
+
+    def of(config, seed: int):
+        if (config, seed) not in made:
+            made[config, seed] = demonstration_set(config, values, seed)
+        return made[config, seed]
+
+    return of

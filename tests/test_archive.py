@@ -325,7 +325,7 @@ def test_the_threshold_curve_at_the_chosen_threshold_is_the_sweep_summarys_succe
 
 def test_the_archived_convergence_study_is_of_the_current_defaults():
     """``nox -s convergence`` made results/convergence/ from a clean tree with today's defaults."""
-    from replication.experiments import convergence
+    from replication.archive import convergence
 
     archived = convergence.read_archived()
     assert archived is not None, "no convergence study in results/convergence: run nox -s convergence"

@@ -137,3 +137,23 @@ def test_a_threshold_reproduces_the_pattern_only_where_every_mark_is_the_papers(
     ("rotation", FIG5.right, FIG6.angle_deg, "success")])
 def test_the_papers_marks(series, right, angle, mark):
     assert paper_mark(series, right, angle) == mark
+
+
+def _values_summary(peak=1.0, outside=0.0, steep=3.0, gentle=1.0):
+    from replication.report.summaries import ValuesSummary
+
+    table = pd.DataFrame({"object": ["red"], "reachable_cells": [2], "max_V": [peak], "gentlest_slope_per_cell": [gentle],
+                          "steepest_slope_per_cell": [steep], "max_abs_diff_from_DP": [1e-7]})
+    values = pd.DataFrame({"object": ["red"] * 3, "i": [0, 0, 1], "j": [0, 1, 0], "V": [1.0, 0.5, outside],
+                           "reachable": [True, True, False]})
+    return ValuesSummary(table, values, 1e-7)
+
+
+@pytest.mark.parametrize("summary, verdict", [
+    (_values_summary(), "reproduced"), (_values_summary(outside=0.1), "not reproduced"),
+    (_values_summary(peak=0.9), "not reproduced"), (_values_summary(steep=1.2), "not reproduced")])
+def test_the_fig_4_rule_peaks_at_one_is_zero_outside_the_reach_and_has_two_slopes(summary, verdict):
+    row = claims(summary, None, None)[0]
+    assert row["answers"]["geometric"].verdict == verdict
+    if verdict == "reproduced":
+        assert "0 at every one of the 1 cells outside the 2 reachable ones" in row["answers"]["geometric"].detail

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from replication.config import Config
-from replication.engine.seeding import stage_rng
 from replication.model.demonstrations import OwnSteps, demonstration_set, generate_demonstrations, resample_paths
 from replication.model.value import greedy_path, learn_robot_values
+from replication.seeding import stage_rng
 from replication.sim.geometry import Scene
 
 

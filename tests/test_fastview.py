@@ -19,13 +19,8 @@ CONFIG = Config()
 
 
 @pytest.fixture(scope="module")
-def values():
-    return learn_robot_values(CONFIG)
-
-
-@pytest.fixture(scope="module")
-def demos(values):
-    return demonstration_set(CONFIG, values, 0)
+def demos(demonstration_sets):
+    return demonstration_sets(CONFIG, 0)
 
 
 def _inputs(config, values, demos, placement):

@@ -16,7 +16,6 @@ from replication.experiments.selection import choose_learner, choose_palm, gap, 
 from replication.model.demonstrations import DemonstrationSet, demonstration_set
 from replication.model.objective import FORMS, Objective, objective_reference
 from replication.model.perception import perceive_frames
-from replication.model.value import learn_robot_values
 from replication.model.view import Coordinates, ValueLandscape, affine_matrix, apply_affine
 from replication.sim.geometry import FIG5, FIG6, SELF
 
@@ -24,13 +23,8 @@ CONFIG = Config().replace(view={"demos": 300})
 
 
 @pytest.fixture(scope="module")
-def values():
-    return learn_robot_values(CONFIG)
-
-
-@pytest.fixture(scope="module")
-def demos(values):
-    return demonstration_set(CONFIG, values, 100)
+def demos(demonstration_sets):
+    return demonstration_sets(CONFIG, 100)
 
 
 def _landscape(values):

@@ -7,18 +7,20 @@ import pandas as pd
 import pytest
 from helpers import tiny_config
 
-import replication.engine.pipeline as pipeline_module
+import replication.engine.codeversion as codeversion_module
 from replication.build import make_pipeline
-from replication.config import Config, ConfigView, UndeclaredRead, field_value
+from replication.config import Config
 from replication.engine.cache import Cache, CacheEntryWarning
-from replication.engine.pipeline import Call, Pipeline, Stage, code_version, execute, module_closure
+from replication.engine.codeversion import code_version, module_closure
+from replication.engine.configview import ConfigView, UndeclaredRead, field_value
+from replication.engine.pipeline import Call, Pipeline, Stage, execute
 from replication.engine.stages import STAGES
 from replication.experiments import sweeps
 from replication.experiments.results import RenderedCheckSpec, RunSpec
 from replication.report import summaries
 from replication.sim.geometry import FIG5
 
-PACKAGE = Path(pipeline_module.__file__).parent
+PACKAGE = Path(codeversion_module.__file__).parents[1]
 RENDERING = ("viewer-frames", "rendered-check", "view-run")
 
 
@@ -31,10 +33,10 @@ def rendered_calls(config: Config) -> list[Call]:
 @pytest.fixture
 def edited(monkeypatch):
     """Pretend a module's source was edited (a comment appended), with the per-process code versions reset."""
-    original = pipeline_module.module_source
+    original = codeversion_module.module_source
 
     def edit(module: str) -> None:
-        monkeypatch.setattr(pipeline_module, "module_source",
+        monkeypatch.setattr(codeversion_module, "module_source",
                             lambda name: original(name) + ("\n# edited\n" if name == module else ""))
         code_version.cache_clear()
 

@@ -14,7 +14,8 @@ from helpers import tiny_config
 from replication.build import build, make_pipeline
 from replication.config import Config
 from replication.engine.cache import Cache
-from replication.engine.pipeline import Call, Output, Pipeline
+from replication.engine.output import Output
+from replication.engine.pipeline import Call, Pipeline
 from replication.engine.stages import STAGES
 from replication.experiments.results import RunSpec
 from replication.experiments.sweeps import readings, sweep_placements
@@ -293,3 +294,76 @@ def test_the_first_screen_says_in_words_whether_each_claim_holds(built):
     parallel = sweep[(sweep.method == "td") & (sweep.series == "parallel") & (sweep.reading == "default")]
     rate = parallel.iloc[0]
     assert f"{rate.successes:.0f} of {rate.seeds:.0f} seeds ({rate.success_lo:.0%}-{rate.success_hi:.0%})" in table
+
+
+def _numbers_of(value, out: list) -> None:
+    """Every number in a result, a finding or the configuration, however nested."""
+    import dataclasses
+
+    import numpy as np
+
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return
+    if isinstance(value, int | float | np.integer | np.floating):
+        out.append(float(value))
+    elif dataclasses.is_dataclass(value):
+        for f in dataclasses.fields(value):
+            _numbers_of(getattr(value, f.name), out)
+    elif isinstance(value, dict):
+        for k, v in value.items():
+            _numbers_of(k, out)
+            _numbers_of(v, out)
+    elif isinstance(value, list | tuple | set):
+        for v in value:
+            _numbers_of(v, out)
+    elif isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
+        out.extend(value.astype(float).ravel().tolist())
+    elif isinstance(value, pd.DataFrame):
+        out.extend(value.select_dtypes("number").to_numpy(float).ravel().tolist())
+
+
+@pytest.mark.slow
+def test_every_number_in_the_reports_prose_is_a_finding_a_table_or_the_configuration(built, tmp_path):
+    """The sentences and captions state no number that the build did not compute: each is, at its printed
+    precision, a value of a finding, of a table the build wrote, or of the configuration (or a hundred times one,
+    for percentages)."""
+    import numpy as np
+
+    from replication.report.claims import claims
+
+    _, cache, _ = built
+    pipeline = make_pipeline(tiny_config(), tmp_path, cache)
+    index = Path(pipeline.result("report"))
+    known: list[float] = []
+    for name, product in pipeline.products.items():
+        if name.startswith("findings-") or name in ("sweep-summary", "imitation-tables", "threshold-tables",
+                                                     "values-summary", "view-summary", "mechanism-summaries"):
+            _numbers_of(product, known)
+    _numbers_of(claims(pipeline.products["values-summary"], pipeline.products["sweep-summary"],
+                       pipeline.products["imitation-tables"].summary), known)
+    _numbers_of(pipeline.config, known)
+    for path in (tmp_path / "tables").iterdir():
+        if path.suffix in (".csv", ".gz"):
+            _numbers_of(pd.read_csv(path), known)
+    values = np.unique(np.abs(np.array([v for v in known if np.isfinite(v)])))
+    values = np.unique(np.concatenate([values, 100 * values]))
+    page = index.read_text()
+    body = page[page.index('<h2 id="claims"'):page.index('<h2 id="deviations"')]
+    body = re.sub(r"<(table|pre|code|script|style)\b.*?</\1>", " ", body, flags=re.S)
+    prose = html.unescape(re.sub(r"<[^>]+>", " ", body))
+    prose = re.sub(r"\d{4}-\d{2}-\d{2}T[\d:]+Z", " ", prose)  # when an archived study was made
+    # labels, not measurements: figure, section, equation and decision numbers, rule names
+    prose = re.sub(r"\b(Figs?\.|Sec\.|eqs?\.|decisions?|rule|Rule|seeds?|[Ss]ection)\s*[\d(][\w().,\- ]*?(?=[;:,.)]?\s|$)",
+                   " ", prose)
+    prose = re.sub(r"\b\d+(?:\.\d+)?-\d+(?:\.\d+)?\b", lambda m: m.group(0).replace("-", " "), prose)
+    unknown, tokens = [], re.findall(r"(?<![\w.])-?\d[\d,]*(?:\.\d+)?(?:e[-+]?\d+)?%?", prose)
+    assert len(tokens) > 200  # the report's prose states hundreds of numbers; every one is checked
+    for token in tokens:
+        number = token.rstrip("%").replace(",", "")
+        decimals = len(number.split(".")[1].split("e")[0]) if "." in number else 0
+        x = abs(float(number))
+        tolerance = (0.5 * x if "e" in number else 0.5 * 10**-decimals) * (1 + 1e-9) + 1e-12
+        i = np.searchsorted(values, x - tolerance)
+        if not (i < len(values) and values[i] <= x + tolerance):
+            unknown.append(token)
+    assert not unknown, f"numbers in the prose that nothing computed: {sorted(set(unknown))[:30]}"

@@ -25,30 +25,19 @@ and nothing else.
 
 from __future__ import annotations
 
-import ast
-import functools
-import gzip
-import hashlib
-import importlib.util
-import io
-import json
 import time
 from collections import defaultdict
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
-import pandas as pd
-
-from replication.config import Config, ConfigView, config_hash, field_value
-from replication.engine.cache import MISSING, Cache, atomic_write_bytes, atomic_write_text, key_of, unwritable
+from replication.config import Config
+from replication.engine.cache import MISSING, Cache, key_of
 from replication.engine.codec import encode
+from replication.engine.codeversion import code_version
+from replication.engine.configview import ConfigView, field_value
 from replication.engine.executors import Executor
-
-#: Modules left out of code versions: the package root (it only names the GL backend and the version) and the
-#: configuration module, whose values already enter every key through the fields a stage reads.
-UNVERSIONED = frozenset({"replication", "replication.config"})
+from replication.engine.output import Output
 
 
 @dataclass(frozen=True)
@@ -75,72 +64,6 @@ class Stage:
         return [(name, None) for name in self.needs]
 
 
-def module_source(name: str) -> str:
-    """The source text of a module of this package, read from its file (the module itself is not imported)."""
-    spec = importlib.util.find_spec(name)
-    if spec is None or spec.origin is None:
-        raise ValueError(f"module {name!r} not found")
-    return Path(spec.origin).read_text()
-
-
-def _imports(name: str, source: str) -> set[str]:
-    """Modules of this package that ``source`` (module ``name``) imports, anywhere in the file."""
-    package = name if _is_package(name) else name.rpartition(".")[0]
-    found = set()
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            candidates = [alias.name for alias in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                parent = package.rsplit(".", node.level - 1)[0] if node.level > 1 else package
-                base = f"{parent}.{base}" if base else parent
-            candidates = [base] + [f"{base}.{alias.name}" for alias in node.names]
-        else:
-            continue
-        for candidate in candidates:
-            if candidate.split(".")[0] != "replication":
-                continue
-            try:
-                if importlib.util.find_spec(candidate) is None:
-                    continue
-            except (ModuleNotFoundError, ValueError):  # an attribute, not a module
-                continue
-            parts = candidate.split(".")
-            found.update(".".join(parts[:i]) for i in range(1, len(parts) + 1))  # parents run on import too
-    return found
-
-
-def _is_package(name: str) -> bool:
-    spec = importlib.util.find_spec(name)
-    return spec is not None and spec.submodule_search_locations is not None
-
-
-def module_closure(name: str) -> list[str]:
-    """``name`` and every module of this package it imports, directly or not (less :data:`UNVERSIONED`)."""
-    seen, stack = set(), [name]
-    while stack:
-        current = stack.pop()
-        if current in seen:
-            continue
-        seen.add(current)
-        stack.extend(_imports(current, module_source(current)) - seen)
-    return sorted(seen - UNVERSIONED)
-
-
-@functools.cache
-def code_version(module: str) -> str:
-    """Hash of the source of a stage's module and of its :func:`module_closure`.
-
-    Read once per process, so editing a file during a run cannot file results
-    of the old code under the new code's key.
-    """
-    digest = hashlib.sha256()
-    for name in module_closure(module):
-        digest.update(name.encode() + b"\0" + module_source(name).encode() + b"\0")
-    return digest.hexdigest()[:16]
-
-
 def _plain(value: Any) -> Any:
     """A configuration value or parameters as the JSON of a key (no arrays)."""
     tree, arrays = encode(value)
@@ -165,85 +88,6 @@ class Call:
     stage: str
     config: Config
     params: Any = None
-
-
-@dataclass
-class Artifact:
-    """A figure or table this build made, held in memory for the report, with the script that made it."""
-
-    kind: str
-    name: str
-    path: Path
-    section: str
-    caption: str
-    script: str
-    data: Any = None  # the figure's bytes, or the table
-    show: bool = True
-    tables: tuple[str, ...] = ()  # a figure's: the tables it draws from
-    seeds: str = ""  # a figure's: which seeds (demonstration sets) made it
-    perception: str = ""  # a figure's: which perception made it
-
-
-class Output:
-    """Where a build writes: figures and tables under ``out_dir``, and what the report shows of them."""
-
-    def __init__(self, out_dir: Path | str, config: Config):
-        self.out_dir = Path(out_dir)
-        self.config_hash = config_hash(config)
-        self.perception = config.perception.mode
-        self.artifacts: list[Artifact] = []
-        self.texts: dict[str, list[str]] = defaultdict(list)
-
-    def check_writable(self) -> None:
-        """Fail now, before anything is computed, if the outputs could not be written (creates nothing)."""
-        if reason := unwritable(self.out_dir):
-            raise ValueError(f"--out={str(self.out_dir)!r} is not allowed: {reason}; choose another output directory")
-
-    def figure(self, figure, name: str, *, section: str, caption: str, script: str, tables: tuple[str, ...],
-               seeds: str, perception: str | None = None, fmt: str = "svg") -> Artifact:
-        """Save a figure, with the tables it draws from, the seeds and perception that made it (the run's by
-        default), for the line under it in the report."""
-        buffer = io.BytesIO()
-        metadata = ({"Date": None, "Description": f"config {self.config_hash}"} if fmt == "svg"
-                    else {"Description": f"config {self.config_hash}"})
-        figure.savefig(buffer, format=fmt, bbox_inches="tight", dpi=130, metadata=metadata)
-        path = self.out_dir / "figures" / f"{name}.{fmt}"
-        atomic_write_bytes(path, buffer.getvalue())
-        return self._add(Artifact("figure", name, path, section, caption, script, buffer.getvalue(), tables=tables,
-                                  seeds=seeds, perception=perception or self.perception))
-
-    def table(self, table: pd.DataFrame, name: str, *, section: str, caption: str, script: str,
-              show: bool = True, compressed: bool = False) -> Artifact:
-        """Save a table as CSV, or with ``compressed`` as gzipped CSV (``.csv.gz``, without a timestamp, so the
-        same table gives the same bytes) for the per-episode tables that would be several MB."""
-        text = table.to_csv(index=False)
-        path = self.out_dir / "tables" / f"{name}.csv{'.gz' if compressed else ''}"
-        if compressed:
-            atomic_write_bytes(path, gzip.compress(text.encode(), mtime=0))
-        else:
-            atomic_write_text(path, text)
-        return self._add(Artifact("table", name, path, section, caption, script, table, show))
-
-    def json(self, data: Any, name: str) -> Path:
-        path = self.out_dir / "tables" / f"{name}.json"
-        atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, default=_jsonable))
-        return path
-
-    def text(self, section: str, html: str) -> None:
-        """A paragraph of the report's section, computed from this build's results."""
-        self.texts[section].append(html)
-
-    def _add(self, artifact: Artifact) -> Artifact:
-        self.artifacts.append(artifact)
-        return artifact
-
-
-def _jsonable(value: Any) -> Any:
-    if hasattr(value, "tolist"):
-        return value.tolist()
-    if isinstance(value, Path):
-        return str(value)
-    raise TypeError(f"cannot serialise {type(value).__name__}")
 
 
 class StageContext:

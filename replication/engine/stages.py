@@ -22,9 +22,9 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from replication.archive import convergence as archived_convergence
 from replication.engine.pipeline import Stage, StageContext
 from replication.experiments import (
-    convergence,
     mechanism,
     recognition,
     rendered,
@@ -37,7 +37,14 @@ from replication.experiments import (
 from replication.experiments.results import RenderedCheck, RenderedCheckSpec, RunResult, RunSpec
 from replication.model import demonstrations, value
 from replication.report import claims, summaries
-from replication.sim.geometry import SELF
+from replication.report.findings import budget as findings_budget
+from replication.report.findings import map as findings_map
+from replication.report.findings import mechanism as findings_mechanism
+from replication.report.findings import purpose as findings_purpose
+from replication.report.findings import sweeps as findings_sweeps
+from replication.report.findings import values as findings_values
+from replication.report.findings import view as findings_view
+from replication.sim.geometry import FIGURE_PLACEMENTS, SELF
 
 #: What one view-estimation run reads beyond the values and demonstrations it is given.
 RUN_READS = ("scene", "perception", "value.gamma", "value.grid", "view", "evaluation.success_rms_cells", "seed",
@@ -63,17 +70,17 @@ def _run_inputs(spec: RunSpec) -> list[tuple[str, object]]:
 def _view_runs(ctx: StageContext) -> dict[str, RunResult]:
     """Figs. 5-6: the base seed's run at each placement, with the triangle kept along the learning curve."""
     specs = [(ctx.config, RunSpec(placement, ctx.config.seed, snapshots=True)) for _, placement in
-             sweeps.FIGURE_PLACEMENTS]
+             FIGURE_PLACEMENTS]
     results = ctx.compute("view-run", specs, "Figs. 5-6")
-    return {key: result for (key, _), result in zip(sweeps.FIGURE_PLACEMENTS, results, strict=True)}
+    return {key: result for (key, _), result in zip(FIGURE_PLACEMENTS, results, strict=True)}
 
 
 def _rendered_checks(ctx: StageContext) -> dict[str, RenderedCheck]:
     view_runs = ctx.result("view-runs")
     calls = [(ctx.config, RenderedCheckSpec(placement, ctx.config.seed, tuple(view_runs[key].phi_px.tolist())))
-             for key, placement in sweeps.FIGURE_PLACEMENTS]
+             for key, placement in FIGURE_PLACEMENTS]
     results = ctx.compute("rendered-check", calls, "rendered check")
-    return {key: check for (key, _), check in zip(sweeps.FIGURE_PLACEMENTS, results, strict=True)}
+    return {key: check for (key, _), check in zip(FIGURE_PLACEMENTS, results, strict=True)}
 
 
 def _ablation(ctx: StageContext) -> sweeps.Ablation:
@@ -137,7 +144,7 @@ def _objective_variants(ctx: StageContext) -> dict[tuple[str, str, int], mechani
     for name, (change, form) in OBJECTIVE_VARIANTS.items():
         # only J's first mechanism.demos demonstrations are used: a set of that size is their beginning
         config = base.replace(view={**change.get("view", {}), "demos": ctx.config.mechanism.demos})
-        for label, placement in sweeps.FIGURE_PLACEMENTS:
+        for label, placement in FIGURE_PLACEMENTS:
             for seed in ctx.config.mechanism.seeds:
                 keys.append((name, label, seed))
                 calls.append((config, mechanism.ObjectiveSpec(label, placement, seed, form, landscape=False)))
@@ -174,56 +181,28 @@ def _learned_markers(ctx: StageContext) -> dict[tuple[str, str, int], dict[str, 
     return dict(zip(marker_keys, ctx.compute("objective-at", calls, "J at the learned T"), strict=True))
 
 
-def _condition(coords, half: np.ndarray) -> float:
-    """For a standardised learner: the condition number of the observed frames' second moments
-    E[(x, y, 1)(x, y, 1)^T] in normalised coordinates (in standardised ones it is 1); NaN for other learners."""
-    if coords.kind != "standardised":
-        return float("nan")
-    mean = (coords.offset - half) / half
-    cov = coords.matrix @ coords.matrix.T / np.outer(half, half)
-    moments = np.block([[cov + np.outer(mean, mean), mean[:, None]], [mean[None], np.ones((1, 1))]])
-    return float(np.linalg.cond(moments))
-
-
 def _selection(ctx: StageContext) -> selection.Selection:
     """The rules of :mod:`replication.experiments.selection`, on the mechanism's demonstration sets."""
     config, objectives = ctx.config, ctx.result("objectives")
-    palms = ("scaled", "equal")
-    palm_rows = [{"palm": palm, "seed": seed,
-                  "minimiser_rms_cells": objectives[f"palm {palm}", "control", seed].markers["minimiser"].rms_cells,
-                  "j_min": objectives[f"palm {palm}", "control", seed].markers["minimiser"].j}
-                 for palm in palms for seed in config.mechanism.seeds]
-    palm_table = summaries.pd.DataFrame(palm_rows)
-    palm = selection.choose_palm(palm_table, palms)
-    candidates = [(c, b) for c in config.mechanism.coords_candidates for b in config.mechanism.beta_candidates]
+    palm_table = selection.palm_table(config, objectives)
+    palm = selection.choose_palm(palm_table, selection.PALMS)
+    candidates = selection.candidates(config)
     under = config.replace(scene={"palm": palm})
     keys, calls = [], []
     for coords, beta in candidates:
-        for label, placement in sweeps.FIGURE_PLACEMENTS:
+        for label, placement in FIGURE_PLACEMENTS:
             for seed in config.mechanism.seeds:
                 keys.append((coords, beta, label, seed))
                 calls.append((under.replace(view={"coords": coords, "beta": beta}), RunSpec(placement, seed)))
     learned = dict(zip(keys, ctx.compute("view-run", calls, "rule (ii): learning"), strict=True))
-    half = np.array([config.scene.image_width, config.scene.image_height]) / 2
     j_calls, j_keys = [], []
-    for label, placement in sweeps.FIGURE_PLACEMENTS:
+    for label, placement in FIGURE_PLACEMENTS:
         for seed in config.mechanism.seeds:
             maps = tuple((f"{c} / {b:g}", tuple(learned[c, b, label, seed].phi_px.tolist())) for c, b in candidates)
             j_keys.append((label, seed))
             j_calls.append((under, mechanism.MapsSpec(label, placement, seed, maps)))
     at = dict(zip(j_keys, ctx.compute("objective-at", j_calls, "rule (ii): J at the learned T"), strict=True))
-    rows = []
-    for coords, beta in candidates:
-        for label, _ in sweeps.FIGURE_PLACEMENTS:
-            for seed in config.mechanism.seeds:
-                final = at[label, seed][f"{coords} / {beta:g}"]
-                j_min = objectives[f"palm {palm}", label, seed].markers["minimiser"].j
-                run = learned[coords, beta, label, seed]
-                rows.append({"coords": coords, "beta": beta, "configuration": label, "seed": seed,
-                             "j_final": final.j, "j_min": min(j_min, final.j), "gap": selection.gap(final.j, j_min),
-                             "learned_rms_cells": final.rms_cells,
-                             "normalised_condition": _condition(run.coords, half)})
-    learning_table = summaries.pd.DataFrame(rows)
+    learning_table = selection.learning_table(config, palm, objectives, learned, at)
     coords, beta = selection.choose_learner(learning_table, candidates)
     return selection.Selection(palm_table, learning_table, palm, coords, beta)
 
@@ -239,7 +218,7 @@ def _judged_placements(sweep: sweeps.Sweep) -> tuple[list, list]:
     """Where the learned T is put to use: every placement of the sweep, then the Figs. 5-6 placements where the
     sweep leaves them out (series ``figure``)."""
     swept = {placement for _, placement in sweep.placements}
-    return list(sweep.placements), [p for _, p in sweeps.FIGURE_PLACEMENTS if p not in swept]
+    return list(sweep.placements), [p for _, p in FIGURE_PLACEMENTS if p not in swept]
 
 
 def _recognition(ctx: StageContext) -> dict[tuple, recognition.Recognition]:
@@ -343,7 +322,7 @@ def _robustness(ctx: StageContext) -> dict[tuple, tuple[RunResult, recognition.R
         keys, calls = [], []
         for kind, noise, drop in conditions:
             config = base.replace(perception={"noise_cells": noise, "drop_fraction": drop})
-            for label, placement in sweeps.FIGURE_PLACEMENTS:
+            for label, placement in FIGURE_PLACEMENTS:
                 for seed in range(e.seeds):
                     keys.append((name, kind, noise, drop, label, seed))
                     calls.append((config, RunSpec(placement, seed)))
@@ -421,7 +400,7 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
                                               "evaluation.convergence_every", "evaluation.convergence_betas",
                                               "evaluation.parallel_right", "evaluation.parallel_back",
                                               "evaluation.angles"), needs=("view-run",)),
-    Stage("archived-convergence", lambda ctx: convergence.read_archived()),
+    Stage("archived-convergence", lambda ctx: archived_convergence.read_archived()),
     Stage("visibility", lambda ctx: visibility.visibility_table(ctx.config)),
     Stage("visibility-summary", lambda ctx: summaries.visibility_summary(ctx.result("sweep").table()),
           needs=("sweep",)),
@@ -440,6 +419,28 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
     Stage("purpose-tables", lambda ctx: summaries.purpose_tables(
         ctx.config, ctx.result("recognition"), ctx.result("robustness")),
           reads=("evaluation.bootstrap", "seed"), needs=("recognition", "robustness")),
+    Stage("mechanism-summaries", lambda ctx: summaries.mechanism_summaries(ctx.result("mechanism-tables")),
+          needs=("mechanism-tables",)),
+    Stage("findings-values", lambda ctx: findings_values.values_findings(
+        ctx.config, ctx.result("values"), ctx.result("values-summary")), needs=("values", "values-summary")),
+    Stage("findings-view", lambda ctx: findings_view.view_findings(
+        ctx.config, ctx.result("ablation"), ctx.result("ablation-summary")), needs=("ablation", "ablation-summary")),
+    Stage("findings-sweeps", lambda ctx: findings_sweeps.sweeps_findings(ctx.config, ctx.result("sweep")),
+          needs=("sweep",)),
+    Stage("findings-map", lambda ctx: findings_map.map_findings(ctx.result("map-summary")), needs=("map-summary",)),
+    Stage("findings-readings", lambda ctx: findings_mechanism.readings_findings(ctx.config, ctx.result("selection")),
+          needs=("selection",)),
+    Stage("findings-mechanism", lambda ctx: findings_mechanism.mechanism_findings(
+        ctx.config, ctx.result("mechanism-summaries"), ctx.result("selection")),
+          needs=("mechanism-summaries", "selection")),
+    Stage("findings-purpose", lambda ctx: findings_purpose.purpose_findings(
+        ctx.config, ctx.result("purpose-tables"), ctx.result("imitation-tables").summary, ctx.result("view-runs")),
+          needs=("purpose-tables", "imitation-tables", "view-runs")),
+    Stage("findings-budget", lambda ctx: findings_budget.why_findings(
+        ctx.result("visibility"), ctx.result("visibility-summary"), ctx.result("budget-tables")),
+          needs=("visibility", "visibility-summary", "budget-tables")),
+    Stage("findings-convergence", lambda ctx: findings_budget.convergence_findings(ctx.result("archived-convergence")),
+          needs=("archived-convergence",)),
     Stage("mechanism-tables", lambda ctx: summaries.mechanism_tables(
         ctx.result("objectives"), ctx.result("learned-markers"), ctx.result("objective-variants")),
           needs=("objectives", "learned-markers", "objective-variants")),
@@ -450,3 +451,15 @@ def figure_stage(module) -> Stage:
     """A figure script (``figures/figN_*.py``) as a stage: it needs its ``NEEDS`` and runs its ``make(ctx)``."""
     name = module.__name__.rsplit(".", 1)[-1]
     return Stage(name, module.make, needs=tuple(module.NEEDS))
+
+
+def graph_markdown(stages: dict[str, Stage] | None = None) -> str:
+    """The stage graph as ``docs/architecture.md`` lists it (a test holds the two together): one line per stage,
+    cached or not, what it needs and which configuration fields it reads."""
+    lines = []
+    for stage in (stages or STAGES).values():
+        kind = "cached, per call" if stage.cached else "once per build"
+        needs = ", ".join(f"`{n}`" for n in stage.needs) or "nothing"
+        reads = ", ".join(f"`{r}`" for r in stage.reads) or "no field"
+        lines.append(f"- `{stage.name}` ({kind}): needs {needs}; reads {reads}.")
+    return "\n".join(lines)

@@ -29,7 +29,6 @@ import numpy as np
 from scipy.optimize import minimize
 
 from replication.config import Config
-from replication.engine.seeding import stage_rng
 from replication.experiments.baselines import fit_affine
 from replication.experiments.metrics import goal_regions, score_triangle
 from replication.experiments.results import TriangleScore
@@ -38,6 +37,7 @@ from replication.model.objective import Objective, step_errors
 from replication.model.perception import perceive_frames
 from replication.model.value import Values
 from replication.model.view import IDENTITY, ValueLandscape, affine_matrix, apply_affine
+from replication.seeding import stage_rng
 from replication.sim.geometry import Placement
 
 #: The one-dimensional slices through T*, in the order of the figure.

@@ -40,13 +40,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from replication.config import Config, SceneConfig
-from replication.engine.seeding import stage_rng
 from replication.experiments.baselines import apply_homography, fit_affine, fit_homography
 from replication.experiments.results import RunResult
 from replication.model.demonstrations import DemonstrationSet, generate_demonstrations, like_me_demonstrations
 from replication.model.perception import Frames, perceive_frames
 from replication.model.value import ACTIONS, Values
 from replication.model.view import IDENTITY, apply_affine
+from replication.seeding import stage_rng
 from replication.sim.geometry import Placement, Scene
 
 #: The fractions of a demonstration after which the observer names the object.

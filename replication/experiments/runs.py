@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from replication.config import Config
-from replication.engine.seeding import stage_rng
 from replication.experiments.baselines import baseline_estimates, region_affine
 from replication.experiments.metrics import goal_regions, score_triangle
 from replication.experiments.results import METHODS, LearningCurve, RunResult, RunSpec, Triangle
@@ -24,6 +23,7 @@ from replication.model.demonstrations import DemonstrationSet, OwnSteps, triangl
 from replication.model.perception import Frames, SelfView, perceive_frames, self_view
 from replication.model.value import Values
 from replication.model.view import IDENTITY, Coordinates, ValueLandscape, apply_affine, learn
+from replication.seeding import stage_rng
 from replication.sim.geometry import denormalise, normalise
 
 

@@ -19,6 +19,7 @@ import numpy as np
 import pandas as pd
 
 from replication.config import Config
+from replication.sim.geometry import FIGURE_PLACEMENTS
 
 #: The paper-literal reading, the replication's default before the rules were applied.
 LITERAL = {"scene": {"palm": "scaled"}, "view": {"coords": "normalised", "beta": 0.01}}
@@ -83,6 +84,52 @@ def choose_learner(table: pd.DataFrame, candidates: list[tuple[str, float]]) -> 
     """Rule (ii): the (coords, beta) with the lowest median of J(T learned) - J_min (ties: the first)."""
     medians = table.groupby(["coords", "beta"], sort=False).gap.median()
     return min(candidates, key=lambda c: (medians[c], candidates.index(c)))
+
+
+#: The palm readings rule (i) chooses between (decision 17).
+PALMS = ("scaled", "equal")
+
+
+def candidates(config: Config) -> list[tuple[str, float]]:
+    """The (coordinates, beta) among which rule (ii) chooses."""
+    return [(c, b) for c in config.mechanism.coords_candidates for b in config.mechanism.beta_candidates]
+
+
+def palm_table(config: Config, objectives: dict) -> pd.DataFrame:
+    """Rule (i)'s evidence: J's minimiser at the control under each palm reading, per selection set."""
+    return pd.DataFrame([{"palm": palm, "seed": seed,
+                          "minimiser_rms_cells": objectives[f"palm {palm}", "control", seed].markers["minimiser"].rms_cells,
+                          "j_min": objectives[f"palm {palm}", "control", seed].markers["minimiser"].j}
+                         for palm in PALMS for seed in config.mechanism.seeds])
+
+
+def learning_table(config: Config, palm: str, objectives: dict, learned: dict, at: dict) -> pd.DataFrame:
+    """Rule (ii)'s evidence: for each candidate, placement and set, J at the learned T against J's minimum, the
+    learned T's triangle error, and the conditioning of its coordinates."""
+    half = np.array([config.scene.image_width, config.scene.image_height]) / 2
+    rows = []
+    for coords, beta in candidates(config):
+        for label, _ in FIGURE_PLACEMENTS:
+            for seed in config.mechanism.seeds:
+                final = at[label, seed][f"{coords} / {beta:g}"]
+                j_min = objectives[f"palm {palm}", label, seed].markers["minimiser"].j
+                run = learned[coords, beta, label, seed]
+                rows.append({"coords": coords, "beta": beta, "configuration": label, "seed": seed,
+                             "j_final": final.j, "j_min": min(j_min, final.j), "gap": gap(final.j, j_min),
+                             "learned_rms_cells": final.rms_cells,
+                             "normalised_condition": condition(run.coords, half)})
+    return pd.DataFrame(rows)
+
+
+def condition(coords, half: np.ndarray) -> float:
+    """For a standardised learner: the condition number of the observed frames' second moments
+    E[(x, y, 1)(x, y, 1)^T] in normalised coordinates (in standardised ones it is 1); NaN for other learners."""
+    if coords.kind != "standardised":
+        return float("nan")
+    mean = (coords.offset - half) / half
+    cov = coords.matrix @ coords.matrix.T / np.outer(half, half)
+    moments = np.block([[cov + np.outer(mean, mean), mean[:, None]], [mean[None], np.ones((1, 1))]])
+    return float(np.linalg.cond(moments))
 
 
 def gap(j_final: float, j_min: float) -> float:

@@ -18,10 +18,8 @@ from replication.config import Config
 from replication.experiments.results import RunResult
 from replication.experiments.selection import LITERAL, literal
 from replication.experiments.visibility import footnote_reading
-from replication.sim.geometry import FIG5, FIG6, SELF, Placement, Scene
+from replication.sim.geometry import FIGURE_PLACEMENTS, SELF, Placement, Scene
 
-#: The placements of Figs. 5 and 6.
-FIGURE_PLACEMENTS = (("fig5", FIG5), ("fig6", FIG6))
 #: The placements of the mechanism and of the ablation: the control (the observer in the demonstrator's own
 #: place, where T = I is right) and those of Figs. 5 and 6.
 CONTROL_AND_FIGURES = (("control", SELF),) + FIGURE_PLACEMENTS

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from replication.config import Config
-from replication.engine.seeding import stage_rng
 from replication.model.value import ACTIONS, CellMDP, Values, greedy_path
+from replication.seeding import stage_rng
 from replication.sim.geometry import Scene
 
 #: Joint-space samples per greedy step when measuring the path's length in the world.

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from replication.config import SceneConfig, ValueConfig
-from replication.engine.seeding import stage_rng
+from replication.seeding import stage_rng
 from replication.sim.geometry import SELF, Robot, palm_object_distance, scene_objects
 
 #: The 8 joint increments: {-1, 0, +1}^2 without the no-op (decision 6).

@@ -27,7 +27,8 @@ import replication.model.view as view_module
 from replication.archive.verify import CLOSE, EXACT, RULES, Verification, verify
 from replication.config import Config, describe
 from replication.engine.cache import atomic_write_text
-from replication.engine.pipeline import Output, StageContext
+from replication.engine.output import Output
+from replication.engine.pipeline import StageContext
 from replication.report.citation import citations
 from replication.report.claims import (
     claims,
@@ -38,7 +39,6 @@ from replication.report.claims import (
     rules_text,
     summary_sentences,
 )
-from replication.report.summaries import minimiser_summary, terms_summary
 
 #: The report's sections, in the paper's order, then what goes beyond it.
 SECTIONS = [
@@ -58,7 +58,7 @@ SECTIONS = [
 EQUATIONS = [
     ("eq. (4)", "TD error of the state value: Delta V(s_t) = r_t + gamma V(s_{t+1}) - V(s_t)", value_module.td_error),
     ("eq. (3)", "state-value update: V(s_t) <- V(s_t) + alpha Delta V(s_t)", value_module.td_update),
-    ("Sec. II-D, F_hash", "image position to one of 30 x 30 states", value_module.StateGrid.hash),
+    ("Sec. II-D, F_hash", "image position to one of the {grid} x {grid} states", value_module.StateGrid.hash),
     ("eq. (5), Sec. II-E", "view estimation: d_x = T o_x with the affine T", view_module.apply_affine),
     ("eq. (8)", "state value interpolated linearly between cell centres", value_module.StateGrid.interpolate),
     ("eq. (6)", "estimated TD error along an observed demonstration", view_module.td_errors),
@@ -67,12 +67,33 @@ EQUATIONS = [
 ]
 
 
-def _equations() -> list[dict]:
+def _equations(config: Config) -> list[dict]:
     rows = []
     for ref, text, function in EQUATIONS:
-        rows.append({"ref": ref, "text": text, "name": f"{function.__module__}.{function.__qualname__}",
-                     "source": inspect.getsource(function)})
+        rows.append({"ref": ref, "text": text.replace("{grid}", str(config.value.grid)),
+                     "name": f"{function.__module__}.{function.__qualname__}", "source": inspect.getsource(function)})
     return rows
+
+
+#: Each findings stage, and the section whose text its template (``templates/sections/<name>.html.j2``, the stage's
+#: name less ``findings-``) gives, in the order the section states them.
+FINDINGS_SECTIONS = {f"findings-{name}": section for name, section in (
+    ("values", "values"), ("readings", "readings"), ("view", "view"), ("sweeps", "sweeps"), ("budget", "budget"),
+    ("convergence", "budget"), ("map", "map"), ("mechanism", "mechanism"), ("purpose", "purpose"))}
+
+
+def environment() -> jinja2.Environment:
+    """The report's templates, with ``fmt`` formatting a number by a Python format spec (as an f-string would)."""
+    env = jinja2.Environment(loader=jinja2.PackageLoader("replication.report", "templates"),
+                             autoescape=jinja2.select_autoescape(["html", "j2"]))
+    env.filters["fmt"] = lambda value, spec: format(value, spec)
+    return env
+
+
+def findings_texts(env: jinja2.Environment, section: str, findings: dict) -> list[str]:
+    """A section's findings in sentences, by their templates (``findings``: by stage, those this build made)."""
+    return [env.get_template(f"sections/{stage.removeprefix('findings-')}.html.j2").render(f=findings[stage])
+            for stage, key in FINDINGS_SECTIONS.items() if key == section and findings.get(stage) is not None]
 
 
 #: The figure that carries the result, shown beside the claims at the top.
@@ -92,18 +113,18 @@ def _table_html(table: pd.DataFrame) -> str:
     return table.to_html(index=False, border=0, classes="data", float_format=lambda v: f"{v:.4g}", na_rep="")
 
 
-def _entries(out: Output, key: str) -> list[dict]:
+def _entries(out: Output, key: str, caption) -> list[dict]:
     items = []
     for artifact in out.artifacts:
         if artifact.section != key or artifact.name == HEADLINE:
             continue
         csv = artifact.path.relative_to(out.out_dir).as_posix() if artifact.kind == "table" else None
         if artifact.kind == "figure":
-            items.append({"kind": "figure", "name": artifact.name, "caption": artifact.caption,
+            items.append({"kind": "figure", "name": artifact.name, "caption": caption(artifact),
                           "src": _data_uri(artifact.data, artifact.path.suffix.lstrip(".")),
                           "made": _made_by(out, artifact)})
         elif artifact.show:
-            items.append({"kind": "table", "name": artifact.name, "caption": artifact.caption, "csv": csv,
+            items.append({"kind": "table", "name": artifact.name, "caption": caption(artifact), "csv": csv,
                           "rows": len(artifact.data), "folded": len(artifact.data) > FOLD_ROWS,
                           "html": _table_html(artifact.data), "script": artifact.script})
     return items
@@ -121,10 +142,10 @@ def _script_anchor(script: str) -> str:
     return "script-" + Path(script).stem
 
 
-def headline(out: Output) -> dict | None:
+def headline(out: Output, caption) -> dict | None:
     for artifact in out.artifacts:
         if artifact.name == HEADLINE:
-            return {"name": artifact.name, "caption": artifact.caption, "made": _made_by(out, artifact),
+            return {"name": artifact.name, "caption": caption(artifact), "made": _made_by(out, artifact),
                     "src": _data_uri(artifact.data, artifact.path.suffix.lstrip("."))}
     return None
 
@@ -176,13 +197,19 @@ def decisions_html() -> str:
 
 def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict], paragraphs: list[str],
            scripts: dict[str, str] | None = None, verification: Verification | None = None,
-           patterns: list[str] | None = None) -> str:
-    env = jinja2.Environment(loader=jinja2.PackageLoader("replication.report", "templates"),
-                             autoescape=jinja2.select_autoescape(["html", "j2"]))
-    sections = [{"key": key, "title": title, "entries": _entries(out, key), "texts": out.texts.get(key, [])}
+           patterns: list[str] | None = None, findings: dict | None = None) -> str:
+    """The page; ``findings`` are the findings this build computed, by stage."""
+    env, findings = environment(), findings or {}
+
+    def caption(artifact) -> str:
+        """A caption is a template of what is drawn, its numbers from the configuration and the script's values."""
+        return env.from_string(artifact.caption).render(config=config, **artifact.values)
+
+    sections = [{"key": key, "title": title, "entries": _entries(out, key, caption),
+                 "texts": [*out.texts.get(key, []), *findings_texts(env, key, findings)]}
                 for key, title in SECTIONS]
     sections = [s for s in sections if s["entries"] or s["texts"] or s["key"] == "method"]
-    top = headline(out)
+    top = headline(out, caption)
     for section in sections:
         if top and section["key"] == "sweeps":
             section["texts"] = [f"<p>Fig. 8, the figure that carries the result, is at the <a href='#{HEADLINE}'>top "
@@ -191,7 +218,7 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
     page = env.get_template("report.html.j2").render(
         config=config, provenance=provenance, sections=sections, parameters=parameters, claims=claim_rows,
         sentences=summary_sentences(config, claim_rows), claim_rules=rules_text(config), criteria=criteria_text(config), patterns=patterns or [],
-        discussion=paragraphs, deviations=deviations(config), equations=_equations(), citation=citations(),
+        discussion=paragraphs, deviations=deviations(config), equations=_equations(config), citation=citations(),
         verification=verification, rules=_rules(),
         config_json=config.to_json(), headline=top, decisions=decisions_html(), fold_rows=FOLD_ROWS,
         scripts=[{"name": name, "anchor": _script_anchor(name), "source": source}
@@ -214,8 +241,8 @@ def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None =
     scene = out.json(ctx.result("scene"), "scene")
     values, sweep, view = (ctx.available(name) for name in ("values-summary", "sweep-summary", "view-summary"))
     imitation, thresholds = ctx.available("imitation-tables"), ctx.available("threshold-tables")
-    tables = ctx.available("mechanism-tables")
-    minima, terms = (None, None) if tables is None else (minimiser_summary(tables), terms_summary(tables))
+    mechanism = ctx.available("mechanism-summaries")
+    minima, terms = (None, None) if mechanism is None else (mechanism.minima, mechanism.terms)
     info = provenance()
     atomic_write_text(out.out_dir / "provenance.json", json.dumps(info, indent=2, sort_keys=True))
     written = [a.path.name for a in out.artifacts if a.kind == "table"] + [scene.name]
@@ -226,6 +253,7 @@ def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None =
     patterns = [] if thresholds is None else pattern_sentences(ctx.config, thresholds.pattern)
     if imitation is not None:
         patterns = [imitation_check(ctx.config, imitation.policies, imitation.summary, sweep), *patterns]
+    findings = {stage: ctx.available(stage) for stage in FINDINGS_SECTIONS}
     atomic_write_text(index, render(ctx.config, out, info, claim_rows, discussion(sweep, view, minima, terms),
-                                    scripts, checked, patterns))
+                                    scripts, checked, patterns, findings))
     return str(index)

@@ -15,12 +15,12 @@ import numpy as np
 import pandas as pd
 from scipy.stats import binomtest
 
-from replication.engine.seeding import stage_rng
 from replication.experiments.mechanism import MAPS, SHAPE, SLICES, Marker, ObjectiveResult
 from replication.experiments.results import RenderedCheck, RunResult
-from replication.experiments.sweeps import FIGURE_PLACEMENTS, Ablation, Sweep
+from replication.experiments.sweeps import Ablation, Sweep
 from replication.model.value import CellMDP, Values, dynamic_programming
-from replication.sim.geometry import Placement
+from replication.seeding import stage_rng
+from replication.sim.geometry import FIGURE_PLACEMENTS, Placement
 
 
 def slope_profile(mdp: CellMDP, values: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -527,3 +527,24 @@ def visibility_summary(sweep_table: pd.DataFrame) -> pd.DataFrame:
                  triangle_whole=("visible_fraction", lambda v: int((v == 1.0).sum())),
                  demos_visible=("demos_visible_fraction", "median"))
             .reset_index())
+
+
+def median_run(runs: list[RunResult]) -> RunResult:
+    """The run of the median triangle error among a placement's seeds (the one Fig. 7 draws); unseen triangles
+    count as infinitely far."""
+    errors = np.array([r.scores["td"].rms_cells for r in runs])
+    order = np.argsort(np.where(np.isfinite(errors), errors, np.inf), kind="stable")
+    return runs[order[len(order) // 2]]
+
+
+@dataclass(frozen=True)
+class MechanismSummaries:
+    """The mechanism's summaries over the sets, computed once for the figures, the findings and the report."""
+
+    minima: pd.DataFrame  # objective_minimiser_summary.csv
+    terms: pd.DataFrame  # objective_terms_summary.csv
+    variants: pd.DataFrame  # objective_variants_summary.csv
+
+
+def mechanism_summaries(tables: MechanismTables) -> MechanismSummaries:
+    return MechanismSummaries(minimiser_summary(tables), terms_summary(tables), variants_summary(tables))

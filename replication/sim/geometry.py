@@ -15,10 +15,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from replication.config import SceneConfig
+if TYPE_CHECKING:  # a type only: the configuration module checks scenes with this one
+    from replication.config import SceneConfig
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,8 @@ FIG5 = Placement(angle_deg=0.0, back=0.1, right=0.3)
 #: Fig. 6(a): 105 degrees around the table.
 FIG6 = Placement(angle_deg=105.0)
 PRESETS = {"self": SELF, "fig5": FIG5, "fig6": FIG6}
+#: The placements of Figs. 5 and 6, by label.
+FIGURE_PLACEMENTS = (("fig5", FIG5), ("fig6", FIG6))
 
 
 def rot_z(yaw: float) -> np.ndarray:
@@ -343,7 +347,6 @@ class Scene:
     """The demonstrator, the observer at a placement, the observer's self view, and the objects."""
 
     def __init__(self, scene: SceneConfig, placement: Placement = SELF, *, allow_self: bool = True):
-        scene.validate()
         self.config = scene
         self.placement = placement
         self.demonstrator = Robot(scene, 1.0, SELF)

@@ -1,0 +1,98 @@
+"""Where a build writes: figures and tables under the output folder, each written atomically, and what the report
+shows of them (:class:`Output`, :class:`Artifact`)."""
+
+from __future__ import annotations
+
+import gzip
+import io
+import json
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from replication.config import Config, config_hash
+from replication.engine.cache import atomic_write_bytes, atomic_write_text, unwritable
+
+
+@dataclass
+class Artifact:
+    """A figure or table this build made, held in memory for the report, with the script that made it."""
+
+    kind: str
+    name: str
+    path: Path
+    section: str
+    caption: str
+    script: str
+    data: Any = None  # the figure's bytes, or the table
+    show: bool = True
+    tables: tuple[str, ...] = ()  # a figure's: the tables it draws from
+    values: dict = field(default_factory=dict)  # what the caption's template may name beyond the configuration
+    seeds: str = ""  # a figure's: which seeds (demonstration sets) made it
+    perception: str = ""  # a figure's: which perception made it
+
+
+class Output:
+    """Where a build writes: figures and tables under ``out_dir``, and what the report shows of them."""
+
+    def __init__(self, out_dir: Path | str, config: Config):
+        self.out_dir = Path(out_dir)
+        self.config_hash = config_hash(config)
+        self.perception = config.perception.mode
+        self.artifacts: list[Artifact] = []
+        self.texts: dict[str, list[str]] = defaultdict(list)
+
+    def check_writable(self) -> None:
+        """Fail now, before anything is computed, if the outputs could not be written (creates nothing)."""
+        if reason := unwritable(self.out_dir):
+            raise ValueError(f"--out={str(self.out_dir)!r} is not allowed: {reason}; choose another output directory")
+
+    def figure(self, figure, name: str, *, section: str, caption: str, script: str, tables: tuple[str, ...],
+               seeds: str, perception: str | None = None, fmt: str = "svg", values: dict | None = None) -> Artifact:
+        """Save a figure, with the tables it draws from, the seeds and perception that made it (the run's by
+        default), for the line under it in the report.  ``caption`` is a template (Jinja) of what is drawn,
+        rendered with the configuration (``config``) and ``values``."""
+        buffer = io.BytesIO()
+        metadata = ({"Date": None, "Description": f"config {self.config_hash}"} if fmt == "svg"
+                    else {"Description": f"config {self.config_hash}"})
+        figure.savefig(buffer, format=fmt, bbox_inches="tight", dpi=130, metadata=metadata)
+        path = self.out_dir / "figures" / f"{name}.{fmt}"
+        atomic_write_bytes(path, buffer.getvalue())
+        return self._add(Artifact("figure", name, path, section, caption, script, buffer.getvalue(), tables=tables,
+                                  seeds=seeds, perception=perception or self.perception, values=values or {}))
+
+    def table(self, table: pd.DataFrame, name: str, *, section: str, caption: str, script: str,
+              show: bool = True, compressed: bool = False) -> Artifact:
+        """Save a table as CSV, or with ``compressed`` as gzipped CSV (``.csv.gz``, without a timestamp, so the
+        same table gives the same bytes) for the per-episode tables that would be several MB."""
+        text = table.to_csv(index=False)
+        path = self.out_dir / "tables" / f"{name}.csv{'.gz' if compressed else ''}"
+        if compressed:
+            atomic_write_bytes(path, gzip.compress(text.encode(), mtime=0))
+        else:
+            atomic_write_text(path, text)
+        return self._add(Artifact("table", name, path, section, caption, script, table, show))
+
+    def json(self, data: Any, name: str) -> Path:
+        path = self.out_dir / "tables" / f"{name}.json"
+        atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, default=_jsonable))
+        return path
+
+    def text(self, section: str, html: str) -> None:
+        """A paragraph of the report's section, computed from this build's results."""
+        self.texts[section].append(html)
+
+    def _add(self, artifact: Artifact) -> Artifact:
+        self.artifacts.append(artifact)
+        return artifact
+
+
+def _jsonable(value: Any) -> Any:
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"cannot serialise {type(value).__name__}")
