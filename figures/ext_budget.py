@@ -9,7 +9,7 @@ to the region affine and to the oracle. Writes ``visibility.csv``, ``visibility_
 """
 
 import numpy as np
-from style import METHOD_COLOURS, WIDTH, plt, standalone
+from style import METHOD_COLOURS, WIDTH, finite_runs, plt, standalone
 
 from replication.report.findings.budget import TRAPS
 
@@ -37,8 +37,8 @@ def _budget_figure(ctx, summary, seeds):
             ax = axes[r, c]
             rows = summary[(summary.reading == reading) & (summary.series == series)].sort_values(x)
             for part, (label, colour, style) in PART_STYLE.items():
-                ax.plot(rows[x], rows[f"{part}_rms_cells"].clip(lower=FLOOR), style, marker="o", ms=3, color=colour,
-                        label=label)
+                for i, (xs, ys) in enumerate(finite_runs(rows[x], rows[f"{part}_rms_cells"].clip(lower=FLOOR))):
+                    ax.plot(xs, ys, style, marker="o", ms=3, color=colour, label=None if i else label)
             ax.set_yscale("log")
             ax.set_ylim(FLOOR, top)
             ax.set_xlabel(xlabel)
@@ -53,8 +53,13 @@ def _budget_figure(ctx, summary, seeds):
         "map on the triangle: the model class at its best), the region affine (the least-squares affine of the "
         "demonstrations' true correspondences: what they can teach an affine map), J's minimiser (the lower-J end of "
         "two searches, from the learned T and from the region affine, each drawn too: the objective's bias), and the "
-        "learned T (the learning's gap). Values under " + f"{FLOOR:g}" + " cell (the control's exact fits) are drawn "
-        "on the floor; placements where the triangle is not watched have no point."))
+        "learned T (the learning's gap). Values under {{ floor | fmt('g') }} cell (exact fits) are drawn on the floor; "
+        "placements where the triangle is not watched have no point."), values={"floor": FLOOR},
+                   alt="The error budget at every sweep placement, for each view of the default reading: the errors "
+                       "of the best affine map, the demonstrations' affine, J's minimiser and the learned T; "
+                       "{% for r in f.budget.budget.readings %}{{ r.reading }}: the largest step is "
+                       "{% for d in r.dominant %}{{ d.words }} at {{ d.placements | length }}{{ ', ' if not loop.last }}"
+                       "{% endfor %} of {{ r.judged }} placements{{ '; ' if not loop.last }}{% endfor %}.")
     plt.close(fig)
 
 
@@ -80,9 +85,13 @@ def _segments_figure(ctx, segments, seeds):
                    caption=(
         "The traps: J along the straight segments (in the affine's parameters, pixels) from the learned T to the "
         "region affine (left) and to the oracle affine (right), relative to J at the learned T, median over the "
-        "seeds, default reading, at the rotations where the learned error stays high (30-45 degrees) and where "
-        "the learned triangles flatten (90 degrees and beyond). A curve that rises above 1 before it falls is a "
-        "barrier between the learned T and the segment's end."))
+        "seeds, default reading, at the rotations where the learned error stays high ({{ traps[0] }}) and where "
+        "the learned triangles flatten ({{ traps[1] }}). A curve that rises above 1 before it falls is a "
+        "barrier between the learned T and the segment's end."), values={"traps": list(TRAPS)},
+                   alt="J along straight segments from the learned T to the demonstrations' affine and to the best "
+                       "affine, at the trapped rotations; {% for t in f.budget.budget.traps %}at {{ t.name }} the learned T "
+                       "ends {{ t.learned_rms | fmt('.1f') }} cells from the truth{{ '; ' if not loop.last }}"
+                       "{% endfor %}.")
     plt.close(fig)
 
 

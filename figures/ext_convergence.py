@@ -47,7 +47,13 @@ def make(ctx):
                    seeds=f"seeds 0-{int(medians.seeds.max()) - 1} per placement", caption=(
         "Convergence (decision 12), from the archived study made by {{ command }}: the median triangle error "
         "over the seeds against the number of demonstrations learned from, at the placements where the paper "
-        "claims success, default reading, for each beta."), values={"command": COMMAND})
+        "claims success, default reading, for each beta."), values={"command": COMMAND},
+                   alt="Median triangle error against the number of demonstrations at the placements the paper claims, "
+                       "one panel per beta{% if f.convergence.study %}; {% for beta, rows in "
+                       "f.convergence.study.plateaus.items() %}at beta {{ beta | fmt('g') }} the placements' errors "
+                       "plateau after {{ rows | map(attribute='demos') | min }} to {{ rows | map(attribute='demos') | "
+                       "max }} demonstrations{{ ' and ' if not loop.last }}{% endfor %}, of the {{ "
+                       "f.convergence.study.final_demos }} the study runs{% endif %}.")
     plt.close(fig)
 
 

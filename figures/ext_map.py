@@ -21,22 +21,23 @@ def make(ctx):
     ctx.out.table(sweep.table(), "map", section="map", script=SCRIPT, show=False,
                   caption="The success map's every placement, seed and method.")
     ctx.out.table(summary, "map_summary", section="map", script=SCRIPT, show=False,
-                  caption="The success map per placement and method: success rate and median error with bootstrap "
-                          "95% intervals.")
-    fig, axes = plt.subplots(len(GRIDS), len(METHODS), figsize=(WIDTH * 1.5, WIDTH * 0.75), squeeze=False)
+                  caption="The success map per placement and method: success rate with its exact 95% interval and "
+                          "median error with a bootstrap 95% interval.")
+    fig, axes = plt.subplots(len(GRIDS), len(METHODS), figsize=(WIDTH * 1.9, WIDTH * 0.85), squeeze=False)
     for r, (series, xname, yname, xlabel, ylabel) in enumerate(GRIDS):
         sub = summary[summary.series == series]
         xs, ys = np.unique(sub[xname]), np.unique(sub[yname])
         for c, (method, title) in enumerate(METHODS.items()):
             ax = axes[r, c]
-            rate = np.full((len(ys), len(xs)), np.nan)
+            rate, count = np.full((len(ys), len(xs)), np.nan), np.zeros((len(ys), len(xs)), int)
             m = sub[sub.method == method]
             for row in m.itertuples():
-                rate[np.searchsorted(ys, getattr(row, yname)), np.searchsorted(xs, getattr(row, xname))] = row.success_rate
+                at = np.searchsorted(ys, getattr(row, yname)), np.searchsorted(xs, getattr(row, xname))
+                rate[at], count[at] = row.success_rate, row.successes
             ax.pcolormesh(np.arange(len(xs)), np.arange(len(ys)), rate, vmin=0, vmax=1, cmap="RdYlGn", shading="nearest")
             for (i, j), value in np.ndenumerate(rate):
                 if np.isfinite(value):
-                    ax.text(j, i, f"{value:.0%}", ha="center", va="center", fontsize=5.5)
+                    ax.text(j, i, str(count[i, j]), ha="center", va="center", fontsize=7)
             ax.set_xticks(np.arange(len(xs)), [f"{x:g}" for x in xs], fontsize=6)
             ax.set_yticks(np.arange(len(ys)), [f"{y:g}" for y in ys], fontsize=6)
             ax.set_xlabel(xlabel, fontsize=7)
@@ -45,9 +46,13 @@ def make(ctx):
     fig.tight_layout()
     ctx.out.figure(fig, "map_success", section="map", script=SCRIPT, tables=("map", "map_summary"),
                    seeds=f"seeds 0-{config.evaluation.seeds - 1} per placement", caption=(
-        "Success rate over {{ config.evaluation.seeds }} seeds at each placement of the map (green: all seeds "
-        "succeed; red: none), for the TD method under the default reading, the oracle affine (the best any affine "
-        "map can do on the triangle) and the identity. Empty cells: placements where the bodies overlap."))
+        "Success over {{ config.evaluation.seeds }} seeds at each placement of the map: each cell gives how many "
+        "seeds succeed, its colour the rate (green: all; red: none), for the TD method under the default reading, "
+        "the oracle affine (the best any affine map can do on the triangle) and the identity. Empty cells: "
+        "placements where the bodies overlap."),
+                   alt="Seeds that succeed at each placement of the map, for the TD method, the oracle affine and "
+                       "the identity: the TD method succeeds at {% for g in f.map.grids %}{{ g.succeeding.td }} of "
+                       "{{ g.placements }} {{ g.series }} placements{{ ' and ' if not loop.last }}{% endfor %}.")
     plt.close(fig)
 
 

@@ -20,11 +20,21 @@ READING_COLOURS = {"palm scaled": "#d62728", "palm equal": ESTIMATION, "like-me,
 PLACEMENTS = {"control": "control (self place)", "fig5": "Fig. 5 placement", "fig6": "Fig. 6 placement"}
 AXIS = {"tx": "shift tx [cells]", "ty": "shift ty [cells]", "sx": "scale sx", "sy": "scale sy",
         "scale": "uniform scale", "rotation": "rotation [deg]"}
+#: Both figures' alt text: what is drawn, then where J's minimiser lies under the first objective reading.
+ALT_MINIMISER = ("{{ what }}; under the {{ f.mechanism.readings[0].reading }} objective J's minimiser lies "
+                 "{% for w in f.mechanism.readings[0].minimisers %}{{ w.rms | fmt('.2f') }} cells ({{ w.label }})"
+                 "{{ ', ' if not loop.last }}{% endfor %} from the true view.")
 ORIGIN = {"tx": 0.0, "ty": 0.0, "sx": 1.0, "sy": 1.0, "scale": 1.0, "rotation": 0.0}
 
 
 def _sets(tables) -> str:
     return "selection sets " + ", ".join(str(s) for s in sorted(tables.markers.seed.unique()))
+
+
+def _inside(value: float, low: float, high: float) -> tuple[float, bool]:
+    """A marker's coordinate kept inside the drawn range [low, high], and whether it was (outside it the marker
+    is drawn hollow at the edge)."""
+    return float(np.clip(value, low, high)), bool(low <= value <= high)
 
 
 def _slices(ctx, tables, learner: str):
@@ -33,6 +43,8 @@ def _slices(ctx, tables, learner: str):
     for row, label in enumerate(PLACEMENTS):
         for column, name in enumerate(SLICES):
             ax = axes[row, column]
+            values = slices[slices.slice == name].value
+            low, high = float(values.min()), float(values.max())
             for reading, colour in READING_COLOURS.items():
                 rows = slices[(slices.reading == reading) & (slices.configuration == label) & (slices.slice == name)]
                 if rows.empty:
@@ -42,11 +54,15 @@ def _slices(ctx, tables, learner: str):
                 ax.fill_between(q.index, q[0.25], q[0.75], color=colour, alpha=0.18, lw=0)
                 at = markers[(markers.reading == reading) & (markers.configuration == label)]
                 for marker, symbol in (("minimiser", "v"), (f"learned, {learner}", "D")):
-                    value = at[at.marker == marker][name].median()
-                    ax.plot(value, 1.0, symbol, color=colour, ms=4, transform=ax.get_xaxis_transform(), clip_on=False)
+                    x, inside = _inside(at[at.marker == marker][name].median(), low, high)
+                    y = float(np.interp(x, q.index.to_numpy(float), q[0.5].to_numpy(float)))
+                    ax.plot(x, y, symbol, ms=4.5, mec=colour, mfc=colour if inside else "white", mew=1,
+                            clip_on=False, zorder=3)
             ax.axvline(ORIGIN[name], color="#999999", lw=0.8)
             identity = markers[(markers.configuration == label) & (markers.marker == "identity")][name].median()
-            ax.axvline(identity, color="black", ls=":", lw=0.8)
+            x, inside = _inside(identity, low, high)
+            ax.axvline(x, color="black", ls=":" if inside else (0, (1, 4)), lw=0.8)
+            ax.set_xlim(low, high)
             ax.set_yscale("log")
             if row == 2:
                 ax.set_xlabel(AXIS[name])
@@ -58,11 +74,14 @@ def _slices(ctx, tables, learner: str):
                    tables=("objective_slices", "objective_markers"), seeds=_sets(tables), caption=(
         "J, the mean |TD error| that eq. (7) descends, along slices through T* (grey line: the oracle affine, the "
         "best affine for the evaluated triangle), one per change of the estimated view made about the triangle's "
-        "centre: shifts in grid cells, scales, rotation. Lines: the median over the {{ "
-        "config.mechanism.seeds | length }} selection demonstration sets; bands: their interquartile range. Colours: "
-        "the objective readings (palm scaled with the body, palms of equal size, like-me demonstrations). Triangles "
-        "on top: J's minimiser (median of its coordinate); diamonds: the {{ learner }} learner's final T; dotted: "
-        "the identity."), values={"learner": learner})
+        "centre: shifts in grid cells, scales, rotation, each over the range the slices cover. Lines: the median "
+        "over the {{ config.mechanism.seeds | length }} selection demonstration sets; bands: their interquartile "
+        "range. Colours: the objective readings (palm scaled with the body, palms of equal size, like-me "
+        "demonstrations). On each curve, triangles: J's minimiser (median of its coordinate); diamonds: the {{ "
+        "learner }} learner's final T; dotted line: the identity. A marker or line outside the slice's range is "
+        "drawn at its edge, hollow or sparsely dotted."), alt=ALT_MINIMISER,
+                   values={"learner": learner, "what": "The objective J along one-dimensional slices through the best "
+                                                       "affine map at the control and the Figs. 5 and 6 placements"})
     plt.close(fig)
 
 
@@ -84,7 +103,11 @@ def _maps(ctx, tables, learner: str):
             for marker, symbol, colour in (("oracle", "+", "white"), ("minimiser", "v", "#ff7f0e"),
                                            (f"learned, {learner}", "D", "#e377c2"), ("identity", "x", "black")):
                 point = at[at.marker == marker][[a, b]].median()
-                ax.plot(point[a], point[b], symbol, color=colour, ms=6, mew=1.5)
+                x, x_inside = _inside(point[a], first[0], first[-1])
+                y, y_inside = _inside(point[b], second[0], second[-1])
+                filled = symbol in "vD" and x_inside and y_inside
+                ax.plot(x, y, symbol, mec=colour, mfc=colour if filled else "none", ms=6, mew=1.5, clip_on=False,
+                        zorder=3)
             ax.set_xlim(first[0], first[-1])
             ax.set_ylim(second[0], second[-1])
             ax.set_xlabel(AXIS[a], fontsize=7)
@@ -96,7 +119,10 @@ def _maps(ctx, tables, learner: str):
                    tables=("objective_maps", "objective_markers"), seeds=_sets(tables), caption=(
         "The median of J over the selection sets, on two-dimensional maps about T* (white cross): shifts (tx, ty) "
         "and scales (sx, sy). Orange triangle: J's minimiser; pink diamond: the {{ learner }} learner's final T; "
-        "black cross: the identity (when inside the map)."), values={"learner": learner})
+        "black cross: the identity. A marker outside the map is drawn on its edge, hollow."), alt=ALT_MINIMISER,
+                   values={"learner": learner, "what": "Maps of the median objective J over shifts and over scales "
+                                                       "about the best affine map at the control and the Figs. 5 and 6 "
+                                                       "placements"})
     plt.close(fig)
 
 

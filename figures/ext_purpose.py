@@ -48,7 +48,11 @@ def _recognition_figure(ctx, summary, readings, seeds):
         "right after each fraction of the demonstration, mapping what it sees through its learned T (green), "
         "through the identity (red) and through the oracle affine (purple). Rows: the two recognition rules; "
         "columns: the two readings at the Figs. 5 and 6 placements. Lines: the mean over the learning seeds, each "
-        "tested on its own held-out set; bands: bootstrap 95% intervals over the seeds. Dotted: chance (1/3)."))
+        "tested on its own held-out set; bands: bootstrap 95% intervals over the seeds. Dotted: chance (1/3)."),
+                   alt="Recognition accuracy against the fraction of each held-out demonstration observed, through "
+                       "the learned T, the identity and the oracle affine; {% for a in f.purpose.adds.half %}"
+                       "{{ a[0] | fmt('.0%') }} against {{ a[1] | fmt('.0%') }} for the identity at half"
+                       "{{ ' and ' if not loop.last }}{% endfor %} ({{ f.purpose.adds.reading }}, Figs. 5 and 6).")
     plt.close(fig)
 
 
@@ -80,12 +84,16 @@ def _sweep_figure(ctx, summary, readings, seeds):
                    tables=("recognition_summary",), seeds=seeds, caption=(
         "Recognition after half of each held-out demonstration at every placement of the Figs. 7-8 sweeps: mean "
         "over the seeds with bootstrap 95% intervals, for the learned T, the identity and the oracle affine "
-        "(solid: default reading; dashed: paper-literal). Dotted: chance."))
+        "(solid: default reading; dashed: paper-literal). Dotted: chance."),
+                   alt="Recognition after half of each demonstration at every sweep placement, for the learned T, "
+                       "the identity and the oracle affine{% for s in f.purpose.sweep %}{% set r = s.rules[-1] %}; "
+                       "{{ s.reading }}: the learned T at least matches the identity at {{ r.at_least_identity }} of "
+                       "{{ r.placements }} placements{% endfor %}.")
     plt.close(fig)
 
 
 def _robustness_figure(ctx, rob, readings, seeds):
-    kinds = (("noise", "noise_cells", "noise sigma [cells]"), ("drop", "drop_fraction", "frames dropped"))
+    kinds = (("noise", "noise_cells", "noise sigma [cells]"), ("drop", "drop_fraction", "share of frames lost [0-1]"))
     panels = [(label, what) for what in ("error", "accuracy") for label in PLACEMENTS]
     fig, axes = plt.subplots(len(kinds), len(panels), figsize=(WIDTH * 1.5, WIDTH * 0.5), squeeze=False)
     clean = rob[(rob.noise_cells == 0) & (rob.drop_fraction == 0)]
@@ -120,7 +128,13 @@ def _robustness_figure(ctx, rob, readings, seeds):
         "Robustness (beyond the paper): T learned from observed palm positions with Gaussian noise (top) or with "
         "frames lost at random (bottom), at the Figs. 5 and 6 placements. Left: the triangle error of the learned T "
         "(median over the seeds, bootstrap 95% interval) and of the identity; right: recognition after half of each "
-        "held-out demonstration, by the rule of the rising value. Solid: default reading; dashed: paper-literal."))
+        "held-out demonstration, by the rule of the rising value. Solid: default reading; dashed: paper-literal. "
+        "The section's text says what makes the widest interval wide."),
+                   alt="Triangle error and recognition of the learned T against the identity as noise grows or "
+                       "frames are lost, at the Figs. 5 and 6 placements{% set w = f.purpose.widest %}{% if w %}; "
+                       "the widest interval, {{ w.error.lo | fmt('.1f') }}-{{ w.error.hi | fmt('.1f') }} cells, is "
+                       "the {{ w.reading }} at the {{ w.placement }} {{ 'without degradation' if w.condition == 'none' else "
+                       "'with ' ~ w.condition }}{% endif %}.")
     plt.close(fig)
 
 

@@ -20,7 +20,8 @@ def _detections(ax, frame, title):
         if det.visible:
             colour = OBJECT_COLOURS.get(name, "#ffd700")
             ax.plot(*det.uv, marker="+", markersize=12, mew=1.5, color="white")
-            ax.annotate(name, det.uv, xytext=(6, -6), textcoords="offset points", color=colour, fontsize=7)
+            ax.annotate(name, det.uv, xytext=(9, 9), textcoords="offset points", color=colour, fontsize=7,
+                        bbox={"boxstyle": "round,pad=0.15", "fc": "black", "ec": "none", "alpha": 0.6})
     ax.set_title(title)
     ax.axis("off")
 
@@ -58,7 +59,10 @@ def make(ctx):
                            "(palm yellow, objects red, green, blue; crosses mark centroids). Centre: overview. "
                            "Right: the observer's view from the Fig. 5(a) placement and its detections. "
                            "Perception mode: rendered colour thresholding at {{ size[0] }} x {{ size[1] }}.",
-                   values={"size": frames.size})
+                   values={"size": frames.size, "detected": sum(d.visible for d in frames.observer.detections.values())},
+                   alt="The simulated scene: the demonstrator's and the observer's head-camera views with their colour "
+                       "detections ({{ detected }} found in the observer's view), and an overview of both robots at the "
+                       "table.")
     plt.close(fig)
 
 

@@ -46,22 +46,28 @@ def make(ctx):
         ax.view_init(elev=35, azim=-60)
         ax.set_title(f"reach {name}")
         ax2 = fig.add_subplot(2, 3, k + 4)
-        ax2.imshow(v, extent=(0, w, h, 0), cmap="viridis", vmin=0, vmax=1, interpolation="nearest")
+        image = ax2.imshow(v, extent=(0, w, h, 0), cmap="viridis", vmin=0, vmax=1, interpolation="nearest")
         for line in edge:
             ax2.plot(line[:, 0], line[:, 1], color="white", lw=0.8)
         for j, other in enumerate(mdp.object_names):
-            ax2.plot(*obj_uv[j], "o", mfc="none", mec=OBJECT_COLOURS[other], mew=1.5 if j == k else 0.8, ms=8)
+            # a white ring under each coloured one, so every object shows on dark and light values alike
+            ax2.plot(*obj_uv[j], "o", mfc="none", mec="white", mew=3.2 if j == k else 2.2, ms=9)
+            ax2.plot(*obj_uv[j], "o", mfc="none", mec=OBJECT_COLOURS[other], mew=2.0 if j == k else 1.1, ms=9)
         image_axes(ax2, w, h)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 0.94, 1))
+    fig.colorbar(image, cax=fig.add_axes((0.95, 0.08, 0.012, 0.38)), label="V")
     ctx.out.table(summary.values, "values", section="values", script=SCRIPT, show=False,
                   caption="The observer's learned values: object, grid row i, column j, V, reachable.")
     ctx.out.figure(fig, "fig4_values", fmt="png", section="values", script=SCRIPT, tables=("values", "values_summary"),
                    seeds=f"value learning from seed {config.seed}", perception="none (values in the self view)",
+                   values={"peak": float(values.values.max())},
+                   alt="The observer's three value functions over its own image grid, as surfaces and as maps, each "
+                       "highest at its own object; the largest value is {{ peak | fmt('.2f') }}.",
                    caption="Fig. 4 regenerated: the observer's state values for reaching the red, green and blue "
                            "objects over its own {{ config.value.grid }} x {{ config.value.grid }} image grid (self "
                            "view). Top: the surfaces "
                            "where the palm can be; black on the floor, the edge of the reachable area. Bottom: "
-                           "white outline, the reachable area; circles, the objects (thick: the one reached).")
+                           "white outline, the reachable area; circles, the objects (thick: the one reached); the colour bar gives V.")
     plt.close(fig)
     table = summary.table
     ctx.out.table(table, "values_summary", section="values", script=SCRIPT,

@@ -33,8 +33,8 @@ def draw_top_view(ax, scene: Scene) -> None:
         ax.annotate("", xy=cam.position[:2] + 0.25 * view[:2] / np.linalg.norm(view[:2]), xytext=cam.position[:2],
                     arrowprops={"arrowstyle": "->", "color": colour})
         ax.plot(*cam.position[:2], "^", color=colour, ms=5)
-        ax.annotate(label, robot.base_xy, xytext=(0, -14), textcoords="offset points", ha="center", fontsize=7,
-                    color=colour)
+        ax.annotate(label, robot.base_xy, xytext=(0, -26), textcoords="offset points", ha="center", fontsize=7,
+                    color=colour, bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8})
     ax.set_aspect("equal")
     ax.set_xlim(-0.8, 0.9)
     ax.set_ylim(-1.0, 0.8)
@@ -77,7 +77,7 @@ def make(ctx):
         ax.set_xlabel("demonstrations")
         ax.set_ylabel("triangle RMS error [cells]")
         ax.legend(fontsize=6)
-        ax.set_title("(c) learning curve")
+        ax.set_title("(d) learning curve")
         fig.suptitle(title)
         fig.tight_layout()
         score = result.scores["td"]
@@ -86,8 +86,16 @@ def make(ctx):
         ctx.out.figure(fig, f"{key}_view", section="view", script=SCRIPT, tables=(f"{key}_learning", "view_summary"),
                        seeds=f"demonstration set {result.spec.seed}", values={
                            "title": title, "seed": result.spec.seed, "perception": result.perception, "score": score,
-                           "rendered": check.td_rms_cells_rendered}, caption=(
-            "{{ title }}, seed {{ seed }}, perception: {{ perception }} (demonstrations). Final RMS error "
+                           "rendered": check.td_rms_cells_rendered},
+                       alt="The scene from above, the final estimated, observed and true trajectories and the learning "
+                           "curve ({{ title }}); the estimate ends {{ score.rms_cells | fmt('.2f') }} cells from the "
+                           "truth.",
+                       caption=(
+            "{{ title }}, seed {{ seed }}, perception: {{ perception }} (demonstrations). (a) The scene from above, "
+            "to scale: the table, the objects, each robot's torso (circle), the reach of its arm (dotted circle) and "
+            "its camera and gaze (triangle and arrow). (b) The final trajectories: red observation, green estimation, "
+            "blue imitation (the true view of self). (c) The estimate along the learning, fainter earlier. (d) The "
+            "triangle's error along the learning, beside the baselines. Final RMS error "
             "{{ score.rms_cells | fmt('.2f') }} cells, {{ score.vertices_in_goal }}/3 corners in their goal regions, "
             "{{ 'success' if score.success else 'failure' }}. With the triangle seen through colour processing of "
             "rendered images, the same T scores {{ rendered | fmt('.2f') }} cells."))

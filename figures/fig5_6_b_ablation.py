@@ -14,6 +14,17 @@ NEEDS = ("ablation", "ablation-summary")
 FINDINGS = ("findings-view",)
 FIGURES = ("fig5", "fig6")
 COLOURS = {"control": "#2ca02c", "fig5": "#444444", "fig6": "#1f77b4"}
+PLACEMENT_NAMES = {"control": "control (the demonstrator's own place)", "fig5": "Fig. 5 placement",
+                   "fig6": "Fig. 6 placement"}
+WORDS = {"observed": "observed touch", "literal": "literal reward", "step": "per step", "demo": "per demonstration"}
+
+
+def variant_label(name: str) -> str:
+    """A variant's name in words: the grid's 'reward / granularity / beta=b' spelled out."""
+    if name.count(" / ") == 2:
+        reward, granularity, beta = name.split(" / ")
+        return f"{WORDS[reward]}, {WORDS[granularity]}, beta {beta.split('=')[1]}"
+    return name.removeprefix("default, ")
 
 
 def make(ctx):
@@ -33,13 +44,14 @@ def make(ctx):
     for offset, (key, colour) in zip((-0.2, 0.0, 0.2), COLOURS.items(), strict=True):
         for i, name in enumerate(variants):
             values = table[(table.variant == name) & (table.configuration == key)]["final_rms_cells"]
+            values = values[np.isfinite(values) & (values > 0)]  # a log axis takes no zero and no infinity
             ax.plot(values, np.full(len(values), i + offset), "o", ms=3, color=colour, alpha=0.7,
-                    label=key if i == 0 else None)
+                    label=PLACEMENT_NAMES[key] if i == 0 else None)
         if key in FIGURES:
             ident = table[table.configuration == key]["identity_rms_cells"].median()
             ax.axvline(ident, color=colour, ls="--", lw=0.8)
     ax.axvline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8)
-    ax.set_yticks(y, list(variants), fontsize=7)
+    ax.set_yticks(y, [variant_label(v) for v in variants], fontsize=7)
     ax.invert_yaxis()
     ax.set_xscale("log")
     ax.set_xlabel("final triangle RMS error [cells] (dashed: identity; dotted: success bound)")
@@ -50,7 +62,14 @@ def make(ctx):
                    seeds=f"seeds 0-{config.evaluation.ablation_seeds - 1} per variant and placement",
                    caption="Final errors of every ablation variant at the control (green: the observer in the "
                            "demonstrator's own place, where T = I is right), Fig. 5 (grey) and Fig. 6 (blue) "
-                           "placements, one dot per seed; dashed, the identity's error at Figs. 5 and 6.")
+                           "placements, one dot per seed; dashed, the identity's error at Figs. 5 and 6. The grid's "
+                           "variants are named by the final step's reward (the observed touch or the literal "
+                           "r(F_hash(d_x))), when eq. (7) updates (per step or per demonstration) and beta.",
+                   values={"runs": len(table)},
+                   alt="The final triangle error of every ablation variant at the control and the Figs. 5 and 6 "
+                       "placements, {{ runs }} runs in all, against the identity's error; at Figs. 5 and 6 the "
+                       "median is {{ f.view.literal_median | fmt('.2f') }} cells with the literal reward and {{ "
+                       "f.view.observed_median | fmt('.2f') }} with the observed touch.")
     plt.close(fig)
 
 

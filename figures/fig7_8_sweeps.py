@@ -16,10 +16,12 @@ from style import (
     ESTIMATION,
     IMITATION,
     METHOD_COLOURS,
+    METHOD_MARKERS,
     OBSERVATION,
     READING_STYLE,
     READING_SUFFIX,
     WIDTH,
+    finite_runs,
     image_axes,
     plt,
     standalone,
@@ -64,6 +66,8 @@ def _trajectories(ctx, sweep, reading: str, seeds: int):
             ax.set_ylabel("")
         if index < len(placements) - cols:
             ax.set_xlabel("")
+        else:  # the lowest panel of its column: shared ticks are hidden on every panel above another
+            ax.xaxis.set_tick_params(labelbottom=True)
         score = pick.scores["td"]
         ax.set_title(f"{series[:3]}. {placement_label(series, placement)}, seed {pick.spec.seed}: "
                      f"{score.rms_cells:.1f} cells", fontsize=7)
@@ -79,7 +83,10 @@ def _trajectories(ctx, sweep, reading: str, seeds: int):
                    caption="Fig. 7 regenerated, {{ reading }} reading: final trajectories at every placement, in the "
                            "observer's {{ config.scene.image_width }} x {{ config.scene.image_height }} px image "
                            "frame (grey box). Red: observation; green: estimation; blue: imitation (the true view of "
-                           "self).")
+                           "self).",
+                   alt="The observed, estimated and true triangles at every placement, {{ reading }} reading; the median seed's error ranges from {{ f.sweeps.drawn[reading] | map(attribute="
+                       "'rms') | min | fmt('.1f') }} to {{ f.sweeps.drawn[reading] | map(attribute='rms') | max | "
+                       "fmt('.1f') }} cells.")
     plt.close(fig)
 
 
@@ -119,7 +126,8 @@ def make(ctx):
                    tables=("sweep_summary", "sweep_summary_td", "imitation_summary"),
                    seeds=f"seeds 0-{seeds - 1} per placement",
                    values={"readings": readings, "episodes": episodes, "parallel": PARALLEL_LIMIT_M,
-                           "rotation": ROTATION_LIMIT_DEG, "rate": SUCCESS_RATE, "floor": LOG_FLOOR},
+                           "rotation": ROTATION_LIMIT_DEG, "rate": SUCCESS_RATE, "floor": LOG_FLOOR,
+                           "styles": [(reading, LINE_WORDS[READING_STYLE[reading]]) for reading in readings]},
                    caption="Fig. 8 regenerated, under both criteria and for the {{ readings | join(' and the ') }} "
                            "reading{{ 's' if readings | length > 1 }}. (a, b) A circle where a placement succeeds, a "
                            "cross where it fails; the top row is the paper's claim (success up to {{ parallel | "
@@ -131,94 +139,120 @@ def make(ctx):
                            "the success rate; imitation: the lower end of the exact 95% interval of the learned T's "
                            "imitation success is at least {{ config.evaluation.imitation_bound | fmt('g') }} "
                            "(decision 22), annotated with the success rate over {{ episodes }} episodes. (c, d) "
-                           "Median RMS error over the seeds, with bootstrap 95% bands, of the TD method (solid: "
-                           "default reading; dashed: paper-literal; dotted: footnote-3 view) and of the baselines "
-                           "(default reading); values under {{ floor | fmt('g') }} cell (the oracle homography, exact "
-                           "up to rounding) are drawn as triangles on the floor; dotted, the success bound. (e, f) "
-                           "Imitation success with exact 95% intervals for the learned T and the identity and oracle "
-                           "maps; dotted, the bound of decision 22. Perception: {{ config.perception.mode }}.")
+                           "Median RMS error over the seeds, with bootstrap 95% bands, of the TD method ({% for r, w in "
+                           "styles %}{{ w }}: {{ r }}{{ '; ' if not loop.last }}{% endfor %}) and of the baselines "
+                           "({{ readings[0] }} reading), each method with its own marker; a value under {{ floor | "
+                           "fmt('g') }} cell (a map exact up to rounding) is drawn hollow on the floor, as no zero "
+                           "can be drawn on a log axis; dotted, the success bound. (e, f) Imitation success "
+                           "with exact 95% intervals for the learned T and the identity and oracle maps; dotted, the "
+                           "bound of decision 22. Perception: {{ config.perception.mode }}.",
+                   alt="Success or failure at each placement beside the paper's marks, with the triangle errors and "
+                       "imitation success; {% if plain %}under the {{ plain.reading }} reading the TD estimate "
+                       "succeeds geometrically at {{ plain.geometric[0] }} of {{ plain.geometric[1] }} placements where "
+                       "the paper claims success, and by imitation at {{ plain.imitation[0] }}.{% endif %}")
     plt.close(fig)
 
 
 #: The floor of Fig. 8's log axis of errors [cells]; smaller values are drawn on it.
 LOG_FLOOR = 0.05
+#: Matplotlib's line styles, in words for the captions.
+LINE_WORDS = {"-": "solid", "--": "dashed", ":": "dotted"}
 SERIES = (("parallel", "right_m", "right offset [m]"), ("rotation", "angle_deg", "angle around the table [deg]"))
-IMITATION_STYLE = {"learned": ("learned T", METHOD_COLOURS["td"]), "identity": ("identity", METHOD_COLOURS["identity"]),
-                   "oracle_affine": ("oracle affine", METHOD_COLOURS["oracle_affine"]),
-                   "oracle_homography": ("oracle homography", METHOD_COLOURS["oracle_homography"])}
+IMITATION_STYLE = {"learned": ("learned T", "td"), "identity": ("identity", "identity"),
+                   "oracle_affine": ("oracle affine", "oracle_affine"),
+                   "oracle_homography": ("oracle homography", "oracle_homography")}
+
+
+def _marks(ax, levels, sub, imi, placements, xname) -> None:
+    """(a, b): a circle or a cross per placement and row, its success rate just above it."""
+    for level, (_, reading, criterion) in enumerate(levels):
+        if reading is None:
+            marks = [(row[xname], paper_mark(row.series, row.right_m, row.angle_deg) == "success", "")
+                     for _, row in placements.iterrows()]
+        elif criterion == "geometric":
+            rows = sub[(sub.method == "td") & (sub.reading == reading)]
+            marks = [(row[xname], row.success_rate >= SUCCESS_RATE, f"{row.success_rate:.0%}")
+                     for _, row in rows.iterrows()]
+        else:
+            rows = imi[(imi["map"] == "learned") & (imi.reading == reading)]
+            marks = [(row[xname], bool(row.criterion_met), f"{row.success_rate:.0%}") for _, row in rows.iterrows()]
+        for x, good, text in marks:
+            ax.plot(x, -level, "o" if good else "x", ms=6, mfc="none", mec="black", mew=1.1)
+            if text:
+                ax.annotate(text, (x, -level), xytext=(0, 4.5), textcoords="offset points", ha="center",
+                            fontsize=4.8, color="#444444")
+    ax.set_yticks(-np.arange(len(levels)), [name for name, _, _ in levels], fontsize=6.5)
+    ax.set_ylim(-len(levels) + 0.5, 0.6)
+
+
+def _errors(ax, config, sub, readings, xname) -> None:
+    """(c, d): median error per method on a log axis; values under LOG_FLOOR (none is ever plotted below it) are
+    drawn hollow on the floor."""
+    top = LOG_FLOOR
+    for method in METHODS:
+        for reading in (readings if method == "td" else readings[:1]):
+            m = sub[(sub.method == method) & (sub.reading == reading)].sort_values(xname)
+            x, y = m[xname].to_numpy(float), m.median_rms_cells.to_numpy(float)
+            lo, hi = m.median_lo.to_numpy(float), m.median_hi.to_numpy(float)
+            label = method.replace("_", " ") + (f" ({reading})" if method == "td" else "")
+            colour, marker = METHOD_COLOURS[method], METHOD_MARKERS[method]
+            above = np.isfinite(y) & (y >= LOG_FLOOR)
+            below = np.isfinite(y) & (y < LOG_FLOOR)
+            if above.any():
+                for i, (xs, ys) in enumerate(finite_runs(x, np.where(above, y, np.nan))):
+                    ax.plot(xs, ys, READING_STYLE[reading], marker=marker, ms=3.5, color=colour, lw=1.1,
+                            label=None if i else label)
+                band = above & np.isfinite(lo) & np.isfinite(hi)
+                for xs, low, high in finite_runs(x, np.where(band, lo, np.nan), np.where(band, hi, np.nan)):
+                    ax.fill_between(xs, np.maximum(low, LOG_FLOOR), np.maximum(high, LOG_FLOOR), color=colour,
+                                    alpha=0.12, lw=0)
+                top = max(top, float(np.nanmax(np.where(band, hi, y)[above])))
+            if below.any():
+                ax.plot(x[below], np.full(int(below.sum()), LOG_FLOOR), marker, ms=4, mfc="white", mec=colour,
+                        mew=1, ls="none", clip_on=False, zorder=3,
+                        label=None if above.any() else label + f" (< {LOG_FLOOR:g})")
+    ax.axhline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8)
+    ax.set_yscale("log")
+    ax.set_ylim(LOG_FLOOR, top * 10 ** 1.2)  # headroom above the data for the legend
+    ax.set_ylabel("median RMS error [cells]")
+    ax.legend(fontsize=5.3, ncol=3, loc="upper left", handlelength=2.6, columnspacing=1.0)
+
+
+def _imitation(ax, config, imi, readings, xname) -> None:
+    """(e, f): imitation success with its exact interval per map; the legend sits under 0, where no rate falls."""
+    for name, (title, method) in IMITATION_STYLE.items():
+        for reading in (readings if name == "learned" else readings[:1]):
+            m = imi[(imi["map"] == name) & (imi.reading == reading)].sort_values(xname)
+            if m.empty:
+                continue
+            ax.errorbar(m[xname], m.success_rate, yerr=[m.success_rate - m.success_lo, m.success_hi - m.success_rate],
+                        color=METHOD_COLOURS[method], ls=READING_STYLE[reading], marker=METHOD_MARKERS[method], ms=3.5,
+                        capsize=1.5, lw=1, label=title + (f" ({reading})" if name == "learned" else ""))
+    ax.axhline(config.evaluation.imitation_bound, color="black", ls=":", lw=0.8)
+    ax.axhline(0, color="#bbbbbb", lw=0.6)
+    ax.set_ylim(-0.45, 1.04)
+    ax.set_yticks(np.linspace(0, 1, 6))
+    ax.set_ylabel("imitation success")
+    ax.legend(fontsize=5.3, ncol=3, loc="lower left", handlelength=2.6, columnspacing=1.0)
 
 
 def _fig8(config, summary, imitation, readings):
     """Fig. 8: the marks under both criteria beside the paper's, the errors, and imitation success."""
     back = f"{config.evaluation.parallel_back:g} m back"
-    fig, axes = plt.subplots(3, 2, figsize=(WIDTH * 1.3, WIDTH * 1.25), gridspec_kw={"height_ratios": [1.5, 2, 1.6]})
+    fig, axes = plt.subplots(3, 2, figsize=(WIDTH * 1.3, WIDTH * 1.45), gridspec_kw={"height_ratios": [1.9, 2, 1.9]})
     levels = [("the paper", None, None)] + [(f"{reading}, {criterion}", reading, criterion)
                                             for reading in readings for criterion in ("geometric", "imitation")]
     for column, (series, xname, xlabel) in enumerate(SERIES):
         xlabel = xlabel + (f" ({back})" if series == "parallel" else "")
         sub, imi = summary[summary.series == series], imitation[imitation.series == series]
-        ax = axes[0, column]
         placements = sub[(sub.method == "td") & (sub.reading == readings[0])]
-        for level, (_, reading, criterion) in enumerate(levels):
-            if reading is None:
-                marks = [(row[xname], paper_mark(series, row.right_m, row.angle_deg) == "success", "")
-                         for _, row in placements.iterrows()]
-            elif criterion == "geometric":
-                rows = sub[(sub.method == "td") & (sub.reading == reading)]
-                marks = [(row[xname], row.success_rate >= SUCCESS_RATE, f"{row.success_rate:.0%}")
-                         for _, row in rows.iterrows()]
-            else:
-                rows = imi[(imi["map"] == "learned") & (imi.reading == reading)]
-                marks = [(row[xname], bool(row.criterion_met), f"{row.success_rate:.0%}") for _, row in rows.iterrows()]
-            for x, good, text in marks:
-                ax.plot(x, -level, "o" if good else "x", ms=7, mfc="none", mec="black", mew=1.2)
-                if text:
-                    ax.annotate(text, (x, -level), xytext=(0, 6), textcoords="offset points", ha="center", fontsize=5)
-        ax.set_yticks(-np.arange(len(levels)), [name for name, _, _ in levels], fontsize=6.5)
-        ax.set_ylim(-len(levels) + 0.5, 0.7)
-        ax.set_xlabel(xlabel)
-        ax.set_title(f"({'ab'[column]}) {series}: success (circle) or failure (cross)")
-        ax = axes[1, column]
-        for method in METHODS:
-            for reading in (readings if method == "td" else readings[:1]):
-                m = sub[(sub.method == method) & (sub.reading == reading)].sort_values(xname)
-                x, y = m[xname].to_numpy(), m.median_rms_cells.to_numpy(float)
-                if not np.isfinite(y).any():
-                    continue
-                label = method.replace("_", " ") + (f" ({reading})" if method == "td" else "")
-                above = np.isfinite(y) & (y >= LOG_FLOOR)
-                colour = METHOD_COLOURS[method]
-                if above.any():
-                    ax.plot(x[above], y[above], READING_STYLE[reading], marker="o", ms=3, color=colour, label=label)
-                    lo, hi = m.median_lo.to_numpy(float), m.median_hi.to_numpy(float)
-                    band = above & np.isfinite(lo) & np.isfinite(hi)
-                    ax.fill_between(x[band], np.maximum(lo[band], LOG_FLOOR), hi[band], color=colour, alpha=0.12, lw=0)
-                below = np.isfinite(y) & (y < LOG_FLOOR)
-                if below.any():
-                    ax.plot(x[below], np.full(below.sum(), LOG_FLOOR), "v", ms=4, color=colour,
-                            label=None if above.any() else label + f" (< {LOG_FLOOR:g})", clip_on=False)
-        ax.axhline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8)
-        ax.set_yscale("log")
-        ax.set_ylim(bottom=LOG_FLOOR)
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("median RMS error [cells]")
-        ax.set_title(f"({'cd'[column]}) {series}: triangle error")
-        ax.legend(fontsize=5.5, ncol=2, loc="upper left")
-        ax = axes[2, column]
-        for name, (title, colour) in IMITATION_STYLE.items():
-            for reading in (readings if name == "learned" else readings[:1]):
-                m = imi[(imi["map"] == name) & (imi.reading == reading)].sort_values(xname)
-                if m.empty:
-                    continue
-                ax.errorbar(m[xname], m.success_rate, yerr=[m.success_rate - m.success_lo, m.success_hi - m.success_rate],
-                            color=colour, ls=READING_STYLE[reading], marker="o", ms=3, capsize=1.5, lw=1,
-                            label=title + (f" ({reading})" if name == "learned" else ""))
-        ax.axhline(config.evaluation.imitation_bound, color="black", ls=":", lw=0.8)
-        ax.set_ylim(0, 1.02)
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("imitation success")
-        ax.set_title(f"({'ef'[column]}) {series}: imitation")
-        ax.legend(fontsize=5.5, ncol=2, loc="lower left")
+        _marks(axes[0, column], levels, sub, imi, placements, xname)
+        _errors(axes[1, column], config, sub, readings, xname)
+        _imitation(axes[2, column], config, imi, readings, xname)
+        for row, title in enumerate(("success (circle) or failure (cross)", "triangle error", "imitation")):
+            ax = axes[row, column]
+            ax.set_xlabel(xlabel)
+            ax.set_title(f"({'abcdef'[2 * row + column]}) {series}: {title}")
     fig.tight_layout()
     return fig
 

@@ -89,7 +89,11 @@ def make(ctx):
         "bars: the "
         "medians of the oracle affine (the best affine map on the triangle: no affine map does better on it) and of "
         "the region affine (the least-squares affine of the demonstrations' true correspondences: what they could "
-        "teach an affine map), drawn where they fall inside the range. The control (rotation 0) is the last row."))
+        "teach an affine map), drawn where they fall inside the range. The control (rotation 0) is the last row."),
+                   alt="The TD method's success rate at every placement as the error threshold varies, for each "
+                       "reading; at the chosen threshold of {{ config.evaluation.success_rms_cells | fmt('g') }} cell"
+                       "{% if plain %} it succeeds at {{ plain.geometric[0] }} of the {{ plain.geometric[1] }} "
+                       "placements where the paper claims success ({{ plain.reading }} reading){% endif %}.")
     plt.close(fig)
 
 

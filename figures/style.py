@@ -16,6 +16,10 @@ METHOD_COLOURS = {"td": ESTIMATION, "identity": OBSERVATION, "oracle_affine": "#
                   "oracle_homography": "#8c564b", "three_touch": "#ff7f0e", "region_affine": "#17becf",
                   "collapsed": "#7f7f7f"}
 
+#: A marker per method (and map), so that the methods can be told apart in greyscale too.
+METHOD_MARKERS = {"td": "o", "identity": "s", "oracle_affine": "^", "oracle_homography": "*", "three_touch": "D",
+                  "region_affine": "P", "collapsed": "X"}
+
 plt.rcParams.update({
     "font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9, "legend.fontsize": 8,
     "xtick.labelsize": 8, "ytick.labelsize": 8, "figure.dpi": 110, "svg.hashsalt": "replication",
@@ -27,6 +31,17 @@ WIDTH = 7.0  # inches, a two-column page
 READING_STYLE = {"default": "-", "paper-literal": "--", "footnote-3 view": ":"}
 #: The file-name suffix of a reading's own figures.
 READING_SUFFIX = {"default": "", "paper-literal": "_literal", "footnote-3 view": "_footnote"}
+
+
+def finite_runs(x, *ys):
+    """The runs of consecutive points where every one of ``ys`` is finite, each as a tuple (x, *ys): a line drawn
+    per run leaves a gap where a value is missing, and never hands a log axis a NaN."""
+    import numpy as np
+
+    x, ys = np.asarray(x, float), [np.asarray(y, float) for y in ys]
+    good = np.logical_and.reduce([np.isfinite(y) for y in ys])
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], good.astype(int), [0]])))
+    return [(x[a:b], *(y[a:b] for y in ys)) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
 def image_axes(ax, width: int, height: int) -> None:

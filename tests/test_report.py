@@ -79,14 +79,15 @@ def test_a_report_shows_only_what_its_own_build_made(tmp_path):
 
 @pytest.mark.slow
 def test_report_is_self_contained(built):
-    """Figures are embedded; the only links out of the page go to CSVs this build wrote beside it."""
+    """Figures are embedded; the only links out of the page go to the tables and full-size figures this build
+    wrote beside it."""
     index, _, out = built
     text = index.read_text()
     sources = re.findall(r'\b(?:src|href)="([^"]*)"', text)
     assert any(s.startswith("data:image/") for s in sources), "no images found"
-    outside = [s for s in sources if not (s.startswith(("data:", "#")) or s.startswith("tables/"))]
+    outside = [s for s in sources if not (s.startswith(("data:", "#")) or s.startswith(("tables/", "figures/")))]
     assert outside == []
-    missing = [s for s in sources if s.startswith("tables/") and not (out / s).is_file()]
+    missing = [s for s in sources if s.startswith(("tables/", "figures/")) and not (out / s).is_file()]
     assert missing == []
     assert "http://" not in re.sub(r"http://www\.w3\.org[^\"' ]*", "", text.split("</style>", 1)[1]).split("<pre>")[0]
 
@@ -367,3 +368,145 @@ def test_every_number_in_the_reports_prose_is_a_finding_a_table_or_the_configura
         if not (i < len(values) and values[i] <= x + tolerance):
             unknown.append(token)
     assert not unknown, f"numbers in the prose that nothing computed: {sorted(set(unknown))[:30]}"
+
+
+# --- A report readers can use on a laptop and on a phone (issue 18) ---------------------------------------------
+
+def _log_figure(values, scale="y"):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots()
+    ax.plot([1.0, 2.0, 3.0][: len(values)], values) if scale == "y" else ax.plot(values, [1.0, 2.0, 3.0][: len(values)])
+    ax.axhline(0.5 if scale == "y" else 0.0)  # across the axes: its other coordinate is the axes', not data
+    ax.axvline(0.0 if scale == "y" else 0.5)
+    getattr(ax, f"set_{scale}scale")("log")
+    return fig
+
+
+@pytest.mark.parametrize(("values", "refused"), [
+    ([1.0, 2.0, 3.0], False), ([0.0, 2.0, 3.0], True), ([1.0, float("nan"), 3.0], True),
+    ([1.0, float("inf"), 3.0], True), ([-1.0, 2.0, 3.0], True)])
+@pytest.mark.parametrize("scale", ["x", "y"])
+def test_no_zero_negative_or_non_finite_value_reaches_a_log_axis(tmp_path, values, refused, scale):
+    """Output.figure refuses such a figure, naming it; lines across the axes are data on one axis only. Every
+    figure of the build passes through the same check (the built report in the other tests)."""
+    import matplotlib.pyplot as plt
+
+    out = Output(tmp_path / "out", tiny_config())
+    fig = _log_figure(values, scale)
+    try:
+        if refused:
+            with pytest.raises(ValueError, match=rf"figure 'probe'.*log {scale} axis"):
+                out.figure(fig, "probe", section="view", caption="c", script="s", tables=(), seeds="s")
+            assert not (tmp_path / "out" / "figures" / "probe.svg").exists()
+        else:
+            out.figure(fig, "probe", section="view", caption="c", script="s", tables=(), seeds="s")
+    finally:
+        plt.close(fig)
+
+
+def test_a_band_on_a_log_axis_is_checked_by_its_drawn_vertices(tmp_path):
+    """fill_between's closing vertex and a collection's default offset (0, 0) are not data."""
+    import matplotlib.pyplot as plt
+
+    out = Output(tmp_path / "out", tiny_config())
+    fig, ax = plt.subplots()
+    ax.fill_between([1.0, 2.0], [0.5, 0.6], [1.0, 2.0])
+    ax.set_yscale("log")
+    out.figure(fig, "band", section="view", caption="c", script="s", tables=(), seeds="s")
+    ax.fill_between([1.0, 2.0], [0.0, 0.6], [1.0, 2.0])
+    with pytest.raises(ValueError, match="figure 'band'"):
+        out.figure(fig, "band", section="view", caption="c", script="s", tables=(), seeds="s")
+    plt.close(fig)
+
+
+@pytest.mark.slow
+def test_every_table_file_the_build_writes_is_linked_from_the_page(built):
+    index, _, out = built
+    text = index.read_text()
+    files = sorted(p.relative_to(out).as_posix() for p in (out / "tables").iterdir())
+    unlinked = [f for f in files if f'href="{f}"' not in text]
+    assert files and unlinked == [], unlinked
+
+
+@pytest.mark.slow
+def test_every_image_has_alt_text_of_at_least_four_words_with_its_headline_number(built):
+    text = built[0].read_text()
+    alts = re.findall(r'<img [^>]*?alt="([^"]*)"', text)
+    images = re.findall(r"<img ", text)
+    assert len(alts) == len(images) >= 10
+    for alt in map(html.unescape, alts):
+        assert len(alt.split()) >= 4, alt
+        assert re.search(r"\d", alt), alt  # the computed headline number
+        assert "&#" not in alt and "{{" not in alt and "{%" not in alt, alt
+
+
+@pytest.mark.slow
+def test_every_figure_is_numbered_indexed_and_linked_to_its_full_size_file(built):
+    index, _, out = built
+    text = index.read_text()
+    names = re.findall(r'<figure id="([^"]+)"><a href="(figures/[^"]+)"><img ', text)
+    written = {p.stem for p in (out / "figures").iterdir()}
+    assert {name for name, _ in names} == written
+    assert all((out / path).is_file() and Path(path).stem == name for name, path in names)
+    index_part = text[text.index('id="figure-index"'):text.index("</ul>", text.index('id="figure-index"'))]
+    indexed = re.findall(r'<a href="#([^"]+)">(Fig\. [^<]+)</a>', index_part)
+    assert {name for name, _ in indexed} == written
+    extra = [number for _, number in indexed if number.startswith("Fig. S")]
+    assert extra == [f"Fig. S{k}" for k in range(1, len(extra) + 1)]
+    for name, number in indexed:  # the number is printed with the figure too
+        block = text[text.index(f'<figure id="{name}">'):text.index("</figure>", text.index(f'<figure id="{name}">'))]
+        assert number in block, name
+
+
+def test_the_verification_line_names_the_archive_commit_and_the_build_commit():
+    from replication.archive.verify import Verification
+    from replication.report.page import commits_line
+
+    archive, build_commit = "3dafe48" + "0" * 33, "d77cf70" + "1" * 33
+    line = commits_line(Verification("verified", "results/full", manifest={"git_commit": archive}), build_commit)
+    assert "archive made at commit <code>3dafe4800000</code>" in line.lower()
+    assert "this build is commit <code>d77cf7011111</code>" in line
+    assert "changed none of the archived tables" in line
+    differs = commits_line(Verification("differs", "results/full", manifest={"git_commit": archive}), build_commit)
+    assert "changed none" not in differs and "3dafe4800000" in differs and "d77cf7011111" in differs
+    same = commits_line(Verification("verified", "results/full", manifest={"git_commit": archive}), archive)
+    assert same.count("3dafe4800000") == 2 and "changed none" not in same
+    none = commits_line(Verification("not comparable", "results/full"), build_commit)
+    assert "No archive" in none and "d77cf7011111" in none
+
+
+@pytest.mark.slow
+def test_the_built_verification_line_names_this_build_s_commit(built):
+    index, _, out = built
+    status = re.search(r'id="verification-status">(.*?)</p>', index.read_text(), flags=re.S).group(1)
+    commit = json.loads((out / "provenance.json").read_text()).get("git_commit") or "unknown"
+    assert f"this build is commit <code>{commit[:12]}</code>" in status
+
+
+@pytest.mark.slow
+def test_at_390_px_every_verdict_is_within_the_window(built, tmp_path):
+    """Below 600 px the claims are cards with the verdict first; none is cut off or scrolled out of sight."""
+    width = 390
+    frame = tmp_path / "frame-verdicts.html"
+    frame.write_text(f'<!DOCTYPE html><html><head><title>probe</title></head><body style="margin:0">'
+                     f'<iframe id="f" src="{built[0].as_uri()}" style="border:0;width:{width}px;height:900px">'
+                     "</iframe></body></html>")
+    title = _in_chromium(frame, 1300, """
+  const w = document.getElementById('f').contentWindow, d = w.document;
+  const verdicts = Array.from(d.querySelectorAll('table.claims .verdict'));
+  const out = verdicts.filter(v => { const r = v.getBoundingClientRect(); return r.left < 0 || r.right > w.innerWidth; });
+  const first = Array.from(d.querySelectorAll('table.claims tr')).slice(1).map(tr => {
+    const cells = Array.from(tr.children).filter(c => getComputedStyle(c).display !== 'none');
+    cells.sort((a, b) => a.getBoundingClientRect().top - b.getBoundingClientRect().top);
+    return cells.length > 1 ? cells[1].className : ''; });
+  document.title = JSON.stringify({window: w.innerWidth, verdicts: verdicts.length,
+                                   out: out.map(v => v.textContent), first: first});""", tmp_path)
+    measured = json.loads(title)
+    assert measured["window"] == width, measured
+    assert measured["verdicts"] > 0 and measured["out"] == [], measured
+    # in every card, the claim's name comes first and its verdicts right after it
+    assert all(name == "answer" for name in measured["first"]), measured

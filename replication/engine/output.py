@@ -11,10 +11,57 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from replication.config import Config, config_hash
 from replication.engine.cache import atomic_write_bytes, atomic_write_text, unwritable
+
+
+def _drawn_vertices(path) -> np.ndarray | slice:
+    """A path's vertices that are drawn: not the placeholder of a CLOSEPOLY or STOP code."""
+    from matplotlib.path import Path as MplPath
+
+    if path.codes is None:
+        return slice(None)
+    return ~np.isin(path.codes, (MplPath.CLOSEPOLY, MplPath.STOP))
+
+
+def _drawn(artist, axis: str) -> np.ndarray:
+    """The data coordinates an artist draws along ``axis`` ("x" or "y") of its axes."""
+    column = "xy".index(axis)
+    if hasattr(artist, "get_xydata"):  # a line
+        return np.asarray(artist.get_xydata(), float).reshape(-1, 2)[:, column]
+    from matplotlib.collections import PathCollection
+
+    points = [np.asarray(path.vertices, float).reshape(-1, 2)[:, column][_drawn_vertices(path)]
+              for path in artist.get_paths()]
+    if isinstance(artist, PathCollection):  # a scatter: its paths are the marker, its offsets the data
+        return np.asarray(artist.get_offsets(), float).reshape(-1, 2)[:, column]
+    return np.concatenate(points) if points else np.empty(0)
+
+
+def check_log_axes(figure, name: str) -> None:
+    """Refuse a figure whose data on a log axis is zero, negative or not finite: matplotlib drops such points
+    silently, and the lines to them become false vertical strokes. Lines across the axes (``axhline``,
+    ``axvline``) are checked on their data axis only."""
+    for ax in figure.axes:
+        for axis in ("x", "y"):
+            if getattr(ax, f"get_{axis}scale")() != "log":
+                continue
+            # an artist blended with axes coordinates along this axis (axvline on a log y, say) is not data here
+            across = ax.get_xaxis_transform() if axis == "y" else ax.get_yaxis_transform()
+            for artist in [*ax.lines, *ax.collections]:
+                if artist.get_transform() == across:
+                    continue
+                values = _drawn(artist, axis)
+                bad = ~np.isfinite(values) | (values <= 0)
+                if bad.any():
+                    label = artist.get_label()
+                    raise ValueError(
+                        f"figure {name!r}: {int(bad.sum())} of {values.size} values of {label!r} on the log {axis} "
+                        f"axis of the panel {ax.get_title()!r} are zero, negative or not finite (first: "
+                        f"{values[bad][0]!r}); draw them on a floor or leave them out")
 
 
 @dataclass
@@ -31,6 +78,7 @@ class Artifact:
     show: bool = True
     tables: tuple[str, ...] = ()  # a figure's: the tables it draws from
     values: dict = field(default_factory=dict)  # what the caption's template may name beyond the configuration
+    alt: str = ""  # a figure's: what it shows, in a sentence with its headline number (a template, as the caption)
     seeds: str = ""  # a figure's: which seeds (demonstration sets) made it
     perception: str = ""  # a figure's: which perception made it
 
@@ -44,6 +92,7 @@ class Output:
         self.perception = config.perception.mode
         self.artifacts: list[Artifact] = []
         self.texts: dict[str, list[str]] = defaultdict(list)
+        self.files: dict[str, list[Path]] = defaultdict(list)  # by section: data files beyond the tables
 
     def check_writable(self) -> None:
         """Fail now, before anything is computed, if the outputs could not be written (creates nothing)."""
@@ -51,10 +100,14 @@ class Output:
             raise ValueError(f"--out={str(self.out_dir)!r} is not allowed: {reason}; choose another output directory")
 
     def figure(self, figure, name: str, *, section: str, caption: str, script: str, tables: tuple[str, ...],
-               seeds: str, perception: str | None = None, fmt: str = "svg", values: dict | None = None) -> Artifact:
+               seeds: str, perception: str | None = None, fmt: str = "svg", values: dict | None = None,
+               alt: str = "") -> Artifact:
         """Save a figure, with the tables it draws from, the seeds and perception that made it (the run's by
         default), for the line under it in the report.  ``caption`` is a template (Jinja) of what is drawn,
-        rendered with the configuration (``config``) and ``values``."""
+        rendered with the configuration (``config``) and ``values``; ``alt`` is one too (what the figure shows,
+        with its headline number).  A figure that would draw a zero, a negative or a non-finite value on a log
+        axis is refused (:func:`check_log_axes`)."""
+        check_log_axes(figure, name)
         buffer = io.BytesIO()
         metadata = ({"Date": None, "Description": f"config {self.config_hash}"} if fmt == "svg"
                     else {"Description": f"config {self.config_hash}"})
@@ -62,7 +115,8 @@ class Output:
         path = self.out_dir / "figures" / f"{name}.{fmt}"
         atomic_write_bytes(path, buffer.getvalue())
         return self._add(Artifact("figure", name, path, section, caption, script, buffer.getvalue(), tables=tables,
-                                  seeds=seeds, perception=perception or self.perception, values=values or {}))
+                                  seeds=seeds, perception=perception or self.perception, values=values or {},
+                                  alt=alt))
 
     def table(self, table: pd.DataFrame, name: str, *, section: str, caption: str, script: str,
               show: bool = True, compressed: bool = False) -> Artifact:
@@ -76,9 +130,11 @@ class Output:
             atomic_write_text(path, text)
         return self._add(Artifact("table", name, path, section, caption, script, table, show))
 
-    def json(self, data: Any, name: str) -> Path:
+    def json(self, data: Any, name: str, *, section: str) -> Path:
+        """Write ``tables/<name>.json``, linked from ``section`` with its tables."""
         path = self.out_dir / "tables" / f"{name}.json"
         atomic_write_text(path, json.dumps(data, indent=2, sort_keys=True, default=_jsonable))
+        self.files[section].append(path)
         return path
 
     def text(self, section: str, html: str) -> None:

@@ -149,7 +149,12 @@ def _answer(claim: Claim, rows: pd.DataFrame, succeeded: Callable[[pd.DataFrame]
 def _geometric(claim: Claim, sweep: pd.DataFrame) -> Answer:
     return _answer(claim, _paired(sweep, "td"), lambda rows: rows.success_rate >= SUCCESS_RATE,
                    lambda r: f"{_label(r)}: {r.successes:.0f} of {r.seeds:.0f} seeds ({r.success_lo:.0%}-"
-                             f"{r.success_hi:.0%}), median {r.median_rms_cells:.2f} cells")
+                             f"{r.success_hi:.0%}), " + _median_text(r.median_rms_cells))
+
+
+def _median_text(median: float) -> str:
+    """A median error in words; an infinite one means that most seeds never saw the whole triangle."""
+    return f"median {median:.2f} cells" if np.isfinite(median) else "no median (most seeds never see the triangle)"
 
 
 def _imitation(claim: Claim, imitation: pd.DataFrame) -> Answer:
@@ -216,8 +221,9 @@ def criteria_text(config) -> str:
     e = config.evaluation
     low, high = e.area_ratio_range
     return (f"A placement succeeds <em>geometrically</em> when at least {SUCCESS_RATE:.0%} of its seeds end with the "
-            f"triangle's RMS error under {e.success_rms_cells:g} cell, every corner in its goal region and the area "
-            f"ratio within [{low:g}, {high:g}] (decisions 15, 21); it succeeds <em>by imitation</em> when the lower "
+            f"triangle's RMS error under {e.success_rms_cells:g} cell, every corner in its goal region (the object's "
+            f"touching cells grown by <code>evaluation.goal_dilation</code> = {e.goal_dilation} cell"
+            f"{'s' if e.goal_dilation != 1 else ''}) and the area ratio within [{low:g}, {high:g}] (decisions 15, 21); it succeeds <em>by imitation</em> when the lower "
             f"end of the exact 95% interval of the learned T's imitation success is at least {e.imitation_bound:g} "
             "(decision 22). Both were fixed before the sweeps they judge ran.")
 
@@ -295,9 +301,11 @@ def imitation_check(config, policies: pd.DataFrame, summary: pd.DataFrame, sweep
              f"{r.policy} policy{' (the default)' if r.default else ''}"
              for r in policies[policies["map"] == "identity"].itertuples()]
     exact = summary[(summary["map"] == "oracle_homography") & (summary.series != "figure")] if len(summary) else summary
-    spread = (f" Across the sweep's placements, imitation with the oracle homography (exact up to rounding) succeeds "
-              f"in {exact.success_rate.min():.1%}-{exact.success_rate.max():.1%} of episodes, lower 95% bounds "
-              f"{exact.success_lo.min():.3f}-{exact.success_lo.max():.3f}.") if len(exact) else ""
+    ranges = [f"{reading}: {rows.success_rate.min():.1%}-{rows.success_rate.max():.1%} of episodes, lower 95% "
+              f"bounds {rows.success_lo.min():.3f}-{rows.success_lo.max():.3f}"
+              for reading, rows in exact.groupby("reading", sort=False)] if len(exact) else []
+    spread = (" Across the sweep's placements, imitation with the oracle homography (exact up to rounding) succeeds "
+              "in, under each reading, " + "; ".join(ranges) + ".") if ranges else ""
     return ("<p><strong>The imitation test itself (decision 23).</strong> With the exact map (the observer in the "
             "demonstrator's place, the identity), imitation reaches the demonstrated object in "
             + "; in ".join(parts) + "." + spread + _shapeless(config, summary, sweep) + "</p>")
@@ -452,3 +460,22 @@ def discussion(sweep: pd.DataFrame | None, view: pd.DataFrame | None, minima: pd
                 f"three-touch affine {row.three_touch_rms_cells:.2f}; the true triangle collapsed onto its principal "
                 f"axis {row.collapsed_rms_cells:.2f}.</p>")
     return out
+
+
+def plain_summary(rows: list[dict], reading: str = "default") -> dict | None:
+    """The counts the report's summary in plain words states, for one reading: over the placements where the paper
+    claims success, how many succeed geometrically and by imitation, and at how many learning beats doing nothing;
+    over those where it claims failure, how many fail by imitation."""
+    mine = [r for r in rows if r.get("reading") == reading and r["key"] != "figures"]
+    success = [r for r in mine if r["expects"] == "success"]
+    failure = [r for r in mine if r["expects"] == "failure"]
+    if not success:
+        return None
+
+    def total(group, question):
+        answers = [r["answers"][question] for r in group]
+        return sum(a.passed for a in answers), sum(a.placements for a in answers)
+
+    return {"reading": reading, "geometric": total(success, "geometric"), "imitation": total(success, "imitation"),
+            "beats": (sum(r["answers"]["beats"].verdict == "yes" for r in success), len(success)),
+            "failing": total(failure, "imitation"), "limits": (PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG)}

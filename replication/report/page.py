@@ -13,6 +13,7 @@ order.  Every "decision N" links to its entry.
 from __future__ import annotations
 
 import base64
+import html
 import inspect
 import json
 import re
@@ -20,6 +21,7 @@ from pathlib import Path
 
 import jinja2
 import markdown
+import markupsafe
 import pandas as pd
 
 import replication.model.value as value_module
@@ -36,6 +38,7 @@ from replication.report.claims import (
     discussion,
     imitation_check,
     pattern_sentences,
+    plain_summary,
     rules_text,
     summary_sentences,
 )
@@ -113,7 +116,7 @@ def _table_html(table: pd.DataFrame) -> str:
     return table.to_html(index=False, border=0, classes="data", float_format=lambda v: f"{v:.4g}", na_rep="")
 
 
-def _entries(out: Output, key: str, caption) -> list[dict]:
+def _entries(out: Output, key: str, caption, alt, numbers: dict[str, str]) -> list[dict]:
     items = []
     for artifact in out.artifacts:
         if artifact.section != key or artifact.name == HEADLINE:
@@ -121,6 +124,7 @@ def _entries(out: Output, key: str, caption) -> list[dict]:
         csv = artifact.path.relative_to(out.out_dir).as_posix() if artifact.kind == "table" else None
         if artifact.kind == "figure":
             items.append({"kind": "figure", "name": artifact.name, "caption": caption(artifact),
+                          "number": numbers[artifact.name], "alt": alt(artifact),
                           "src": _data_uri(artifact.data, artifact.path.suffix.lstrip(".")),
                           "made": _made_by(out, artifact)})
         elif artifact.show:
@@ -131,21 +135,81 @@ def _entries(out: Output, key: str, caption) -> list[dict]:
 
 
 def _made_by(out: Output, artifact) -> dict:
-    """What made a figure: script, perception, seeds, configuration, and the tables it draws on."""
+    """What made a figure: script, perception, seeds, configuration, the tables it draws on, its file, and the
+    command that rebuilds it alone."""
     tables = {a.name: a.path.relative_to(out.out_dir).as_posix() for a in out.artifacts if a.kind == "table"}
     return {"script": artifact.script, "anchor": _script_anchor(artifact.script), "perception": artifact.perception,
             "seeds": artifact.seeds, "config": out.config_hash,
-            "tables": [(name, tables[name]) for name in artifact.tables if name in tables]}
+            "tables": [(name, tables[name]) for name in artifact.tables if name in tables],
+            "file": artifact.path.relative_to(out.out_dir).as_posix(),
+            "rebuild": f"python -m replication figures --only {Path(artifact.script).stem}"}
+
+
+#: The paper's figures, by the name of the file a script writes; every other figure is numbered S1, S2, ... in the
+#: order the report shows it.
+PAPER_FIGURES = {"fig3_viewer": "Fig. 3", "fig4_values": "Fig. 4", "fig5_view": "Fig. 5", "fig6_view": "Fig. 6",
+                 "fig7_trajectories": "Fig. 7", "fig7_trajectories_literal": "Fig. 7, paper-literal",
+                 "fig7_trajectories_footnote": "Fig. 7, footnote-3 view", "fig8_success": "Fig. 8",
+                 "fig8_thresholds": "Fig. 8, every threshold"}
+
+
+def _figure_order(number: str) -> tuple:
+    """The paper's figures first, by number, then S1, S2, ..."""
+    digits = re.search(r"\d+", number)
+    return ("S" in number, int(digits.group(0)) if digits else 0, number)
+
+
+def figure_numbers(out: Output) -> dict[str, str]:
+    """Every figure's number: the paper's by name, the others S1, S2, ... in the order of the report's sections."""
+    numbers, extra = {}, 0
+    figures = [a for a in out.artifacts if a.kind == "figure"]
+    for key, _ in SECTIONS:
+        for artifact in (a for a in figures if a.section == key):
+            if artifact.name in PAPER_FIGURES:
+                numbers[artifact.name] = PAPER_FIGURES[artifact.name]
+            else:
+                extra += 1
+                numbers[artifact.name] = f"Fig. S{extra}"
+    return numbers
+
+
+def figure_index(out: Output, numbers: dict[str, str], alt) -> list[dict]:
+    """Every figure by number, the paper's first: its anchor, number, and what it shows (its alt text up to the
+    first semicolon, without the headline number that follows)."""
+    figures = {a.name: a for a in out.artifacts if a.kind == "figure"}
+    return [{"name": name, "number": number, "what": alt(figures[name]).split(";")[0].rstrip(".")}
+            for name, number in sorted(numbers.items(), key=lambda kv: _figure_order(kv[1]))]
+
+
+def section_tables(out: Output, key: str) -> list[str]:
+    """Every table file a section's scripts wrote, shown or not, and its other data files (scene.json), relative
+    to the report."""
+    paths = [a.path for a in out.artifacts if a.kind == "table" and a.section == key] + out.files.get(key, [])
+    return [path.relative_to(out.out_dir).as_posix() for path in paths]
+
+
+def commits_line(verification: Verification, build_commit: str | None) -> str:
+    """Which commit made the archive and which made this build, in one sentence (HTML): the two differ whenever
+    commits since the archive changed code but no archived table."""
+    build = f"this build is commit <code>{html.escape((build_commit or 'unknown')[:12])}</code>"
+    archived = str(verification.manifest.get("git_commit") or "")[:12]
+    if not archived:
+        return f"No archive compares with this build; {build}."
+    same = archived == (build_commit or "")[:12]
+    tail = ("" if same or not verification.ok else
+            ": the commits between them changed none of the archived tables")
+    return f"Archive made at commit <code>{html.escape(archived)}</code>; {build}{tail}."
 
 
 def _script_anchor(script: str) -> str:
     return "script-" + Path(script).stem
 
 
-def headline(out: Output, caption) -> dict | None:
+def headline(out: Output, caption, alt, numbers: dict[str, str]) -> dict | None:
     for artifact in out.artifacts:
         if artifact.name == HEADLINE:
             return {"name": artifact.name, "caption": caption(artifact), "made": _made_by(out, artifact),
+                    "number": numbers[artifact.name], "alt": alt(artifact),
                     "src": _data_uri(artifact.data, artifact.path.suffix.lstrip("."))}
     return None
 
@@ -205,11 +269,26 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
         """A caption is a template of what is drawn, its numbers from the configuration and the script's values."""
         return env.from_string(artifact.caption).render(config=config, **artifact.values)
 
-    sections = [{"key": key, "title": title, "entries": _entries(out, key, caption),
-                 "texts": [*out.texts.get(key, []), *findings_texts(env, key, findings)]}
+    plain = plain_summary(claim_rows)
+    short = {stage.removeprefix("findings-"): value for stage, value in findings.items() if value is not None}
+
+    def alt(artifact) -> str:
+        """What a figure shows, in a sentence with its headline number: the script's ``alt`` template, rendered
+        with the configuration, the script's values, the findings this build made (``f``, by section name) and
+        the claims' counts (``plain``)."""
+        if not artifact.alt:
+            return ""
+        # rendered escaped (a string template autoescapes), so marked safe for the attribute it goes into
+        return markupsafe.Markup(env.from_string(artifact.alt).render(config=config, f=short, plain=plain,
+                                                                      **artifact.values))
+
+    numbers = figure_numbers(out)
+    sections = [{"key": key, "title": title, "entries": _entries(out, key, caption, alt, numbers),
+                 "texts": [*out.texts.get(key, []), *findings_texts(env, key, findings)],
+                 "tables": section_tables(out, key)}
                 for key, title in SECTIONS]
-    sections = [s for s in sections if s["entries"] or s["texts"] or s["key"] == "method"]
-    top = headline(out, caption)
+    sections = [s for s in sections if s["entries"] or s["texts"] or s["tables"] or s["key"] == "method"]
+    top = headline(out, caption, alt, numbers)
     for section in sections:
         if top and section["key"] == "sweeps":
             section["texts"] = [f"<p>Fig. 8, the figure that carries the result, is at the <a href='#{HEADLINE}'>top "
@@ -217,9 +296,12 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
     parameters = [{**row, "value": _value(row["value"])} for row in describe(config)]
     page = env.get_template("report.html.j2").render(
         config=config, provenance=provenance, sections=sections, parameters=parameters, claims=claim_rows,
+        figure_index=figure_index(out, numbers, alt),
+        plain=plain,
         sentences=summary_sentences(config, claim_rows), claim_rules=rules_text(config), criteria=criteria_text(config), patterns=patterns or [],
         discussion=paragraphs, deviations=deviations(config), equations=_equations(config), citation=citations(),
         verification=verification, rules=_rules(),
+        commits=commits_line(verification, provenance.get("git_commit")) if verification else "",
         config_json=config.to_json(), headline=top, decisions=decisions_html(), fold_rows=FOLD_ROWS,
         scripts=[{"name": name, "anchor": _script_anchor(name), "source": source}
                  for name, source in (scripts or {}).items()])
@@ -238,7 +320,7 @@ def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None =
     """The report stage: scene.json, provenance.json, verification.json and index.html from this build's results
     and figures; the verification compares the tables this build wrote with the archive of its kind."""
     out = ctx.out
-    scene = out.json(ctx.result("scene"), "scene")
+    scene = out.json(ctx.result("scene"), "scene", section="simulator")
     values, sweep, view = (ctx.available(name) for name in ("values-summary", "sweep-summary", "view-summary"))
     imitation, thresholds = ctx.available("imitation-tables"), ctx.available("threshold-tables")
     mechanism = ctx.available("mechanism-summaries")

@@ -113,6 +113,21 @@ class RobustnessVerdict:
 
 
 @dataclass(frozen=True)
+class Widest:
+    """The robustness condition whose bootstrap interval of the median is widest, and why: its seeds that end
+    farther from the truth than the identity (worse than not learning), whose share decides where a resampled
+    median falls."""
+
+    reading: str
+    placement: str
+    condition: str
+    error: Interval
+    seeds: int
+    identity: float
+    worse: tuple[float, ...]  # the errors of the seeds worse than the identity [cells], in order
+
+
+@dataclass(frozen=True)
 class Adds:
     reading: str
     half: tuple[tuple[float, float], ...]  # per figure placement: (learned, identity) accuracy at half
@@ -138,6 +153,7 @@ class PurposeFindings:
     imitation: ImitationFindings
     robustness: tuple[RobustnessRow, ...]
     verdicts: tuple[RobustnessVerdict, ...]
+    widest: Widest | None
     rendered_frames: float
     adds: Adds
 
@@ -250,6 +266,19 @@ def _robustness(rob: pd.DataFrame, readings: list[str]) -> tuple[tuple[Robustnes
     return tuple(rows), tuple(verdicts)
 
 
+def _widest(rob: pd.DataFrame, runs: pd.DataFrame) -> Widest | None:
+    """The widest interval of the robustness summary, with its seeds worse than the identity."""
+    if rob.empty:
+        return None
+    row = rob.loc[(rob.median_hi - rob.median_lo).idxmax()]
+    keys = ["reading", "kind", "noise_cells", "drop_fraction", "configuration"]
+    mine = runs[(runs[keys] == row[keys]).all(axis=1)]
+    worse = np.sort(mine.rms_cells[mine.rms_cells > mine.identity_rms_cells].to_numpy(float))
+    return Widest(READINGS[row.reading], PLACEMENTS[row.configuration], condition(row),
+                  Interval(float(row.median_rms_cells), float(row.median_lo), float(row.median_hi)), len(mine),
+                  float(row.identity_rms_cells), tuple(float(v) for v in worse))
+
+
 def _adds(summary, imitation, rob, reading) -> Adds:
     half = []
     for label in PLACEMENTS:
@@ -291,4 +320,5 @@ def purpose_findings(config, tables, imitation: pd.DataFrame, views: dict) -> Pu
     return PurposeFindings(
         e.heldout_demos, e.heldout_seed, e.seeds, tuple(RULE_TEXT[r] for r in RULES), tuple(MAP_TITLES.values()),
         _recognition(summary, readings), tuple(_sweep(summary, r) for r in readings),
-        _imitation(config, imitation, readings), rows, verdicts, frames, _adds(summary, imitation, rob, readings[0]))
+        _imitation(config, imitation, readings), rows, verdicts, _widest(rob, tables.robustness), frames,
+        _adds(summary, imitation, rob, readings[0]))

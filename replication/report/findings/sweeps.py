@@ -12,6 +12,7 @@ from replication.report.summaries import median_run
 class Drawn:
     where: str
     seed: int
+    rms: float  # the drawn run's TD error [cells]
 
 
 @dataclass(frozen=True)
@@ -30,9 +31,13 @@ def placement_label(series: str, placement) -> str:
     return f"{placement.right:.2f} m" if series == "parallel" else f"{placement.angle_deg:g} deg"
 
 
+def _drawn(series: str, placement, run) -> Drawn:
+    return Drawn(placement_label(series, placement), run.spec.seed, float(run.scores["td"].rms_cells))
+
+
 def sweeps_findings(config, sweep: Sweep) -> SweepsFindings:
     offsets = parallel_offsets(config)
-    drawn = {reading: tuple(Drawn(placement_label(series, placement), median_run(group).spec.seed)
+    drawn = {reading: tuple(_drawn(series, placement, median_run(group))
                             for (series, placement), group in zip(sweep.placements, runs, strict=True))
              for reading, runs in sweep.runs.items()}
     return SweepsFindings(config.evaluation.parallel_back, offsets[0], offsets[-1], config.scene.torso_radius,
