@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
+import typing
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 import pandas as pd
@@ -11,7 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from replication.engine.codec import CodecError, decode, encode
+from replication.engine.codec import Array, CodecError, array_spec, decode, encode
+from replication.engine.stages import STAGES
 from replication.experiments.results import RunSpec, TriangleScore
 from replication.sim.geometry import Placement
 
@@ -94,3 +98,123 @@ def test_dicts_keep_their_order():
 def test_arrays_of_python_objects_are_not_stored():
     with pytest.raises(CodecError, match="objects"):
         encode(np.array([object()], dtype=object))
+
+
+# --- arrays of the kind and shape their annotation says ------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Track:
+    observed: Annotated[np.ndarray, Array("f", ("n", 2))]
+    visible: Annotated[np.ndarray, "b", ("n",)]  # the same as Array("b", ("n",)), as the model writes it
+    estimates: dict[str, Annotated[np.ndarray, Array("f", ("n", 2))]]
+    transit: Annotated[np.ndarray, Array("f", ("rows", "n", 2))] | None
+    starts: Annotated[np.ndarray, "iu", ("demos+1",)]
+    objects: Annotated[np.ndarray, "iu", ("demos",)]
+    names: Annotated[np.ndarray, "U"]  # text of any shape
+
+
+@dataclass(frozen=True)
+class Run:
+    label: str
+    track: Track
+    phi: Annotated[np.ndarray, "f", (6,)]
+    others: list[Track]
+    raw: np.ndarray  # no annotation: any array
+
+
+def track(n: int = 3, **changes) -> Track:
+    values = dict(observed=np.zeros((n, 2)), visible=np.ones(n, bool), estimates={"td": np.ones((n, 2))},
+                  transit=np.zeros((4, n, 2)), starts=np.array([0, 2, n]), objects=np.array([1, 2]),
+                  names=np.array(["a", "b"]))
+    return Track(**{**values, **changes})
+
+
+def run(**changes) -> Run:
+    return Run(**{**dict(label="r", track=track(), phi=np.zeros(6), others=[track(5), track(1)], raw=np.zeros(7)),
+                  **changes})
+
+
+def test_arrays_of_the_annotated_kind_and_shape_round_trip():
+    back = round_trip(Run, run())
+    assert back.track.observed.shape == (3, 2) and back.others[0].observed.shape == (5, 2)  # a scope per instance
+    assert round_trip(Run, run(track=track(transit=None))).track.transit is None  # an Optional array may be None
+    assert round_trip(Run, run(raw=np.array([["x"]]))).raw.dtype.kind == "U"  # a plain np.ndarray takes any array
+
+
+@pytest.mark.parametrize(("value", "message"), [
+    (run(phi=np.zeros(6, int)), r"^Run\.phi: expected a float array of shape \(6,\), found int64 of shape \(6,\)$"),
+    (run(track=track(observed=np.zeros((3, 2), np.float32).astype(str))),
+     r"^Run\.track\.observed: expected a float array of shape \(n, 2\), found <U\d+ of shape \(3, 2\)$"),
+    (run(track=track(visible=np.ones(3))), r"^Run\.track\.visible: expected a bool array .* found float64"),
+    (run(track=track(objects=np.array([1.0, 2.0]))), r"^Run\.track\.objects: expected an int or unsigned int array"),
+    (run(track=track(observed=np.zeros(6))),
+     r"^Run\.track\.observed: expected a float array of shape \(n, 2\), found float64 of shape \(6,\) "
+     r"\(1 dimensions, not 2\)$"),
+    (run(phi=np.zeros(5)), r"^Run\.phi: .* found float64 of shape \(5,\) \(dimension 0 is 5, not 6\)$"),
+    (run(phi=np.zeros((1,))), r"^Run\.phi: .*\(dimension 0 is 1, not 6\)$"),
+    (run(track=track(visible=np.ones(4, bool))),
+     r"^Run\.track\.visible: expected a bool array of shape \(n,\), found bool of shape \(4,\) "
+     r"\(n is 4 here but 3 at Run\.track\.observed\)$"),
+    (run(track=track(estimates={"td": np.ones((3, 2)), "oracle": np.ones((2, 2))})),
+     r"^Run\.track\.estimates\['oracle'\]: .*\(n is 2 here but 3 at Run\.track\.observed\)$"),
+    (run(track=track(transit=np.zeros((4, 2, 2)))), r"^Run\.track\.transit: .*\(n is 2 here but 3 at"),
+    (run(track=track(starts=np.array([0, 3]))), r"^Run\.track\.objects: .*\(demos is 2 here but 1 at Run\.track\.starts\)"),
+    (run(track=track(starts=np.array([], int))), r"^Run\.track\.starts: .*\(dimension 0 is 0, below 1\)$"),
+    (run(others=[track(5), track(2, visible=np.ones(3, bool))]), r"^Run\.others\[1\]\.visible: .*n is 3 here but 2"),
+    (run(track=track(names=np.zeros(2))), r"^Run\.track\.names: expected a text array, found float64"),
+], ids=["kind-int-for-float", "kind-text-for-float", "kind-float-for-bool", "kind-float-for-int", "ndim",
+        "fixed-dimension", "fixed-dimension-(1,)", "named-dimension", "named-dimension-in-a-dict",
+        "named-dimension-optional", "named-dimension-offset", "offset-below-zero", "named-dimension-in-a-list-item",
+        "kind-any-shape"])
+def test_an_array_of_another_kind_or_shape_is_refused_naming_its_field(value, message):
+    with pytest.raises(CodecError, match=message) as raised:
+        round_trip(Run, value)
+    assert "\n" not in str(raised.value)
+
+
+@pytest.mark.parametrize(("annotation", "problem"), [
+    (Annotated[np.ndarray, "x"], "kind='x' is not allowed"),
+    (Annotated[np.ndarray, "f", ("n-1",)], "is neither a length"),
+    (Annotated[np.ndarray, "f", [2]], "expected a tuple"),
+    (Annotated[np.ndarray, "f", (2,), "extra"], "a kind and a shape"),
+    (Annotated[int, Array("f")], "not np.ndarray"),
+])
+def test_a_malformed_array_annotation_is_refused(annotation, problem):
+    with pytest.raises(CodecError, match=problem):
+        decode(annotation, {"array": "a0"} if typing.get_args(annotation)[0] is np.ndarray else 1, {"a0": np.zeros(2)})
+
+
+def test_the_plain_form_is_an_array():
+    assert array_spec(("f", ("n", 2))) == Array("f", ("n", 2)) and array_spec(("U",)) == Array("U")
+    assert array_spec(()) is None and array_spec((Array("b"),)) == Array("b")
+
+
+def _array_fields(kind, path, seen):
+    """Every array inside a type, as (path, its Array or None)."""
+    origin = typing.get_origin(kind)
+    if origin is typing.Annotated:
+        base, *extras = typing.get_args(kind)
+        if base is np.ndarray:
+            yield path, array_spec(extras)
+            return
+        kind, origin = base, typing.get_origin(base)
+    if kind is np.ndarray:
+        yield path, None
+    elif dataclasses.is_dataclass(kind) and kind not in seen:
+        seen.add(kind)
+        hints = typing.get_type_hints(kind, include_extras=True)
+        for f in dataclasses.fields(kind):
+            yield from _array_fields(hints[f.name], f"{kind.__name__}.{f.name}", seen)
+    elif origin is not None:
+        for arg in typing.get_args(kind):
+            if arg is not Ellipsis:
+                yield from _array_fields(arg, path, seen)
+
+
+def test_every_array_of_a_cached_result_says_its_kind_and_shape():
+    found = dict(field for stage in STAGES.values() if stage.cached
+                 for field in _array_fields(stage.result, stage.name, set()))
+    assert len(found) >= 50 and "RunResult.transit" in found and "Triangle.estimates" in found
+    plain = sorted(path for path, spec in found.items() if spec is None or spec.shape is None)
+    assert not plain, f"annotate these arrays with their kind and shape: {plain}"

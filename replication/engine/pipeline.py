@@ -12,7 +12,10 @@ needs, and a function.  Two kinds:
   of this package that module imports, found by reading their imports
   (:func:`code_version`).  Batches of calls run on an
   :mod:`~replication.engine.executors` executor; each result is stored in the
-  :class:`~replication.engine.cache.Cache` as it arrives.
+  :class:`~replication.engine.cache.Cache` as it arrives.  Builds that share a
+  cache directory compute each entry once: a build computes the missing
+  entries whose lock (:meth:`~replication.engine.cache.Cache.lock`) it takes
+  at once, and only then waits for the others and loads them.
 - any other stage runs here, once per build, on the results of the stages it
   needs (held in memory, never re-read from files): the batches of runs of
   Figs. 5-8, the summaries, the figures and the report.
@@ -127,6 +130,11 @@ class StageStats:
     compute_seconds: float = 0.0  # summed over the calls computed, wherever they ran
 
 
+#: At most this many entry locks (open files) are held at once; a batch of missing entries larger than this is
+#: computed in parts of this size (still far more calls than workers).
+LOCK_BATCH = 256
+
+
 class Pipeline:
     """Evaluates the stages a target needs, each once, through the cache and the executor."""
 
@@ -162,7 +170,14 @@ class Pipeline:
     # --- cached stages -----------------------------------------------------------------------------------------
 
     def compute(self, calls: list[Call], desc: str) -> list[Any]:
-        """The results of calls of cached stages: from memory, from the cache, or computed (inputs first)."""
+        """The results of calls of cached stages: from memory, from the cache, or computed (inputs first).
+
+        Locks (for a shared cache): the inputs of the missing entries are made first (this method, a level down),
+        with no lock held here; then each missing entry whose lock is free is locked, looked up again, and computed
+        in one batch on the executor; those locks are released (on any exception too); only then does this wait
+        for each entry another process holds, one at a time, and load it, computing it after all if that process
+        did not store it.  A process waits only while it holds no lock, so no two can deadlock.
+        """
         results: list[Any] = [None] * len(calls)
         missing: dict[str, tuple[Call, dict, list[int]]] = {}
         for i, call in enumerate(calls):
@@ -189,8 +204,48 @@ class Pipeline:
                 wanted[name][self.key(need)[0]] = need
         for name, needed in wanted.items():
             self.compute(list(needed.values()), f"{desc}: {name}")
+        # compute the entries this process locks, LOCK_BATCH at a time (each lock is an open file); wait for the
+        # others only once its own locks are released
+        theirs, items = [], list(missing.items())
+        for start in range(0, len(items), LOCK_BATCH):
+            mine, held = [], []
+            try:
+                for key, entry in items[start:start + LOCK_BATCH]:
+                    lock = self.cache.lock(entry[0].stage, key)
+                    if not lock.acquire(blocking=False):
+                        theirs.append((key, entry))
+                        continue
+                    held.append(lock)
+                    if not self._loaded(key, entry, results):  # it may have been stored since it was looked for
+                        mine.append((key, entry))
+                self._run(mine, results, desc)
+            finally:
+                for lock in held:
+                    lock.release()
+        for key, entry in theirs:
+            with self.cache.lock(entry[0].stage, key):
+                if not self._loaded(key, entry, results):
+                    self._run([(key, entry)], results, desc)
+        return results
+
+    def _loaded(self, key: str, entry: tuple[Call, dict, list[int]], results: list[Any]) -> bool:
+        """Whether the cache now holds a missing entry: if so, it is taken as loaded."""
+        call, inputs, positions = entry
+        value = self.cache.load(call.stage, key, inputs, self.stages[call.stage].result)
+        if value is MISSING:
+            return False
+        self._memo[key] = value
+        for i in positions:
+            results[i] = value
+        self.stats[call.stage].loaded += 1
+        return True
+
+    def _run(self, entries: list[tuple[str, tuple[Call, dict, list[int]]]], results: list[Any], desc: str) -> None:
+        """Compute missing entries, whose inputs are in memory, on the executor; store each as it arrives."""
+        if not entries:
+            return
         jobs = []
-        for call, _, _ in missing.values():
+        for _, (call, _, _) in entries:
             stage = self.stages[call.stage]
             needed = [self._memo[self.key(Call(name, call.config, params))[0]]
                       for name, params in stage.calls_needed(call.params)]
@@ -198,12 +253,11 @@ class Pipeline:
                          stage.params is not None and stage.given_params))
         from tqdm import tqdm
 
-        entries = list(missing.items())
         disable = None if self.progress is None else not self.progress  # None: a bar only on a terminal
         with tqdm(total=len(jobs), desc=desc, leave=False, disable=disable) as bar:
             for index, (value, seconds) in self.executor.map(execute, jobs):
                 key, (call, inputs, positions) = entries[index]
-                self.cache.store(call.stage, key, inputs, value)
+                self.cache.store(call.stage, key, inputs, value, self.stages[call.stage].result)
                 self._memo[key] = value
                 for i in positions:
                     results[i] = value
@@ -211,7 +265,6 @@ class Pipeline:
                 stats.computed += 1
                 stats.compute_seconds += seconds
                 bar.update()
-        return results
 
     # --- stages computed here ---------------------------------------------------------------------------------
 

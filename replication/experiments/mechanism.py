@@ -24,6 +24,7 @@ the angle of its nearest rotation.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from scipy.optimize import minimize
@@ -74,10 +75,10 @@ class MapsSpec:
 class Marker:
     """One map on J's landscape: itself (an affine of pixels), J there, its triangle error, its shape."""
 
-    phi_px: np.ndarray
+    phi_px: Annotated[np.ndarray, "f", (6,)]
     j: float
     rms_cells: float
-    shape: np.ndarray  # SHAPE: tx, ty [cells], sx, sy, scale [-], rotation [deg], relative to T*
+    shape: Annotated[np.ndarray, "f", (6,)]  # SHAPE: tx, ty [cells], sx, sy, scale [-], rotation [deg], relative to T*
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ class Terms:
     steps: int
     touches: int
     v_touch_mean: float
-    v_touch_quantiles: np.ndarray  # 10%, 50%, 90%
+    v_touch_quantiles: Annotated[np.ndarray, "f", (3,)]  # 10%, 50%, 90%
     v_touch_at_one: float  # share of touches where V >= 0.999
     rise_median: float  # median V_{t+1} / V_t over interior valid steps with V_t > 0
     rise_mean: float
@@ -110,11 +111,11 @@ class Terms:
 @dataclass(frozen=True)
 class ObjectiveResult:
     spec: ObjectiveSpec
-    centre_px: np.ndarray  # c, the triangle's centre in the self view
-    slice_values: np.ndarray  # (len(SLICES), points); empty without the landscape
-    slice_j: np.ndarray  # (len(SLICES), points)
-    map_values: np.ndarray  # (len(MAPS), 2, points)
-    map_j: np.ndarray  # (len(MAPS), points, points): J[i, j] at (first[i], second[j])
+    centre_px: Annotated[np.ndarray, "f", (2,)]  # c, the triangle's centre in the self view
+    slice_values: Annotated[np.ndarray, "f", ("slices", "slice_points")]  # (len(SLICES), points); empty without the landscape
+    slice_j: Annotated[np.ndarray, "f", ("slices", "slice_points")]  # (len(SLICES), points)
+    map_values: Annotated[np.ndarray, "f", ("maps", 2, "map_points")]  # (len(MAPS), 2, points)
+    map_j: Annotated[np.ndarray, "f", ("maps", "map_points", "map_points")]  # (len(MAPS), points, points): J[i, j] at (first[i], second[j])
     markers: dict[str, Marker]  # identity, oracle (T*), region, minimiser
     minima: list[Minimum]
     terms: dict[str, Terms]  # at the truth, and at T*
@@ -310,10 +311,10 @@ class Budget:
     j_learned: float
     from_learned: Minimum | None
     from_region: Minimum | None
-    segment_t: np.ndarray  # (points,) from 0 (the learned T) to 1 (the end)
-    segment_j: np.ndarray  # (len(SEGMENT_ENDS), points)
-    learned_shape: np.ndarray  # SHAPE of the learned T relative to the oracle
-    learned_stretch: np.ndarray  # (2,) the singular values of its linear part relative to the oracle's
+    segment_t: Annotated[np.ndarray, "f", ("points",)]  # (points,) from 0 (the learned T) to 1 (the end)
+    segment_j: Annotated[np.ndarray, "f", (2, "points")]  # (len(SEGMENT_ENDS), points)
+    learned_shape: Annotated[np.ndarray, "f", (6,)]  # SHAPE of the learned T relative to the oracle
+    learned_stretch: Annotated[np.ndarray, "f", (2,)]  # (2,) the singular values of its linear part relative to the oracle's
     learned_shear: float  # the symmetric stretch's off-diagonal over its determinant's square root
     scores: dict[str, TriangleScore]  # the triangle scores of the two minimisers ("from_learned", "from_region")
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
@@ -161,13 +162,13 @@ class ImitationSpec:
 class Imitation:
     """Each imitated demonstration under each map: what was reached, how well the start and the path match."""
 
-    demonstrated: np.ndarray  # (n,) the object shown
-    recognised: dict[str, np.ndarray]  # map -> (n,) the object named from the whole demonstration (-1: none)
-    touched: dict[str, np.ndarray]  # map -> (n,) the episode touched the object it reached for
-    success: dict[str, np.ndarray]  # map -> (n,) it touched the demonstrated object
-    start_error_cells: dict[str, np.ndarray]  # map -> (n,)
-    path_distance_cells: dict[str, np.ndarray]  # map -> (n,) NaN where the episode could not start
-    steps: dict[str, np.ndarray]  # map -> (n,)
+    demonstrated: Annotated[np.ndarray, "iu", ("n",)]  # (n,) the object shown
+    recognised: dict[str, Annotated[np.ndarray, "iu", ("n",)]]  # map -> (n,) the object named from the whole demonstration (-1: none)
+    touched: dict[str, Annotated[np.ndarray, "b", ("n",)]]  # map -> (n,) the episode touched the object it reached for
+    success: dict[str, Annotated[np.ndarray, "b", ("n",)]]  # map -> (n,) it touched the demonstrated object
+    start_error_cells: dict[str, Annotated[np.ndarray, "f", ("n",)]]  # map -> (n,)
+    path_distance_cells: dict[str, Annotated[np.ndarray, "f", ("n",)]]  # map -> (n,) NaN where the episode could not start
+    steps: dict[str, Annotated[np.ndarray, "iu", ("n",)]]  # map -> (n,)
 
 
 def imitate(config: Config, values: Values, heldout: DemonstrationSet, run: RunResult,

@@ -8,6 +8,7 @@ and tables can read them by name.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 import pandas as pd
@@ -54,24 +55,24 @@ class TriangleScore:
 class Triangle:
     """The evaluation triangle in pixels: observed (o_x), true self view, and each method's estimate."""
 
-    observed: np.ndarray  # (n, 2)
-    truth: np.ndarray  # (n, 2)
-    visible: np.ndarray  # (n,) bool: the observer sees the palm
-    estimates: dict[str, np.ndarray]  # method -> (n, 2), NaN where it cannot be formed
+    observed: Annotated[np.ndarray, "f", ("n", 2)]  # (n, 2)
+    truth: Annotated[np.ndarray, "f", ("n", 2)]  # (n, 2)
+    visible: Annotated[np.ndarray, "b", ("n",)]  # (n,) bool: the observer sees the palm
+    estimates: dict[str, Annotated[np.ndarray, "f", ("n", 2)]]  # method -> (n, 2), NaN where it cannot be formed
 
 
 @dataclass(frozen=True)
 class LearningCurve:
     """The triangle's error while T learns, every ``view.eval_every`` demonstrations (first row: before learning)."""
 
-    demos: np.ndarray  # demonstrations that updated T so far
-    td_steps: np.ndarray
-    mean_abs_td: np.ndarray  # mean |TD error| over the block since the previous row
-    rms_px: np.ndarray
-    rms_cells: np.ndarray
-    max_cells: np.ndarray
-    vertices_in_goal: np.ndarray
-    phi: np.ndarray  # (rows, 6)
+    demos: Annotated[np.ndarray, "iu", ("rows",)]  # demonstrations that updated T so far
+    td_steps: Annotated[np.ndarray, "iu", ("rows",)]
+    mean_abs_td: Annotated[np.ndarray, "f", ("rows",)]  # mean |TD error| over the block since the previous row
+    rms_px: Annotated[np.ndarray, "f", ("rows",)]
+    rms_cells: Annotated[np.ndarray, "f", ("rows",)]
+    max_cells: Annotated[np.ndarray, "f", ("rows",)]
+    vertices_in_goal: Annotated[np.ndarray, "iu", ("rows",)]
+    phi: Annotated[np.ndarray, "f", ("rows", 6)]  # (rows, 6)
 
     def table(self) -> pd.DataFrame:
         columns = {name: getattr(self, name) for name in
@@ -87,14 +88,14 @@ class RunResult:
     spec: RunSpec
     perception: str
     coords: Coordinates  # the coordinates T learned in
-    phi: np.ndarray  # (6,) in those coordinates
-    phi_px: np.ndarray  # (6,) the same map, as an affine of pixels
+    phi: Annotated[np.ndarray, "f", (6,)]  # (6,) in those coordinates
+    phi_px: Annotated[np.ndarray, "f", (6,)]  # (6,) the same map, as an affine of pixels
     demos: int
     td_steps: int
     scores: dict[str, TriangleScore]  # by method, in the order of METHODS
     curve: LearningCurve
     triangle: Triangle
-    transit: np.ndarray | None  # (rows, n, 2): the TD estimate at each curve row (spec.snapshots)
+    transit: Annotated[np.ndarray, "f", ("rows", "n", 2)] | None  # (rows, n, 2): the TD estimate at each curve row (spec.snapshots)
     rho_median: float  # demonstrator's per-frame travel over the observer's own step (decision 10)
     rho_iqr: tuple[float, float]
     visible_fraction_demos: float
@@ -122,8 +123,8 @@ class RenderedCheck:
     max_px: float
     median_px: float
     p99_px: float
-    triangle_rendered: np.ndarray  # (n, 2) the triangle as colour processing sees it
-    triangle_estimate: np.ndarray  # (n, 2) the learned T applied to it
+    triangle_rendered: Annotated[np.ndarray, "f", ("n", 2)]  # (n, 2) the triangle as colour processing sees it
+    triangle_estimate: Annotated[np.ndarray, "f", ("n", 2)]  # (n, 2) the learned T applied to it
     td_rms_cells_rendered: float
     td_success_rendered: bool
     render_seconds: float  # wall time of rendering and colour-processing the frames (renders/s; never in a table)

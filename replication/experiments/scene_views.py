@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
@@ -28,8 +29,8 @@ def mask_image(image: np.ndarray, tolerance: float) -> np.ndarray:
 class RobotFrame:
     """One robot's head-camera image, what the colour processing sees in it, and its detections."""
 
-    image: np.ndarray
-    mask_image: np.ndarray
+    image: Annotated[np.ndarray, "u", ("height", "width", 3)]
+    mask_image: Annotated[np.ndarray, "u", ("height", "width", 3)]
     detections: dict[str, Detection]
 
 
@@ -40,7 +41,7 @@ class ViewerFrames:
     size: tuple[int, int]
     demonstrator: RobotFrame
     observer: RobotFrame
-    overview: np.ndarray
+    overview: Annotated[np.ndarray, "u", ("height", "width", 3)]
 
 
 def viewer_frames(config: Config, placement: Placement = FIG5, arm_deg=FIG3_ARM_DEG) -> ViewerFrames:

@@ -15,6 +15,7 @@ in straight lines (the triangle of Sec. III-B).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
@@ -144,9 +145,9 @@ class DemonstrationSet:
     """The demonstrator's joint angles over a set of demonstrations: demonstration d is ``q[starts[d]:starts[d + 1]]``,
     its last frame the touch of object ``objects[d]``.  They do not depend on where the observer stands."""
 
-    q: np.ndarray  # (n_frames, 2)
-    starts: np.ndarray  # (n_demos + 1,)
-    objects: np.ndarray  # (n_demos,)
+    q: Annotated[np.ndarray, "f", ("frames", 2)]  # (n_frames, 2)
+    starts: Annotated[np.ndarray, "iu", ("demos+1",)]  # (n_demos + 1,)
+    objects: Annotated[np.ndarray, "iu", ("demos",)]  # (n_demos,)
 
     @classmethod
     def from_paths(cls, paths: list[np.ndarray], objects: np.ndarray) -> DemonstrationSet:

@@ -21,6 +21,7 @@ robots' cameras do not draw, so one robot's torso never hides the other's palm.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
@@ -34,7 +35,7 @@ from replication.sim.geometry import Camera, Placement, Scene
 class Detection:
     """Where a coloured thing is in an image: centroid (u, v) in pixels, whether it is seen, and its pixel count."""
 
-    uv: np.ndarray
+    uv: Annotated[np.ndarray, "f", (2,)]
     visible: bool
     pixels: int
 
@@ -161,9 +162,9 @@ class SelfView:
     """A demonstration set as the observer would see it doing the same itself, from the demonstrator's place:
     the ground truth of d_x (decision 2), the same wherever the observer stands."""
 
-    truth: np.ndarray  # (n, 2) the observer's own palm at the demonstrator's palm centre, in its own image
-    visible: np.ndarray  # (n,) bool
-    palm: np.ndarray  # (n, 3) the demonstrator's palm centres in the world, wherever the observer stands
+    truth: Annotated[np.ndarray, "f", ("n", 2)]  # (n, 2) the observer's own palm at the demonstrator's palm centre, in its own image
+    visible: Annotated[np.ndarray, "b", ("n",)]  # (n,) bool
+    palm: Annotated[np.ndarray, "f", ("n", 3)]  # (n, 3) the demonstrator's palm centres in the world, wherever the observer stands
 
 
 def self_view(config: Config, demos: DemonstrationSet) -> SelfView:

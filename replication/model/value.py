@@ -28,6 +28,7 @@ Sutton and Barto, *Reinforcement Learning: An Introduction*, ch. 6 (TD(0)).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
@@ -101,11 +102,11 @@ class CellMDP:
     """The discretised reaching dynamics of one robot in its own view (see the module docstring)."""
 
     grid: StateGrid
-    reachable: np.ndarray  # (n_states,) bool
-    q_ref: np.ndarray  # (n_states, 2) reference joint angles (nan where unreachable)
-    palm_ref: np.ndarray  # (n_states, 3) reference palm positions in world
-    next_state: np.ndarray  # (n_states, 8) int
-    goals: np.ndarray  # (n_objects, n_states) bool: the palm touches the object
+    reachable: Annotated[np.ndarray, "b", ("states",)]  # (n_states,) bool
+    q_ref: Annotated[np.ndarray, "f", ("states", 2)]  # (n_states, 2) reference joint angles (nan where unreachable)
+    palm_ref: Annotated[np.ndarray, "f", ("states", 3)]  # (n_states, 3) reference palm positions in world
+    next_state: Annotated[np.ndarray, "iu", ("states", 8)]  # (n_states, 8) int
+    goals: Annotated[np.ndarray, "b", ("objects", "states")]  # (n_objects, n_states) bool: the palm touches the object
     step_rad: float
     object_names: tuple[str, ...]
 
@@ -185,10 +186,10 @@ def dynamic_programming(mdp: CellMDP, goal: np.ndarray, gamma: float, tol: float
 class LearnedValues:
     """Three (or one per object) learned value functions and how learning went."""
 
-    values: np.ndarray  # (n_objects, n_states)
-    sweeps: np.ndarray  # (n_objects,)
-    td_updates: np.ndarray  # (n_objects,)
-    max_change: np.ndarray  # (n_objects,) largest change in the last sweep
+    values: Annotated[np.ndarray, "f", ("objects", "states")]  # (n_objects, n_states)
+    sweeps: Annotated[np.ndarray, "iu", ("objects",)]  # (n_objects,)
+    td_updates: Annotated[np.ndarray, "iu", ("objects",)]  # (n_objects,)
+    max_change: Annotated[np.ndarray, "f", ("objects",)]  # (n_objects,) largest change in the last sweep
 
 
 def learn_value(mdp: CellMDP, goal: np.ndarray, config: ValueConfig, rng: np.random.Generator):

@@ -17,6 +17,7 @@ once per demonstration with the mean gradient (decision 11).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import numpy as np
 
@@ -94,8 +95,8 @@ class Coordinates:
     """
 
     kind: str
-    matrix: np.ndarray  # (2, 2) M
-    offset: np.ndarray  # (2,) b
+    matrix: Annotated[np.ndarray, "f", (2, 2)]  # (2, 2) M
+    offset: Annotated[np.ndarray, "f", (2,)]  # (2,) b
 
     @classmethod
     def normalised(cls, width: int, height: int) -> Coordinates:
