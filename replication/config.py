@@ -159,9 +159,13 @@ class ViewConfig(Section):
 
     def validate(self) -> None:
         super().validate()
-        if self.coords == "standardised":
+        # whatever view.coords is, the rules of decision 18 and the ablation learn in standardised coordinates too
+        if self.standardise_demos != _default(ViewConfig, "standardise_demos"):
             check(self.standardise_demos < self.demos, "view.standardise_demos", self.standardise_demos,
-                   f"fewer than view.demos = {self.demos}, so some demonstrations are left to learn from")
+                  f"fewer than view.demos = {self.demos}, so some demonstrations are left to learn from")
+        check(self.demos > self.standardise_demos, "view.demos", self.demos,
+              f"more than view.standardise_demos = {self.standardise_demos} (standardised coordinates watch that many "
+              "without learning; the readings and the ablation learn in them whatever view.coords is)")
 
 
 SEEDS = between(0, 2**32 - 1)
@@ -184,21 +188,21 @@ class EvalConfig(Section):
     seeds: int = param(10, "seeds", "independent runs per placement (decision 16)", "decision 16", within=between(1, 1000))
     parallel_right: tuple[float, ...] = param(
         (0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40), "m",
-        "parallel series (Figs. 7a, 8a) in 0.05 m steps; offsets where the bodies overlap are dropped, so it starts at the first that clears", within=OFFSET)
+        "parallel series (Figs. 7a, 8a) in 0.05 m steps; offsets where the bodies overlap are dropped, so it starts at the first that clears", within=OFFSET, distinct=True)
     parallel_back: float = param(0.1, "m", "the parallel series keeps the Fig. 5 back offset", "paper", within=OFFSET)
     angles: tuple[float, ...] = param(
-        tuple(float(a) for a in range(0, 181, 15)), "deg", "rotation series around the table (Figs. 7b, 8b)", within=ANGLES)
+        tuple(float(a) for a in range(0, 181, 15)), "deg", "rotation series around the table (Figs. 7b, 8b)", within=ANGLES, distinct=360)
     bootstrap: int = param(2000, "resamples", "bootstrap resamples for 95% intervals (decision 16)", "decision 16", within=between(1, 10**6))
     ablation_seeds: int = param(5, "seeds", "seeds per variant and configuration in the ablation of Sec. II-D choices", within=between(1, 1000))
     ablation_demos: int = param(10000, "demonstrations", "demonstrations per ablation run: as many as the default run, whose demonstration sets the ablation then shares", within=between(1, 10**6))
     rendered_check_demos: int = param(300, "demonstrations", "demonstrations rendered and colour-processed to check the projected perception at the Fig. 5 and 6 placements", within=between(1, 10**6))
-    map_back: tuple[float, ...] = param((0.0, 0.1, 0.2, 0.3), "m", "success map beyond the paper, parallel series: back offsets", within=OFFSET)
+    map_back: tuple[float, ...] = param((0.0, 0.1, 0.2, 0.3), "m", "success map beyond the paper, parallel series: back offsets", within=OFFSET, distinct=True)
     map_right: tuple[float, ...] = param((0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5), "m",
-                                         "success map beyond the paper, parallel series: right offsets (overlapping bodies dropped)", within=OFFSET)
+                                         "success map beyond the paper, parallel series: right offsets (overlapping bodies dropped)", within=OFFSET, distinct=True)
     map_angles: tuple[float, ...] = param(tuple(float(a) for a in range(0, 181, 15)), "deg",
-                                          "success map beyond the paper, rotation series: angles around the table", within=ANGLES)
+                                          "success map beyond the paper, rotation series: angles around the table", within=ANGLES, distinct=360)
     map_distance: tuple[float, ...] = param((0.0, 0.1, 0.2), "m",
-                                            "success map beyond the paper, rotation series: how much farther from the table than the demonstrator the observer stands", within=OFFSET)
+                                            "success map beyond the paper, rotation series: how much farther from the table than the demonstrator the observer stands", within=OFFSET, distinct=True)
     heldout_seed: int = param(999, "seed", "beyond the paper: the held-out sets' seed; the T of learning seed s is tested on the set drawn from (heldout_seed, s), disjoint from every set that learning used", within=SEEDS)
     heldout_demos: int = param(300, "demonstrations", "beyond the paper: demonstrations in each held-out set (one per learning seed)", within=between(1, 10**5))
     imitation_demos: int = param(20, "demonstrations", "held-out demonstrations the observer imitates in composer episodes, per placement, seed and map: with 10 seeds, 200 episodes (decision 22)", within=between(1, 10**4))
@@ -206,14 +210,18 @@ class EvalConfig(Section):
     imitation_steps: int = param(60, "steps", "beyond the paper: step limit of an imitation episode (greedy paths are at most about 25 steps)", within=between(1, 10**4))
     convergence_demos: int = param(30000, "demonstrations", "the convergence study (nox -s convergence, decision 12): demonstrations per run, three times the sweep's", "decision 12", within=between(1, 10**6))
     convergence_every: int = param(1000, "demonstrations", "the convergence study records the triangle error every so many demonstrations", "decision 12", within=between(1, 10**6))
-    convergence_betas: tuple[float, ...] = param((0.003, 0.01), "-", "the convergence study's values of beta (decision 4)", "decision 4", within=between(0, 1, low_open=True))
-    noise_levels: tuple[float, ...] = param((0.5, 1.0, 2.0), "cells", "beyond the paper: perception.noise_cells values of the robustness study (0 is the default run)", within=between(0, 10))
-    drop_levels: tuple[float, ...] = param((0.1, 0.3), "-", "beyond the paper: perception.drop_fraction values of the robustness study", within=between(0, 1, high_open=True))
+    convergence_betas: tuple[float, ...] = param((0.003, 0.01), "-", "the convergence study's values of beta (decision 4)", "decision 4", within=between(0, 1, low_open=True), distinct=True)
+    noise_levels: tuple[float, ...] = param((0.5, 1.0, 2.0), "cells", "beyond the paper: perception.noise_cells values of the robustness study (0, the default run, is always in it)", within=between(0, 10, low_open=True), distinct=True)
+    drop_levels: tuple[float, ...] = param((0.1, 0.3), "-", "beyond the paper: perception.drop_fraction values of the robustness study (0, the default run, is always in it)", within=between(0, 1, low_open=True, high_open=True), distinct=True)
 
     def validate(self) -> None:
         super().validate()
         low, high = self.area_ratio_range
         check(low < high, "evaluation.area_ratio_range", (low, high), "a (low, high) pair with low < high")
+        check(self.imitation_demos <= self.heldout_demos, "evaluation.imitation_demos", self.imitation_demos,
+              f"at most evaluation.heldout_demos = {self.heldout_demos}: imitation replays held-out demonstrations")
+        check(self.convergence_every <= self.convergence_demos, "evaluation.convergence_every",
+              self.convergence_every, f"at most evaluation.convergence_demos = {self.convergence_demos}")
         for name in ("threshold_cells", "relative_thresholds"):
             low, high, step = getattr(self, name)
             check(low < high and step <= high - low and (high - low) / step <= 10**4, f"evaluation.{name}",
@@ -228,7 +236,7 @@ class MechanismConfig(Section):
 
     section = "mechanism"
 
-    seeds: tuple[int, ...] = param((100, 101, 102, 103, 104), "seeds", "demonstration sets for the objective tables and the selection rules; disjoint from the sweep's seeds, so the rules are judged on other data", within=SEEDS)
+    seeds: tuple[int, ...] = param((100, 101, 102, 103, 104), "seeds", "demonstration sets for the objective tables and the selection rules; disjoint from the sweep's seeds, so the rules are judged on other data", within=SEEDS, distinct=True)
     demos: int = param(2000, "demonstrations", "demonstrations of each set (the first ones, or all if the set has fewer) over which J is evaluated", within=between(1, 10**6))
     starts: int = param(8, "starts", "starts of the search for J's minimiser: the identity, T*, the region affine, then T* perturbed", within=between(3, 100))
     start_spread_cells: float = param(1.5, "cells", "perturbed starts: standard deviation of the shift, and of the linear part's displacement at the triangle's edge", within=between(0, 10, low_open=True))
@@ -241,8 +249,8 @@ class MechanismConfig(Section):
     budget_evaluations: int = param(400, "evaluations", "the error budget (decision 20): Nelder-Mead's budget of J evaluations for each of its two searches (from the learned T and from the region affine)", "decision 20", within=between(10, 10**6))
     budget_simplex: float = param(0.25, "units", "the error budget's initial simplex: a small step (one unit moves a point at the triangle's edge by about one cell), so the search from the learned T finds the minimiser nearest it", "decision 20", within=between(0, 10, low_open=True))
     segment_points: int = param(21, "points", "points along each straight segment of J from the learned T to the region affine and to the oracle (decision 20)", "decision 20", within=between(3, 1000))
-    coords_candidates: tuple[str, ...] = param(("normalised", "pixels", "standardised"), "-", "coordinates of T among which rule (ii) chooses", choices=("normalised", "pixels", "standardised"))
-    beta_candidates: tuple[float, ...] = param((0.001, 0.003, 0.01), "-", "values of beta among which rule (ii) chooses (decision 4)", "decision 4", within=between(0, 1, low_open=True))
+    coords_candidates: tuple[str, ...] = param(("normalised", "pixels", "standardised"), "-", "coordinates of T among which rule (ii) chooses", choices=("normalised", "pixels", "standardised"), distinct=True)
+    beta_candidates: tuple[float, ...] = param((0.001, 0.003, 0.01), "-", "values of beta among which rule (ii) chooses (decision 4)", "decision 4", within=between(0, 1, low_open=True), distinct=True)
 
     def validate(self) -> None:
         super().validate()
@@ -273,19 +281,29 @@ class Config(Section):
         cells = min(self.scene.image_width, self.scene.image_height) / self.value.grid
         check(cells >= 2, "value.grid", self.value.grid, f"at most {min(self.scene.image_width, self.scene.image_height) // 2}: "
                "cells of at least 2 px in the scene's images")
-        check(self.evaluation.ablation_demos > self.view.standardise_demos, "evaluation.ablation_demos",
-               self.evaluation.ablation_demos,
-               f"more than view.standardise_demos = {self.view.standardise_demos} (the ablation learns in every "
-               "coordinate system)")
+        for name, demos, why in (
+                ("evaluation.ablation_demos", self.evaluation.ablation_demos, "the ablation learns in every "
+                                                                              "coordinate system"),
+                ("mechanism.demos", self.mechanism.demos, "rule (ii) of decision 18 learns in standardised "
+                                                          "coordinates over that many"),
+                ("evaluation.convergence_demos", self.evaluation.convergence_demos, "the convergence study learns "
+                                                                                    "in the default reading's "
+                                                                                    "coordinates")):
+            check(demos > self.view.standardise_demos, name, demos,
+                  f"more than view.standardise_demos = {self.view.standardise_demos} ({why})")
+        check(self.evaluation.rendered_check_demos <= self.view.demos, "evaluation.rendered_check_demos",
+              self.evaluation.rendered_check_demos, f"at most view.demos = {self.view.demos}: the rendered check "
+                                                    "renders the first demonstrations of a run's set")
         used = max(self.evaluation.seeds, self.evaluation.ablation_seeds)
         check(not set(self.mechanism.seeds) & set(range(used)), "mechanism.seeds", self.mechanism.seeds,
                f"seeds disjoint from the sweep's and the ablation's (0 to {used - 1})")
         check(self.evaluation.heldout_seed >= used and self.evaluation.heldout_seed not in self.mechanism.seeds,
                "evaluation.heldout_seed", self.evaluation.heldout_seed,
                f"a seed that no learning uses: not below {used} and not among mechanism.seeds")
-        from replication.sim.geometry import check_objects  # the kinematics, which need a valid scene first
+        from replication.sim.geometry import check_objects, check_placements  # need a valid scene first
 
         check_objects(self.scene)
+        check_placements(self.scene, self.evaluation)
 
     @classmethod
     def quick_config(cls, **overrides: Any) -> Config:
@@ -347,6 +365,11 @@ class Config(Section):
 #: The configuration's sections, by name: each made and checked on its own.
 SECTIONS = {"scene": SceneConfig, "perception": PerceptionConfig, "value": ValueConfig, "view": ViewConfig,
             "evaluation": EvalConfig, "mechanism": MechanismConfig}
+
+
+def _default(cls: type, name: str) -> Any:
+    """A field's declared default."""
+    return next(f.default for f in dataclasses.fields(cls) if f.name == name)
 
 
 def stable_hash(obj: Any, length: int = 12) -> str:

@@ -18,6 +18,8 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 
 @dataclass(frozen=True)
 class Within:
@@ -51,40 +53,55 @@ POSITIVE = between(0, None, low_open=True)
 
 
 def param(default: Any, unit: str, reason: str, source: str = "ours", *, within: Within | None = None,
-          choices: tuple | None = None, count: int | None = None, evidence: str | None = None) -> Any:
+          choices: tuple | None = None, count: int | None = None, evidence: str | None = None,
+          distinct: bool | float = False) -> Any:
     """A dataclass field with its unit, reason, source, allowed values and (for open choices) evidence.
 
     ``within`` bounds every number (a scalar, or each element of a tuple); ``choices`` lists the allowed values
-    (of a scalar, or of each element); ``count`` fixes a tuple's length; ``evidence`` says where the report
-    shows what a choice of this field does.
+    (of a scalar, or of each element); ``count`` fixes a tuple's length; ``distinct`` makes a tuple a set of
+    values, none repeated (a number: none equal modulo it, as angles modulo 360); ``evidence`` says where the
+    report shows what a choice of this field does.
     """
     if isinstance(default, (list, dict)):
         raise TypeError("use tuples for sequence defaults so configs stay hashable")
     metadata = {"unit": unit, "reason": reason, "source": source, "within": within, "choices": choices,
-                "count": count, "evidence": evidence}
+                "count": count, "evidence": evidence, "distinct": distinct}
     return field(default=default, metadata=metadata)
+
+
+def shown(value: Any) -> str:
+    """A value's repr on one line (a numpy array's spans several), cut at 200 characters."""
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 200 else text[:197] + "..."
 
 
 def check(condition: bool, name: str, value: Any, allowed: str) -> None:
     if not condition:
-        raise ValueError(f"{name}={value!r} is not allowed: expected {allowed}")
+        raise ValueError(f"{name}={shown(value)} is not allowed: expected {allowed}")
 
 
-def _kind(annotation: Any) -> str:
-    """What a value of this annotation is, in words."""
-    if annotation is float:
-        return "a finite number"
-    if annotation is int:
-        return "an integer"
-    if annotation is str:
-        return "a string"
-    if annotation is bool:
-        return "true or false"
+def repeated(values: tuple, modulo: float | None = None) -> list:
+    """The values of a tuple that repeat an earlier one (equal, or equal modulo ``modulo``), in order."""
+    seen, out = set(), []
+    for value in values:
+        key = round(value % modulo, 9) if modulo else value
+        if key in seen:
+            out.append(value)
+        seen.add(key)
+    return out
+
+
+def _kind(annotation: Any, plural: bool = False) -> str:
+    """What a value of this annotation is, in words (``plural``: what several of them are)."""
+    words = {float: ("a finite number", "finite numbers"), int: ("an integer", "integers"),
+             str: ("a string", "strings"), bool: ("true or false", "true or false values")}
+    if annotation in words:
+        return words[annotation][plural]
     args = typing.get_args(annotation)
     if typing.get_origin(annotation) is tuple:
-        if len(args) == 2 and args[1] is Ellipsis:
-            return f"a list of {_kind(args[0]).split(' ', 1)[1]}s"
-        return f"a list of {len(args)} {_kind(args[0]).split(' ', 1)[1]}s"
+        items = _kind(args[0], plural=True)
+        what = items if len(args) == 2 and args[1] is Ellipsis else f"{len(args)} {items}"
+        return f"lists of {what}" if plural else f"a list of {what}"
     return str(annotation)
 
 
@@ -125,6 +142,7 @@ def check_fields(section: str, obj: Any) -> None:
         if dataclasses.is_dataclass(value):  # a section of Config: checked by its own validate()
             continue
         within, choices, count = meta.get("within"), meta.get("choices"), meta.get("count")
+        distinct = meta.get("distinct")
         kind = _kind(hints[f.name])
         allowed = kind + (f" in {within}" if within else "") + (
             f" among {', '.join(repr(c) for c in choices)}" if choices else "") + (
@@ -136,6 +154,11 @@ def check_fields(section: str, obj: Any) -> None:
         scalars = _scalars(value)
         check(within is None or all(x in within for x in scalars), name, value, allowed)
         check(choices is None or all(x in choices for x in scalars), name, value, allowed)
+        if distinct and isinstance(value, tuple):
+            modulo = None if distinct is True else float(distinct)
+            again = repeated(value, modulo)
+            check(not again, name, value, allowed + f", none repeated (repeated: {', '.join(map(repr, again))}"
+                  + (f"; values equal modulo {modulo:g} are the same" if modulo else "") + ")")
 
 
 
@@ -146,6 +169,8 @@ def coerce(value: Any, annotation: Any) -> Any:
     :func:`check_fields` to refuse."""
     if isinstance(value, bool) or value is None:
         return value
+    if isinstance(value, np.ndarray) and typing.get_origin(annotation) is tuple:
+        value = value.tolist()  # an array given for a list: its elements, as Python numbers
     if annotation is float and isinstance(value, numbers.Real):
         return float(value)
     if annotation is int and isinstance(value, numbers.Integral):
@@ -189,4 +214,7 @@ def allowed(owner: type, f: dataclasses.Field) -> str:
         parts.append("among " + ", ".join(repr(c) for c in meta["choices"]))
     if meta.get("count"):
         parts.append(f"exactly {meta['count']}")
+    if meta.get("distinct"):
+        distinct = meta["distinct"]
+        parts.append("none repeated" if distinct is True else f"none equal modulo {float(distinct):g}")
     return " ".join(parts)

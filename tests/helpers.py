@@ -1,5 +1,7 @@
 """Small configurations for tests: the same code as the full run, fewer and shorter runs."""
 
+import pytest
+
 from replication.config import Config
 
 
@@ -16,3 +18,13 @@ def tiny_config(seed: int = 0, **evaluation) -> Config:
                     **evaluation},
         mechanism={"seeds": (100,), "demos": 100, "starts": 3, "max_evaluations": 60, "slice_points": 5,
                    "map_points": 3, "coords_candidates": ("normalised", "standardised"), "beta_candidates": (0.01,)})
+
+
+def refused(change: dict, name: str) -> str:
+    """The one-line message with which ``Config().replace(**change)`` refuses a value of ``name``."""
+    with pytest.raises(ValueError) as info:
+        Config().replace(**change)
+    message = str(info.value)
+    assert message.startswith(f"{name}="), message
+    assert "\n" not in message and "expected" in message, message
+    return message

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import refused
 
 from replication.config import Config
 
@@ -54,7 +55,8 @@ CONFIG_CASES = [
     ({"view": {"granularity": "each"}}, "view.granularity"),
     ({"view": {"coords": "polar"}}, "view.coords"),
     ({"view": {"demos": 0}}, "view.demos"),
-    ({"view": {"demos": 50}}, "view.standardise_demos"),  # nothing left to learn from after 100 watched
+    ({"view": {"demos": 50}}, "view.demos"),  # nothing left to learn from after 100 watched: names the field set
+    ({"view": {"standardise_demos": 20000}}, "view.standardise_demos"),
     ({"view": {"speed_ratio": -1.0}}, "view.speed_ratio"),
     ({"perception": {"mode": "x-ray"}}, "perception.mode"),
     ({"evaluation": {"bootstrap": 0}}, "evaluation.bootstrap"),
@@ -73,11 +75,7 @@ CONFIG_CASES = [
 
 @pytest.mark.parametrize(("change", "name"), CONFIG_CASES, ids=[name for _, name in CONFIG_CASES])
 def test_a_bad_configuration_value_is_named_in_one_line(change, name):
-    with pytest.raises(ValueError) as info:
-        Config().replace(**change)
-    message = str(info.value)
-    assert message.startswith(f"{name}="), message
-    assert "\n" not in message and "expected" in message
+    refused(change, name)
 
 
 @pytest.mark.parametrize(("data", "name"), [

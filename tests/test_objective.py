@@ -124,7 +124,9 @@ def test_standardised_coordinates_use_only_the_first_demonstrations(values, demo
 
 def test_like_me_demonstrations_climb_the_observers_own_values(values):
     """In the true self view every like-me frame sits in the next cell of the observer's own greedy path."""
-    config = CONFIG.replace(view={"demonstrations": "like_me", "demos": 40, "coords": "normalised"})
+    config = CONFIG.replace(view={"demonstrations": "like_me", "demos": 40, "coords": "normalised",
+                                  "standardise_demos": 20},
+                            evaluation={"rendered_check_demos": 20})
     demos = demonstration_set(config, values, 0)
     frames = perceive_frames(config, SELF, demos)
     mdp, learned = values.observer.mdp, values.observer.learned.values

@@ -13,6 +13,8 @@ pixel (row i, column j) covers [j, j+1) x [i, i+1).
 
 from __future__ import annotations
 
+import functools
+import re
 from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -418,3 +420,38 @@ def check_objects(scene: SceneConfig) -> None:
     if not ok.all():
         raise ValueError(f"scene.object_xy={scene.object_xy!r} is not allowed: expected a triangle between the objects "
                          "inside the demonstrator's reach (the evaluation walks it, Sec. III-B)")
+
+
+def check_placements(scene: SceneConfig, evaluation) -> None:
+    """Refuse placement lists that leave a study nothing to run: no parallel offset at which the bodies clear, an
+    angle of the rotation series at which the observer cannot stand (angle 0, the control, always can), or a
+    success map with no placement in a series.  Cached: configurations are frozen, and derived ones repeat."""
+    _check_placements(scene, evaluation)
+
+
+@functools.lru_cache(maxsize=64)
+def _check_placements(scene: SceneConfig, evaluation) -> None:
+    def fits(placement: Placement, allow_self: bool) -> str | None:
+        try:
+            Scene(scene, placement, allow_self=allow_self)
+        except ValueError as error:
+            return re.sub(r"^placement=\(.*?\) ", "", str(error), count=1)
+        return None
+
+    e = evaluation
+    if all(fits(Placement(0.0, e.parallel_back, right), False) for right in e.parallel_right):
+        raise ValueError(f"evaluation.parallel_right={e.parallel_right!r} is not allowed: expected at least one right "
+                         f"offset at which the observer, {e.parallel_back:g} m back (evaluation.parallel_back), "
+                         "clears the demonstrator's body")
+    for angle in e.angles:
+        if why := fits(Placement(float(angle)), True):
+            raise ValueError(f"evaluation.angles={e.angles!r} is not allowed: expected angles at which the observer "
+                             f"can stand; {angle:g} degrees {why}")
+    for name, value, other, grid in (
+            ("map_right", e.map_right, f"map_back = {e.map_back!r}",
+             [Placement(0.0, b, r) for b in e.map_back for r in e.map_right]),
+            ("map_angles", e.map_angles, f"map_distance = {e.map_distance!r}",
+             [Placement(a, b, 0.0) for b in e.map_distance for a in e.map_angles])):
+        if all(fits(p, True) for p in grid):
+            raise ValueError(f"evaluation.{name}={value!r} is not allowed: expected, with evaluation.{other}, at "
+                             "least one placement of the success map at which the observer can stand")
