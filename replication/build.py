@@ -13,13 +13,11 @@ from replication.engine.executors import Executor
 from replication.engine.output import Output
 from replication.engine.pipeline import Pipeline, Stage
 from replication.engine.stages import STAGES, figure_stage
+from replication.paths import FIGURES_DIR, REPO_ROOT, check_folder
 from replication.report.page import write_report
 from replication.report.provenance import collect
 from replication.sim import check_gl
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-#: The figure scripts: ``figures/`` of the checkout, which an installed package carries as ``replication.figures``.
-FIGURES_DIR = Path(importlib.util.find_spec("replication.figures").submodule_search_locations[0])
 #: The engine's time target for the full run from an empty cache on a 2-core machine, seconds (what a study that
 #: wants to be part of ``nox -s figures`` must fit in).
 FULL_RUN_TARGET_S = 300
@@ -84,12 +82,27 @@ def build(config: Config, out_dir: Path | str = "reports", cache: Cache | None =
     """
     pipeline = make_pipeline(config, out_dir, cache, executor, only, progress)
     check_environment(pipeline)
-    return Path(pipeline.result("report"))
+    return run(pipeline)
+
+
+def run(pipeline: Pipeline) -> Path:
+    """Build the report; a build that fails or is stopped leaves its output folder as it was."""
+    try:
+        return Path(pipeline.result("report"))
+    finally:
+        pipeline.out.discard()
 
 
 def check_environment(pipeline: Pipeline) -> None:
-    """Before anything is computed: the output and cache folders are writable, and GL works if the build renders."""
+    """Before anything is computed: the output and cache folders can be written (:func:`check_folder`), and GL
+    works if the build renders."""
     pipeline.out.check_writable()
-    pipeline.cache.check_writable()
+    check_cache(pipeline.cache, [name for name, stage in pipeline.stages.items() if stage.cached])
     if pipeline.renders("report"):
         check_gl()
+
+
+def check_cache(cache: Cache, stages: list[str]) -> None:
+    """The cache folder can hold the stages' entries (nothing to check with the cache off)."""
+    if cache.enabled:
+        check_folder("--cache-dir", cache.directory, folders=stages, what="choose another, or run with --no-cache")

@@ -1,20 +1,24 @@
 """Command line: ``python -m replication figures|verify|archive [--quick]`` and ``python -m replication benchmark``.
 
 A mistake in the arguments, the configuration or the environment stops the command before anything is computed
-or written, with one line naming the parameter, the value and what is allowed, and exit status 2.  Ctrl-C stops
-it with one line and exit status 130; every result finished before is in the cache, whole.
+or written, with one line naming the parameter, the value and what is allowed, and exit status 2.  SIGINT
+(Ctrl-C), SIGTERM and SIGHUP stop it with one line and exit status 130, 143 or 129, its workers gone; every result
+finished before is in the cache, whole, and the output folder is as it was (:mod:`replication.engine.signals`).
 """
 
 from __future__ import annotations
 
 import argparse
+import re
+import signal
 import sys
 import time
 from pathlib import Path
 
 from replication.config import Config
-from replication.engine.cache import DEFAULT_DIR, Cache
+from replication.engine.cache import DEFAULT_DIR, Cache, install_one_line_warnings
 from replication.engine.executors import MAX_OVERSUBSCRIPTION, available_cores, make_executor
+from replication.engine.signals import Stopped, handle_signals, ignore_signals, raise_if_stopped, stopped
 
 PROG = "python -m replication"
 
@@ -26,19 +30,50 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{PROG}: error: {message}\n")
 
 
+def _folder(option: str):
+    """An argparse type: a folder name, refused at once if empty (``Path("")`` would be the current folder)."""
+
+    def parse(text: str) -> Path:
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"{option}={text!r} is not allowed: an empty name is the current "
+                                             "folder; give a folder name")
+        return Path(text)
+
+    parse.__name__ = "folder"
+    return parse
+
+
+def _scheduler(text: str) -> str:
+    """An argparse type: a Dask scheduler address, ``tcp://HOST:PORT`` (or ``tls://``)."""
+    if not re.fullmatch(r"(tcp|tls)://[^\s/:]+:\d{1,5}", text):
+        raise argparse.ArgumentTypeError(f"--scheduler={text!r} is not allowed: expected a Dask scheduler's "
+                                         "address, tcp://HOST:PORT")
+    return text
+
+
+class _Append(argparse.Action):
+    """``--only a --only b`` is ``--only a,b`` (argparse would keep the last one only)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        before = getattr(namespace, self.dest, None)
+        setattr(namespace, self.dest, values if before is None else f"{before},{values}")
+
+
 def _build_arguments(command: argparse.ArgumentParser, out: bool = True) -> None:
     """The arguments of a build (``figures``, ``verify``, ``archive``)."""
     command.add_argument("--quick", action="store_true", help="a smaller configuration (CI, previews); the report says so")
     if out:
-        command.add_argument("--out", type=Path, default=Path("reports"), help="output directory (default: reports)")
+        command.add_argument("--out", type=_folder("--out"), default=Path("reports"),
+                             help="output directory (default: reports)")
     command.add_argument("--jobs", type=int, default=None,
                          help=f"local worker processes: at most the cores ({available_cores()} here), or "
                               f"{MAX_OVERSUBSCRIPTION} times as many with --oversubscribe (default: every core)")
     command.add_argument("--oversubscribe", action="store_true", help="allow --jobs above the number of cores")
-    command.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+    command.add_argument("--scheduler", type=_scheduler, default=None, metavar="tcp://HOST:PORT",
                          help="run the batches on this Dask distributed scheduler instead of local processes")
     command.add_argument("--no-cache", action="store_true", help="recompute every stage and store nothing")
-    command.add_argument("--cache-dir", type=Path, default=DEFAULT_DIR, help=f"cache directory (default: {DEFAULT_DIR})")
+    command.add_argument("--cache-dir", type=_folder("--cache-dir"), default=DEFAULT_DIR,
+                         help=f"cache directory (default: {DEFAULT_DIR})")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -46,8 +81,9 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     figures = sub.add_parser("figures", help="run the pipeline, regenerate Figs. 3-8 and build reports/index.html")
     _build_arguments(figures)
-    figures.add_argument("--only", default=None,
-                         help="comma-separated figure scripts to make (and only the stages they need), e.g. fig3,fig4")
+    figures.add_argument("--only", default=None, action=_Append,
+                         help="comma-separated figure scripts to make (and only the stages they need), e.g. fig3,fig4; "
+                              "may be repeated")
     figures.add_argument("--seed", type=int, default=0, help="base seed (default: 0)")
     verify = sub.add_parser("verify", help="build the full (or --quick) run and compare every table with results/; "
                                            "exit 1 on any difference")
@@ -57,8 +93,12 @@ def _parser() -> argparse.ArgumentParser:
     convergence = sub.add_parser("convergence", help="the convergence study (decision 12): learned error against "
                                                      "demonstrations, into results/convergence/")
     _build_arguments(convergence, out=False)
+    for command in (archive, convergence):
+        command.add_argument("--allow-dirty", action="store_true",
+                             help="archive from a working tree with uncommitted changes or untracked files (the "
+                                  "manifest and results/history.csv then record git_dirty = true)")
     bench = sub.add_parser("benchmark", help="measure learning, rendering and pipeline throughput")
-    bench.add_argument("--out", type=Path, default=Path("reports/tables/benchmark.json"))
+    bench.add_argument("--out", type=_folder("--out"), default=Path("reports/tables/benchmark.json"))
     bench.add_argument("--quick", action="store_true", help="time the quick pipeline instead of the full one")
     return parser
 
@@ -66,45 +106,58 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    handle_signals()
+    install_one_line_warnings()
     try:
         if args.command == "benchmark":
             from replication.benchmark import main as bench
 
-            return bench(args.out, quick=args.quick)
-        if args.command == "verify":
-            return _verify(parser, args)
-        if args.command == "archive":
-            return _archive(parser, args)
-        if args.command == "convergence":
-            return _convergence(parser, args)
-        return _figures(parser, args)
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; every result finished so far is in the cache, and a rerun resumes from it",
-              file=sys.stderr)
-        return 130
+            status = bench(args.out, quick=args.quick)
+        elif args.command == "verify":
+            status = _verify(parser, args)
+        elif args.command == "archive":
+            status = _archive(parser, args)
+        elif args.command == "convergence":
+            status = _convergence(parser, args)
+        else:
+            status = _figures(parser, args)
+        raise_if_stopped()  # a signal that a finaliser swallowed still stops the command
+        return status
+    except KeyboardInterrupt as error:
+        ignore_signals()
+        stop = error if isinstance(error, Stopped) else (stopped() or Stopped(signal.SIGINT))
+        print(f"{PROG}: interrupted by {signal.Signals(stop.signum).name}; every result finished so far is in the "
+              "cache and a rerun resumes from it; the output folder holds no partial build", file=sys.stderr)
+        return stop.status
+
+
+def _config(parser: argparse.ArgumentParser, args) -> Config:
+    """The run's configuration from the command line (``--quick``, ``--seed``)."""
+    seed = getattr(args, "seed", 0)
+    try:
+        return Config.quick_config(seed=seed) if args.quick else Config(seed=seed)
+    except ValueError as error:
+        parser.error(f"--{error}" if str(error).startswith("seed=") else str(error))
 
 
 def _build(parser: argparse.ArgumentParser, args, out: Path):
     """Run a build from the command line's arguments; returns (config, pipeline, index, seconds, executor)."""
-    from replication.build import check_environment, make_pipeline
+    from replication.build import check_environment, make_pipeline, run
     from replication.sim import GLUnavailableError
 
-    seed = getattr(args, "seed", 0)
+    config = _config(parser, args)
     try:
-        config = Config.quick_config(seed=seed) if args.quick else Config(seed=seed)
         only = args.only.split(",") if getattr(args, "only", None) is not None else None
         cache = Cache(args.cache_dir, enabled=not args.no_cache)
+        pipeline = make_pipeline(config, out, cache, None, only)
+        check_environment(pipeline)
         executor = make_executor(args.jobs, args.scheduler, args.oversubscribe)
-    except ValueError as error:
+    except (ValueError, GLUnavailableError) as error:
         parser.error(str(error))
     with executor:
-        try:
-            pipeline = make_pipeline(config, out, cache, executor, only)
-            check_environment(pipeline)
-        except (ValueError, GLUnavailableError) as error:
-            parser.error(str(error))
+        pipeline.executor = executor
         start = time.perf_counter()
-        index = pipeline.result("report")
+        index = run(pipeline)
     return config, pipeline, index, time.perf_counter() - start, executor.description
 
 
@@ -131,6 +184,19 @@ def _verify(parser: argparse.ArgumentParser, args) -> int:
     return 0 if checked.ok else 1
 
 
+def _clean_tree(parser: argparse.ArgumentParser, args, what: str) -> None:
+    """Refuse to archive from a tree with changes the commit does not hold, unless ``--allow-dirty``."""
+    from replication.paths import REPO_ROOT
+    from replication.report.provenance import working_tree_changes
+
+    changes = working_tree_changes(REPO_ROOT) or []
+    if changes and not args.allow_dirty:
+        shown = ", ".join(changes[:3]) + (f" and {len(changes) - 3} more" if len(changes) > 3 else "")
+        parser.error(f"{what}: the working tree has {len(changes)} changed or untracked "
+                     f"path{'s' if len(changes) != 1 else ''} ({shown}); commit them, or pass --allow-dirty to "
+                     "archive anyway (recorded as git_dirty = true)")
+
+
 def _archive(parser: argparse.ArgumentParser, args) -> int:
     import json
     import tempfile
@@ -138,12 +204,13 @@ def _archive(parser: argparse.ArgumentParser, args) -> int:
     from replication import __version__
     from replication.archive.store import write_archive
 
+    _clean_tree(parser, args, "archive")
     with tempfile.TemporaryDirectory(prefix="archive-build-") as out:
         _, pipeline, _, seconds, where = _build(parser, args, Path(out))
         provenance = json.loads((Path(out) / "provenance.json").read_text())
         if provenance.get("git_dirty"):
-            print(f"{PROG}: warning: the working tree has uncommitted changes; the manifest records git_dirty = true "
-                  "(commit first, then archive)", file=sys.stderr)
+            print(f"{PROG}: warning: archiving from a dirty working tree (--allow-dirty); the manifest and "
+                  "results/history.csv record git_dirty = true", file=sys.stderr)
         destination = write_archive(Path(out), provenance, __version__)
     print(f"archived {len(list((destination / 'tables').glob('*')))} tables of version {__version__} (config "
           f"{provenance['config_hash']}, commit {str(provenance['git_commit'])[:12]}) in {destination}, built in "
@@ -154,16 +221,17 @@ def _archive(parser: argparse.ArgumentParser, args) -> int:
 def _convergence(parser: argparse.ArgumentParser, args) -> int:
     """The convergence study, apart from the full build (it does not fit the build's time target)."""
     from replication.archive import convergence
-    from replication.build import REPO_ROOT
+    from replication.build import REPO_ROOT, check_cache
     from replication.engine.pipeline import Pipeline
     from replication.engine.stages import STAGES
     from replication.report.provenance import collect
 
+    _clean_tree(parser, args, "convergence")
+    config = _config(parser, args)
     try:
-        config = Config.quick_config() if args.quick else Config()
         cache = Cache(args.cache_dir, enabled=not args.no_cache)
+        check_cache(cache, [name for name, stage in STAGES.items() if stage.cached])
         executor = make_executor(args.jobs, args.scheduler, args.oversubscribe)
-        cache.check_writable()
     except ValueError as error:
         parser.error(str(error))
     with executor:

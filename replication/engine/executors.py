@@ -25,6 +25,8 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
+from replication.engine.signals import ignore_signals, raise_if_stopped
+
 _PR_SET_PDEATHSIG = 1
 #: With ``oversubscribe``, at most this many workers per core.
 MAX_OVERSUBSCRIPTION = 8
@@ -46,6 +48,7 @@ class Executor:
 
     def map(self, fn: Callable[..., Any], args: list[tuple]) -> Iterator[tuple[int, Any]]:
         for index, call in enumerate(args):
+            raise_if_stopped()
             yield index, fn(*call)
 
     def close(self) -> None:
@@ -91,7 +94,8 @@ class LocalExecutor(Executor):
         try:
             pending = set(futures)
             while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                done, pending = wait(pending, return_when=FIRST_COMPLETED, timeout=1.0)
+                raise_if_stopped()
                 for future in done:
                     yield futures[future], future.result()
         finally:
@@ -104,18 +108,22 @@ class LocalExecutor(Executor):
             self._pool = None
 
     def __exit__(self, kind, *exc) -> None:
-        if kind is KeyboardInterrupt and self._pool is not None:  # do not wait for the running calls
-            for process in list(self._pool._processes.values()):
-                process.terminate()
-            self._pool.shutdown(wait=False, cancel_futures=True)
+        if kind is not None and issubclass(kind, KeyboardInterrupt) and self._pool is not None:
+            # stopped (Ctrl-C, SIGTERM, SIGHUP): do not wait for the running calls; the workers ignore the signals
+            processes = list(self._pool._processes.values())
+            for process in processes:
+                process.kill()
+            for process in processes:
+                process.join(timeout=5)
+            self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
         self.close()
 
 
 def _die_with_parent(parent: int) -> None:
-    """Worker initialiser: end this process as soon as ``parent`` is gone, however it ended; leave Ctrl-C to the
-    parent, which stops the pool (a worker interrupted mid-call would print its own traceback)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    """Worker initialiser: end this process as soon as ``parent`` is gone, however it ended; leave SIGINT, SIGTERM
+    and SIGHUP to the parent, which kills the pool (a worker interrupted mid-call would print its own traceback)."""
+    ignore_signals()
     try:
         libc = ctypes.CDLL(None, use_errno=True)
         libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
@@ -155,6 +163,7 @@ class DaskExecutor(Executor):
         index = {future.key: i for i, future in enumerate(futures)}
         try:
             for future, result in as_completed(futures, with_results=True):
+                raise_if_stopped()
                 yield index[future.key], result
         finally:
             self._client.cancel(futures)

@@ -6,6 +6,9 @@ from __future__ import annotations
 import gzip
 import io
 import json
+import os
+import secrets
+import shutil
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -15,7 +18,9 @@ import numpy as np
 import pandas as pd
 
 from replication.config import Config, config_hash
-from replication.engine.cache import atomic_write_bytes, atomic_write_text, unwritable
+from replication.engine.cache import atomic_write_bytes, atomic_write_text
+from replication.engine.signals import deferred_signals
+from replication.paths import check_folder
 
 
 def _drawn_vertices(path) -> np.ndarray | slice:
@@ -83,21 +88,74 @@ class Artifact:
     perception: str = ""  # a figure's: which perception made it
 
 
+#: What a build owns in its output folder: each build replaces these whole, so a folder never holds two builds'
+#: results (anything else there, a README say, is left alone).
+OWNED_FOLDERS = ("tables", "figures")
+OWNED_FILES = ("index.html", "provenance.json", "verification.json")
+#: A build writes into a staging folder inside its output folder, named so, and swaps it into place at the end.
+STAGING = ".staging-"
+
+
 class Output:
-    """Where a build writes: figures and tables under ``out_dir``, and what the report shows of them."""
+    """Where a build writes: figures and tables under ``out_dir``, and what the report shows of them.
+
+    ``out_dir`` is a staging folder inside the output folder (``final_dir``) until :meth:`publish` swaps what the
+    build wrote into place: an interrupted or failed build leaves the output folder as it was, and a finished one
+    leaves only its own tables, figures and report there (:data:`OWNED_FOLDERS`, :data:`OWNED_FILES`)."""
 
     def __init__(self, out_dir: Path | str, config: Config):
-        self.out_dir = Path(out_dir)
+        self.final_dir = Path(out_dir)
+        self._staging = self.final_dir / f"{STAGING}{os.getpid()}-{secrets.token_hex(4)}"
+        self.published = False
         self.config_hash = config_hash(config)
         self.perception = config.perception.mode
         self.artifacts: list[Artifact] = []
         self.texts: dict[str, list[str]] = defaultdict(list)
         self.files: dict[str, list[Path]] = defaultdict(list)  # by section: data files beyond the tables
 
+    @property
+    def out_dir(self) -> Path:
+        """Where the build writes now: the staging folder, or once published the output folder."""
+        return self.final_dir if self.published else self._staging
+
     def check_writable(self) -> None:
-        """Fail now, before anything is computed, if the outputs could not be written (creates nothing)."""
-        if reason := unwritable(self.out_dir):
-            raise ValueError(f"--out={str(self.out_dir)!r} is not allowed: {reason}; choose another output directory")
+        """Fail now, before anything is computed, if the outputs could not be written (:func:`check_folder`)."""
+        check_folder("--out", self.final_dir, folders=OWNED_FOLDERS, files=OWNED_FILES,
+                     what="choose another output directory")
+
+    def publish(self) -> Path:
+        """Swap what this build wrote into the output folder (signals held off meanwhile), and return it."""
+        if self.published:
+            return self.final_dir
+        _remove_stale(self.final_dir)
+        if self._staging.exists():
+            backup = self.final_dir / f".old-{self._staging.name.removeprefix(STAGING)}"
+            with deferred_signals():
+                backup.mkdir()
+                for name in (*OWNED_FOLDERS, *OWNED_FILES):
+                    if (self.final_dir / name).exists() or (self.final_dir / name).is_symlink():
+                        os.replace(self.final_dir / name, backup / name)
+                for entry in self._staging.iterdir():
+                    os.replace(entry, self.final_dir / entry.name)
+                self.published = True
+            shutil.rmtree(backup, ignore_errors=True)
+            shutil.rmtree(self._staging, ignore_errors=True)
+        self.published = True
+        for artifact in self.artifacts:
+            artifact.path = self._moved(artifact.path)
+        self.files = defaultdict(list, {k: [self._moved(p) for p in v] for k, v in self.files.items()})
+        return self.final_dir
+
+    def discard(self) -> None:
+        """Remove the staging folder of a build that did not finish (the output folder stays as it was)."""
+        if not self.published:
+            shutil.rmtree(self._staging, ignore_errors=True)
+
+    def _moved(self, path: Path) -> Path:
+        try:
+            return self.final_dir / path.relative_to(self._staging)
+        except ValueError:
+            return path
 
     def figure(self, figure, name: str, *, section: str, caption: str, script: str, tables: tuple[str, ...],
                seeds: str, perception: str | None = None, fmt: str = "svg", values: dict | None = None,
@@ -152,3 +210,22 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"cannot serialise {type(value).__name__}")
+
+
+def _remove_stale(folder: Path) -> None:
+    """Staging and backup folders left in ``folder`` by builds whose process is gone (killed with SIGKILL, say)."""
+    for path in folder.glob(".*-*-*"):
+        kind, _, rest = path.name[1:].partition("-")
+        pid = rest.split("-", 1)[0]
+        if f".{kind}-" in (STAGING, ".old-") and pid.isdigit() and path.is_dir() and not _alive(int(pid)):
+            shutil.rmtree(path, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
