@@ -17,9 +17,9 @@ FINDINGS = ("findings-convergence",)
 
 def make(ctx):
     archived = ctx.result("archived-convergence")
-    if archived is None:
+    table = None if archived is None else archived[0]
+    if table is None:  # not run, or damaged: the section's text says which
         return
-    table, _ = archived
     medians = summary(table)
     flat = plateaus(medians)
     ctx.out.table(medians, "convergence_summary", section="budget", script=SCRIPT, show=False,

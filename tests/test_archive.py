@@ -87,7 +87,8 @@ def test_the_same_tables_verify(tmp_path):
 
 def test_a_number_perturbed_beyond_its_tolerance_is_named_by_table_and_column(tmp_path):
     root, run, manifest = _copy_archive(tmp_path)
-    row = _perturb(root / "quick" / "tables" / "sweep_summary.csv", "median_rms_cells", lambda x: x * (1 + 100 * RTOL))
+    # the run differs (the archive, checked against its manifest first, is intact)
+    row = _perturb(run / "sweep_summary.csv", "median_rms_cells", lambda x: x * (1 + 100 * RTOL))
     checked = verify(manifest["config_hash"], True, run, archive_root=root)
     assert not checked.ok and checked.status == "differs"
     bad = [v for v in checked.verdicts if v.status == "differs"]
@@ -144,7 +145,7 @@ def test_another_configuration_is_not_compared(tmp_path):
 
 def test_a_verification_reads_back_from_its_json(tmp_path):
     root, run, manifest = _copy_archive(tmp_path)
-    _perturb(root / "quick" / "tables" / "values.csv", "V", lambda x: x + 1)
+    _perturb(run / "values.csv", "V", lambda x: x + 1)
     checked = verify(manifest["config_hash"], True, run, archive_root=root)
     assert verification_from_json(checked.to_json()) == checked
 
@@ -264,7 +265,7 @@ def test_verify_exits_non_zero_and_prints_each_verdict_on_a_difference(tmp_path,
     from replication import cli
 
     root, run, manifest = _copy_archive(tmp_path)
-    _perturb(root / "quick" / "tables" / "values.csv", "V", lambda x: x + 1)
+    _perturb(run / "values.csv", "V", lambda x: x + 1)
     checked = verify(manifest["config_hash"], True, run, archive_root=root)
     (tmp_path / "verification.json").write_text(checked.to_json())
     pipeline = SimpleNamespace(out=SimpleNamespace(out_dir=tmp_path))
@@ -273,7 +274,8 @@ def test_verify_exits_non_zero_and_prints_each_verdict_on_a_difference(tmp_path,
     printed = capsys.readouterr().out.splitlines()
     assert any(line.startswith("verify: values.csv: DIFFERS: column V") for line in printed)
     assert sum(line.startswith("verify: ") for line in printed) == len(manifest["tables"]) + 2
-    (tmp_path / "verification.json").write_text(verify(manifest["config_hash"], True, run).to_json())
+    intact = root / "quick" / "tables"
+    (tmp_path / "verification.json").write_text(verify(manifest["config_hash"], True, intact, archive_root=root).to_json())
     assert cli.main(["verify", "--quick"]) == 0
 
 

@@ -33,8 +33,21 @@ def write(table: pd.DataFrame, provenance: dict, seconds: float, directory: Path
     return directory
 
 
-def read_archived(directory: Path = DIRECTORY) -> tuple[pd.DataFrame, dict] | None:
-    """The archived study (its per-run table and manifest), or None where it has not been run."""
-    if not (directory / "convergence.csv").is_file() or not (directory / "MANIFEST.json").is_file():
+def read_archived(directory: Path = DIRECTORY) -> tuple[pd.DataFrame | None, dict] | None:
+    """The archived study (its per-run table and manifest), or None where it has not been run.  A damaged study
+    never stops a build: it reads as ``(None, {"unreadable": "<file>: <reason>"})``, which the report states."""
+    table, manifest = directory / "convergence.csv", directory / "MANIFEST.json"
+    if not table.exists() and not manifest.exists():
         return None
-    return pd.read_csv(directory / "convergence.csv"), json.loads((directory / "MANIFEST.json").read_text())
+    for path in (table, manifest):
+        try:
+            if path.name.endswith(".json"):
+                data = json.loads(path.read_bytes().decode("utf-8"))
+                if not isinstance(data, dict):
+                    raise ValueError("not a JSON object")
+            else:
+                frame = pd.read_csv(path)
+                summary(frame)  # has the study's columns
+        except Exception as error:  # any damage: the report says which file and why
+            return None, {"unreadable": f"{path}: {type(error).__name__}: {' '.join(str(error).split())[:160]}"}
+    return frame, data

@@ -23,9 +23,10 @@ import shutil
 from pathlib import Path
 
 from replication.engine.cache import atomic_write_text
+from replication.paths import ARCHIVE_ROOT
 
-ARCHIVE_ROOT = Path(__file__).resolve().parents[2] / "results"
-HISTORY_FIELDS = ("version", "kind", "config_hash", "tables_digest", "git_commit", "generated_utc", "source")
+HISTORY_FIELDS = ("version", "kind", "config_hash", "tables_digest", "git_commit", "git_dirty", "generated_utc",
+                  "source")
 #: What provenance the manifest keeps of the build.
 KEPT = ("config_hash", "git_commit", "git_dirty", "generated_utc", "python", "platform", "cpu", "cpu_count",
         "packages", "quick", "seed", "config")
@@ -102,13 +103,14 @@ def _record(root: Path, manifest: dict) -> None:
     rows = history(root)
     row = {"version": manifest["version"], "kind": manifest["kind"], "config_hash": manifest["config_hash"],
            "tables_digest": manifest["tables_digest"], "git_commit": manifest["git_commit"],
-           "generated_utc": manifest["generated_utc"], "source": "archive"}
+           "git_dirty": str(bool(manifest.get("git_dirty"))).lower(), "generated_utc": manifest["generated_utc"],
+           "source": "archive"}
     same = [r for r in rows if r["kind"] == row["kind"]]
     keys = ("version", "config_hash", "tables_digest")
     if same and all(same[-1][k] == row[k] for k in keys):
         return
     buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, HISTORY_FIELDS, lineterminator="\n")
+    writer = csv.DictWriter(buffer, HISTORY_FIELDS, lineterminator="\n", restval="")  # rows before git_dirty: ""
     writer.writeheader()
     writer.writerows([*rows, row])
     atomic_write_text(root / "history.csv", buffer.getvalue())

@@ -105,7 +105,7 @@ class TableVerdict:
 class Verification:
     """A build's tables against an archive."""
 
-    status: str  # "verified", "differs", "not comparable", "no archive"
+    status: str  # "verified", "differs", "not comparable", "no archive", "archive unreadable"
     archive: str
     reason: str = ""
     manifest: dict = field(default_factory=dict)
@@ -116,7 +116,7 @@ class Verification:
         return self.status == "verified"
 
     def summary(self) -> str:
-        if self.status in ("no archive", "not comparable"):
+        if self.status in ("no archive", "not comparable", "archive unreadable"):
             return f"{self.status}: {self.reason}"
         compared = [v for v in self.verdicts if v.status in ("match", "differs")]
         matched = sum(v.status == "match" for v in compared)
@@ -246,23 +246,90 @@ def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | N
            archive_root: Path | None = None) -> Verification:
     """The build's tables (``run_tables``; ``names``, the files it wrote, by default all there) against the
     archive of its kind. An archived table the build did not write fails the verification unless the build is
-    ``partial`` (``--only``)."""
-    from replication.archive.store import ARCHIVE_ROOT, archive_dir, read_manifest
+    ``partial`` (``--only``).  The archive is checked first against its manifest (:func:`archive_problems`); a
+    damaged one gives the status "archive unreadable", naming the file and why, and never an exception."""
+    from replication.archive.store import ARCHIVE_ROOT, archive_dir
 
     directory = archive_dir(quick, archive_root or ARCHIVE_ROOT)
     shown = _shown(directory)
-    manifest = read_manifest(directory)
+    try:
+        manifest = _manifest(directory)
+    except ArchiveUnreadable as error:
+        return Verification("archive unreadable", shown, str(error))
     if manifest is None:
         return Verification("no archive", shown, f"no archived results at {shown}")
     if manifest["config_hash"] != config_hash:
         return Verification("not comparable", shown, f"this build's configuration ({config_hash}) is not the "
                             f"archived one ({manifest['config_hash']}, version {manifest.get('version')})", manifest)
-    verdicts = compare_directories(directory / "tables", run_tables, names)
+    if problems := archive_problems(directory, manifest):
+        return Verification("archive unreadable", shown, "; ".join(problems), manifest)
+    try:
+        verdicts = compare_directories(directory / "tables", run_tables, names)
+    except Exception as error:  # an archived table that matches its SHA-256 but cannot be parsed: a bad archive
+        return Verification("archive unreadable", shown, f"{shown}/tables: {_reason(error)}", manifest)
     failed = [v for v in verdicts if not v.ok and not (partial and v.status == "missing")]
     matched = any(v.status == "match" for v in verdicts)
     return Verification("verified" if matched and not failed else "differs", shown,
                         "a partial build: only the tables it wrote are compared" if partial else "", manifest,
                         tuple(verdicts))
+
+
+class ArchiveUnreadable(ValueError):
+    """The archive's manifest cannot be read: the message is "<file>: <reason>"."""
+
+
+def _reason(error: BaseException) -> str:
+    text = " ".join(str(error).split()) or type(error).__name__
+    return f"{type(error).__name__}: {text[:160]}"
+
+
+def _manifest(directory: Path) -> dict | None:
+    """The archive's manifest, or None where there is none; raises :class:`ArchiveUnreadable` for one that is not
+    a manifest (not JSON, not UTF-8, not an object, no configuration hash or table list)."""
+    path = directory / "MANIFEST.json"
+    shown = f"{_shown(directory)}/MANIFEST.json"
+    if not path.exists() and not path.is_symlink():
+        return None
+    try:
+        manifest = json.loads(path.read_bytes().decode("utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as error:
+        raise ArchiveUnreadable(f"{shown}: {_reason(error)}") from None
+    if not isinstance(manifest, dict):
+        raise ArchiveUnreadable(f"{shown}: not a JSON object")
+    for key, kind in (("config_hash", str), ("tables", dict)):
+        if not isinstance(manifest.get(key), kind):
+            raise ArchiveUnreadable(f"{shown}: no {key} ({'a string' if kind is str else 'an object'} expected)")
+    if not all(isinstance(t, dict) and isinstance(t.get("sha256"), str) for t in manifest["tables"].values()):
+        raise ArchiveUnreadable(f"{shown}: a table without its sha256")
+    return manifest
+
+
+def archive_problems(directory: Path, manifest: dict) -> list[str]:
+    """What is wrong with an archive's tables against its manifest: a table listed but missing, one present but
+    not listed, or one whose SHA-256 is not the manifest's (changed after archiving), each naming the file."""
+    from replication.archive.store import sha256
+
+    tables, shown = directory / "tables", _shown(directory)
+    problems = []
+    present = {p.name: p for p in sorted(tables.glob("*"))} if tables.is_dir() else {}
+    for name, entry in sorted(manifest["tables"].items()):
+        path = present.get(name)
+        if path is None:
+            problems.append(f"{shown}/tables/{name}: missing (MANIFEST.json lists it)")
+        elif not path.is_file():
+            problems.append(f"{shown}/tables/{name}: not a regular file")
+        else:
+            try:
+                digest = sha256(path)
+            except OSError as error:
+                problems.append(f"{shown}/tables/{name}: {_reason(error)}")
+                continue
+            if digest != entry["sha256"]:
+                problems.append(f"{shown}/tables/{name}: its SHA-256 is not the one MANIFEST.json records (the file "
+                                "changed after it was archived)")
+    for name in sorted(set(present) - set(manifest["tables"])):
+        problems.append(f"{shown}/tables/{name}: not listed in MANIFEST.json")
+    return problems
 
 
 def _shown(directory: Path) -> str:

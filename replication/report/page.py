@@ -318,7 +318,8 @@ def _rules() -> list[dict]:
 
 def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None = None, partial: bool = False) -> str:
     """The report stage: scene.json, provenance.json, verification.json and index.html from this build's results
-    and figures; the verification compares the tables this build wrote with the archive of its kind."""
+    and figures; the verification compares the tables this build wrote with the archive of its kind.  Last, the
+    build's files are swapped into the output folder (:meth:`Output.publish`)."""
     out = ctx.out
     scene = out.json(ctx.result("scene"), "scene", section="simulator")
     values, sweep, view = (ctx.available(name) for name in ("values-summary", "sweep-summary", "view-summary"))
@@ -338,4 +339,4 @@ def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None =
     findings = {stage: ctx.available(stage) for stage in FINDINGS_SECTIONS}
     atomic_write_text(index, render(ctx.config, out, info, claim_rows, discussion(sweep, view, minima, terms),
                                     scripts, checked, patterns, findings))
-    return str(index)
+    return str(out.publish() / index.name)  # the build's files, swapped into the output folder together

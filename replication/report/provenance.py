@@ -17,9 +17,19 @@ PACKAGES = ("dm-control", "mujoco", "numpy", "numba", "pandas", "matplotlib", "j
 
 def _git(*args: str, cwd: Path) -> str | None:
     try:
-        return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, check=True).stdout.strip()
+        return subprocess.run(["git", *args], cwd=cwd, capture_output=True, text=True, check=True).stdout.strip("\n")
     except (OSError, subprocess.CalledProcessError):
         return None
+
+
+def working_tree_changes(repo: Path) -> list[str] | None:
+    """The paths that differ from the commit: modified, staged, deleted and untracked files (an untracked figure
+    script makes tables too), ignored files and the archive (``results/``, what a build writes, not what makes
+    it) left out; None outside a git checkout."""
+    status = _git("status", "--porcelain", "--untracked-files=all", "--", ".", ":(exclude)results", cwd=repo)
+    if status is None:
+        return None
+    return [line[3:] for line in status.splitlines() if line.strip()]
 
 
 def cpu_name() -> str:
@@ -43,12 +53,11 @@ def collect(config: Config, stats: dict, repo: Path, executor: str | None = None
             versions[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
             versions[name] = None
-    # the archive (results/) is what a build writes, not what makes it: changing it leaves the code clean
-    status = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results", cwd=repo)
+    changes = working_tree_changes(repo)
     return {
         "generated_utc": datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
         "git_commit": _git("rev-parse", "HEAD", cwd=repo),
-        "git_dirty": None if status is None else bool(status),
+        "git_dirty": None if changes is None else bool(changes),
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "cpu": cpu_name(),

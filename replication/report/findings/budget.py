@@ -191,6 +191,7 @@ class ConvergenceFindings:
 
     command: str
     study: ConvergenceStudy | None
+    unreadable: str = ""  # "<file>: <reason>" where the archived study is damaged
 
 
 def convergence_findings(archived) -> ConvergenceFindings:
@@ -198,6 +199,8 @@ def convergence_findings(archived) -> ConvergenceFindings:
     if archived is None:
         return ConvergenceFindings(COMMAND, None)
     table, manifest = archived
+    if table is None:
+        return ConvergenceFindings(COMMAND, None, manifest["unreadable"])
     medians = summary(table)
     flat = plateaus(medians)
     return ConvergenceFindings(COMMAND, ConvergenceStudy(
