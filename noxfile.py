@@ -71,3 +71,11 @@ def convergence(session):
     build may; writes results/convergence/, which every report shows: ``python -m replication convergence``."""
     install(session)
     session.run("python", "-m", "replication", "convergence", *session.posargs, env=ENV)
+
+
+@nox.session
+def multiverse(session):
+    """The multiverse of silent choices (a specification curve), into results/multiverse/ (about 20 minutes on two
+    cores; pass --scheduler tcp://HOST:PORT to run it on a Dask cluster)."""
+    install(session)
+    session.run("python", "-m", "replication", "multiverse", *session.posargs, env=ENV)

@@ -9,7 +9,10 @@ Writes ``reports/tables/benchmark.json``:
   the colour processing of :mod:`replication.model.perception`) against a raw
   ``mujoco.Renderer`` of the same camera at the same size;
 - the wall time of value learning (both robots, every object);
-- the wall time of every pipeline stage, from an empty cache.
+- the wall time of every pipeline stage, from an empty cache;
+- demonstration sets in the multiverse: the wall time of one set (and its self view), and how many sets the
+  multiverse makes when each specification made its own, when the cache shares them by exact keys, and when the
+  sets made in the demonstrator's place are keyed without the observer's head (``Stage.canonical``).
 
 Timing assertions never go into the tests; this is where speed is measured.
 """
@@ -134,6 +137,45 @@ def pipeline_stages(config: Config) -> dict:
                               "compute_seconds": s.compute_seconds} for name, s in pipeline.stats.items()}}
 
 
+def demonstration_sets(config: Config, repeats: int = 3) -> dict:
+    """The cost of the multiverse's demonstration sets, and how much sharing saves (:mod:`replication.experiments.
+    multiverse`): sets it makes (one per distinct cache key of the ``demonstrations`` stage) one per specification
+    and seed, with exact keys only, and with the demonstrator-side stages keyed in the demonstrator's place."""
+    import dataclasses
+    import statistics
+
+    from replication.engine.pipeline import Call, Pipeline
+    from replication.engine.stages import STAGES
+    from replication.experiments import multiverse
+    from replication.experiments.runs import self_view_of_set
+    from replication.model.demonstrations import demonstration_set
+    from replication.model.value import learn_robot_values
+
+    values = learn_robot_values(config)
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        demos = demonstration_set(config, values, 0)
+        generated = time.perf_counter() - start
+        self_view_of_set(config, values, demos)
+        times.append((generated, time.perf_counter() - start))
+    specs = multiverse.specifications(config)
+    seeds = range(config.evaluation.first_seed, config.evaluation.first_seed + config.evaluation.multiverse_seeds)
+    calls = [Call("demonstrations", spec.config, seed) for spec in specs for seed in seeds]
+    exact = {name: dataclasses.replace(stage, canonical=None) for name, stage in STAGES.items()}
+    off = Cache(enabled=False)
+    counts = {"one per specification and seed": len(calls),
+              "exact keys": len({Pipeline(config, exact, off).key(c)[0] for c in calls}),
+              "keyed in the demonstrator's place": len({Pipeline(config, STAGES, off).key(c)[0] for c in calls})}
+    per_set = statistics.median(t for t, _ in times)
+    with_view = statistics.median(t for _, t in times)
+    return {"demonstrations_per_set": config.view.demos, "set_s": per_set, "set_and_self_view_s": with_view,
+            "multiverse_specifications": len(specs), "multiverse_seeds": len(seeds),
+            "sets": counts, "projected_s": {k: n * with_view for k, n in counts.items()},
+            "note": "sets of the multiverse's larger demonstration counts take proportionally longer; the counts "
+                    "are of distinct sets, over every level of view.demos"}
+
+
 def main(out: Path, quick: bool = False) -> int:
     out = Path(out)
     # fail now, not after minutes of measuring; an earlier benchmark.json is replaced only at the end, atomically
@@ -144,6 +186,7 @@ def main(out: Path, quick: bool = False) -> int:
     from replication.report.provenance import cpu_name
 
     results = {"cpu": cpu_name(), "cores": available_cores(), **td_engines(Config()), "renders": renders(Config()),
+               "demonstration_sets": demonstration_sets(Config()),
                "pipeline": pipeline_stages(Config.quick_config() if quick else Config())}
     text = json.dumps(results, indent=2, default=float)
     atomic_write_text(out, text)

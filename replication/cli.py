@@ -9,6 +9,7 @@ finished before is in the cache, whole, and the output folder is as it was (:mod
 from __future__ import annotations
 
 import argparse
+import json
 import re
 import signal
 import sys
@@ -21,6 +22,8 @@ from replication.engine.executors import MAX_OVERSUBSCRIPTION, available_cores, 
 from replication.engine.signals import Stopped, handle_signals, ignore_signals, raise_if_stopped, stopped
 
 PROG = "python -m replication"
+#: The levels of ``verify --level`` (:mod:`replication.archive.statistical`).
+LEVELS = ("auto", "bitwise", "statistical")
 
 
 class _Parser(argparse.ArgumentParser):
@@ -74,6 +77,9 @@ def _build_arguments(command: argparse.ArgumentParser, out: bool = True) -> None
     command.add_argument("--no-cache", action="store_true", help="recompute every stage and store nothing")
     command.add_argument("--cache-dir", type=_folder("--cache-dir"), default=DEFAULT_DIR,
                          help=f"cache directory (default: {DEFAULT_DIR})")
+    command.add_argument("--set", default=[], action="append", type=_setting, metavar="SECTION.FIELD=VALUE",
+                         help="change one configuration value (JSON, or a bare word for a string), e.g. "
+                              "evaluation.first_seed=10; may be repeated")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -88,12 +94,19 @@ def _parser() -> argparse.ArgumentParser:
     verify = sub.add_parser("verify", help="build the full (or --quick) run and compare every table with results/; "
                                            "exit 1 on any difference")
     _build_arguments(verify)
+    verify.add_argument("--level", choices=LEVELS, default="auto",
+                        help="bitwise: every table equal to the archive's to the last bits; statistical: every "
+                             "statistic within the archived 95%% intervals and every claim's verdict the same; "
+                             "auto (default): bitwise on the archive's own CPU type, statistical on any other")
     archive = sub.add_parser("archive", help="build the full (or --quick) run and replace its archive in results/")
     _build_arguments(archive, out=False)
     convergence = sub.add_parser("convergence", help="the convergence study (decision 12): learned error against "
                                                      "demonstrations, into results/convergence/")
     _build_arguments(convergence, out=False)
-    for command in (archive, convergence):
+    multiverse = sub.add_parser("multiverse", help="every combination of the silent choices at the claimed "
+                                                   "placements, as a specification curve, into results/multiverse/")
+    _build_arguments(multiverse, out=False)
+    for command in (archive, convergence, multiverse):
         command.add_argument("--allow-dirty", action="store_true",
                              help="archive from a working tree with uncommitted changes or untracked files (the "
                                   "manifest and results/history.csv then record git_dirty = true)")
@@ -119,6 +132,8 @@ def main(argv: list[str] | None = None) -> int:
             status = _archive(parser, args)
         elif args.command == "convergence":
             status = _convergence(parser, args)
+        elif args.command == "multiverse":
+            status = _multiverse(parser, args)
         else:
             status = _figures(parser, args)
         raise_if_stopped()  # a signal that a finaliser swallowed still stops the command
@@ -131,13 +146,30 @@ def main(argv: list[str] | None = None) -> int:
         return stop.status
 
 
-def _config(parser: argparse.ArgumentParser, args) -> Config:
-    """The run's configuration from the command line (``--quick``, ``--seed``)."""
-    seed = getattr(args, "seed", 0)
+def _setting(text: str) -> tuple[str, str, object]:
+    """``--set section.field=value``: the value read as JSON, or as a string where it is not JSON."""
+    name, equals, value = text.partition("=")
+    section, dot, field = name.partition(".")
+    if not (equals and dot and section and field):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: expected SECTION.FIELD=VALUE, e.g. "
+                                         "evaluation.first_seed=10")
     try:
-        return Config.quick_config(seed=seed) if args.quick else Config(seed=seed)
+        return section, field, json.loads(value)
+    except ValueError:
+        return section, field, value
+
+
+def _config(parser: argparse.ArgumentParser, args) -> Config:
+    """The run's configuration from the command line (``--quick``, ``--seed``, ``--set``)."""
+    seed = getattr(args, "seed", 0)
+    changes: dict = {}
+    for section, field, value in getattr(args, "set", []):
+        changes.setdefault(section, {})[field] = value
+    try:
+        config = Config.quick_config(seed=seed) if args.quick else Config(seed=seed)
+        return config.replace(**changes) if changes else config
     except ValueError as error:
-        parser.error(f"--{error}" if str(error).startswith("seed=") else str(error))
+        parser.error(f"--{error}" if str(error).startswith("seed=") else f"--set {error}" if changes else str(error))
 
 
 def _build(parser: argparse.ArgumentParser, args, out: Path):
@@ -178,10 +210,14 @@ def _verification(pipeline):
 def _verify(parser: argparse.ArgumentParser, args) -> int:
     _, pipeline, index, seconds, where = _build(parser, args, args.out)
     checked = _verification(pipeline)
-    for line in checked.lines():
+    level = args.level if args.level != "auto" else ("bitwise" if checked.same_cpu else "statistical")
+    for line in checked.lines("both" if level == "statistical" else "bitwise"):
         print(f"verify: {line}")
-    print(f"verify: built in {seconds:.1f} s on {where}; report {index}")
-    return 0 if checked.ok else 1
+    why = ""
+    if args.level == "auto":
+        why = " (auto: the archive's CPU type)" if checked.same_cpu else " (auto: not the archive's CPU type)"
+    print(f"verify: level {level}{why}; built in {seconds:.1f} s on {where}; report {index}")
+    return 0 if checked.level_ok(level) else 1
 
 
 def _clean_tree(parser: argparse.ArgumentParser, args, what: str) -> None:
@@ -218,29 +254,53 @@ def _archive(parser: argparse.ArgumentParser, args) -> int:
     return 0
 
 
-def _convergence(parser: argparse.ArgumentParser, args) -> int:
-    """The convergence study, apart from the full build (it does not fit the build's time target)."""
-    from replication.archive import convergence
+def _study(parser: argparse.ArgumentParser, args, name: str):
+    """A study archived apart from the full build (it does not fit the build's time target): its stage's result,
+    the build's provenance and wall time, and where it ran."""
     from replication.build import REPO_ROOT, check_cache
     from replication.engine.pipeline import Pipeline
     from replication.engine.stages import STAGES
     from replication.report.provenance import collect
 
-    _clean_tree(parser, args, "convergence")
+    _clean_tree(parser, args, name)
     config = _config(parser, args)
     try:
         cache = Cache(args.cache_dir, enabled=not args.no_cache)
-        check_cache(cache, [name for name, stage in STAGES.items() if stage.cached])
+        check_cache(cache, [stage for stage, s in STAGES.items() if s.cached])
         executor = make_executor(args.jobs, args.scheduler, args.oversubscribe)
     except ValueError as error:
         parser.error(str(error))
     with executor:
         pipeline = Pipeline(config, STAGES, cache, executor)
         start = time.perf_counter()
-        table = pipeline.result("convergence")
+        result = pipeline.result(name)
         seconds = time.perf_counter() - start
         provenance = collect(config, pipeline.stats, REPO_ROOT, executor.description)
+    return config, result, provenance, seconds, executor.description
+
+
+def _convergence(parser: argparse.ArgumentParser, args) -> int:
+    """The convergence study (decision 12), into ``results/convergence/``."""
+    from replication.archive import convergence
+
+    _, table, provenance, seconds, where = _study(parser, args, "convergence")
     directory = convergence.DIRECTORY.parent / ("convergence-quick" if args.quick else "convergence")
     convergence.write(table, provenance, seconds, directory)
-    print(f"convergence: {len(table)} rows in {directory}, in {seconds:.1f} s on {executor.description}")
+    print(f"convergence: {len(table)} rows in {directory}, in {seconds:.1f} s on {where}")
+    return 0
+
+
+def _multiverse(parser: argparse.ArgumentParser, args) -> int:
+    """The multiverse of silent choices, into ``results/multiverse/``."""
+    from replication.archive import multiverse as archived
+    from replication.experiments import multiverse
+
+    config, table, provenance, seconds, where = _study(parser, args, "multiverse")
+    names = [choice.name for choice in multiverse.choices(config)]
+    directory = archived.DIRECTORY.parent / ("multiverse-quick" if args.quick else "multiverse")
+    archived.write(table, names, provenance, seconds, where, directory,
+                   multiverse.marked(config, multiverse.specifications(config)))
+    specs, seeds = table.specification.nunique(), table.seed.nunique()
+    print(f"multiverse: {specs} specifications at {len(table) // (specs * seeds)} placements with {seeds} seeds in "
+          f"{directory}, in {seconds:.1f} s on {where}")
     return 0

@@ -107,6 +107,7 @@ class PerceptionConfig(Section):
                                evidence="robustness.csv")
     drop_fraction: float = param(0.0, "-", "beyond the paper: the share of observed frames the learner loses at random (0: none)", within=between(0, 1, high_open=True),
                                  evidence="robustness.csv")
+    ulp_shift: int = param(0, "ulps", "for testing verification only, never a reading: every observed palm position the learner sees is moved this many floating-point steps towards +infinity (numpy.nextafter), a difference of the size two CPUs make; the bitwise level of verification must then fail and the statistical level pass (tests/test_statistical.py). 0 in every run the report states", within=between(0, 16))
 
     def validate(self) -> None:
         super().validate()
@@ -186,6 +187,7 @@ class EvalConfig(Section):
     relative_thresholds: tuple[float, float, float] = param((0.05, 1.0, 0.01), "-", "the thresholds (from, to, step) on the corners' RMS error relative to the true triangle's RMS radius, for the threshold curve (decision 15)", "decision 15", within=between(0, 100, low_open=True))
     imitation_bound: float = param(0.8, "-", "success by imitation: a placement succeeds when the lower end of the exact 95% interval of the learned T's imitation success is at least this; fixed before the imitation sweep ran (decision 22)", "decision 22", within=between(0, 1))
     seeds: int = param(10, "seeds", "independent runs per placement (decision 16)", "decision 16", within=between(1, 1000))
+    first_seed: int = param(0, "seed", "the first of the consecutive seeds of the sweep, the ablation, the imitation, the studies and the Figs. 5-6 runs; another block (e.g. 10, for seeds 10-19) replicates the experiment on draws disjoint from the archive's, for statistical verification", within=SEEDS)
     parallel_right: tuple[float, ...] = param(
         (0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40), "m",
         "parallel series (Figs. 7a, 8a) in 0.05 m steps; offsets where the bodies overlap are dropped, so it starts at the first that clears", within=OFFSET, distinct=True)
@@ -211,8 +213,21 @@ class EvalConfig(Section):
     convergence_demos: int = param(30000, "demonstrations", "the convergence study (nox -s convergence, decision 12): demonstrations per run, three times the sweep's", "decision 12", within=between(1, 10**6))
     convergence_every: int = param(1000, "demonstrations", "the convergence study records the triangle error every so many demonstrations", "decision 12", within=between(1, 10**6))
     convergence_betas: tuple[float, ...] = param((0.003, 0.01), "-", "the convergence study's values of beta (decision 4)", "decision 4", within=between(0, 1, low_open=True), distinct=True)
+    multiverse_seeds: int = param(5, "seeds", "the multiverse (nox -s multiverse): seeds per specification and placement", within=between(1, 1000))
+    multiverse_demos: tuple[int, ...] = param((10000, 30000), "demonstrations", "the multiverse's levels of view.demos: the sweep's, and the convergence study's (decision 12)", "decision 12", within=between(1, 10**6), distinct=True)
+    multiverse_betas: tuple[float, ...] = param((0.003, 0.01), "-", "the multiverse's levels of view.beta: the convergence study's (decision 4)", "decision 4", within=between(0, 1, low_open=True), distinct=True)
+    multiverse_coords: tuple[str, ...] = param(("standardised", "normalised"), "-", "the multiverse's levels of view.coords: the default and the paper-literal reading (decisions 3, 18)", "decisions 3, 18", choices=("normalised", "pixels", "standardised"), distinct=True)
     noise_levels: tuple[float, ...] = param((0.5, 1.0, 2.0), "cells", "beyond the paper: perception.noise_cells values of the robustness study (0, the default run, is always in it)", within=between(0, 10, low_open=True), distinct=True)
     drop_levels: tuple[float, ...] = param((0.1, 0.3), "-", "beyond the paper: perception.drop_fraction values of the robustness study (0, the default run, is always in it)", within=between(0, 1, low_open=True, high_open=True), distinct=True)
+
+    @property
+    def seed_range(self) -> range:
+        """The seeds of the sweep and of every study that learns per seed."""
+        return range(self.first_seed, self.first_seed + self.seeds)
+
+    @property
+    def ablation_seed_range(self) -> range:
+        return range(self.first_seed, self.first_seed + self.ablation_seeds)
 
     def validate(self) -> None:
         super().validate()
@@ -288,18 +303,21 @@ class Config(Section):
                                                           "coordinates over that many"),
                 ("evaluation.convergence_demos", self.evaluation.convergence_demos, "the convergence study learns "
                                                                                     "in the default reading's "
-                                                                                    "coordinates")):
+                                                                                    "coordinates"),
+                ("evaluation.multiverse_demos", min(self.evaluation.multiverse_demos), "the multiverse learns in "
+                                                                                      "standardised coordinates")):
             check(demos > self.view.standardise_demos, name, demos,
                   f"more than view.standardise_demos = {self.view.standardise_demos} ({why})")
         check(self.evaluation.rendered_check_demos <= self.view.demos, "evaluation.rendered_check_demos",
               self.evaluation.rendered_check_demos, f"at most view.demos = {self.view.demos}: the rendered check "
                                                     "renders the first demonstrations of a run's set")
-        used = max(self.evaluation.seeds, self.evaluation.ablation_seeds)
-        check(not set(self.mechanism.seeds) & set(range(used)), "mechanism.seeds", self.mechanism.seeds,
-               f"seeds disjoint from the sweep's and the ablation's (0 to {used - 1})")
-        check(self.evaluation.heldout_seed >= used and self.evaluation.heldout_seed not in self.mechanism.seeds,
-               "evaluation.heldout_seed", self.evaluation.heldout_seed,
-               f"a seed that no learning uses: not below {used} and not among mechanism.seeds")
+        e = self.evaluation
+        used = range(e.first_seed, e.first_seed + max(e.seeds, e.ablation_seeds))
+        check(not set(self.mechanism.seeds) & set(used), "mechanism.seeds", self.mechanism.seeds,
+               f"seeds disjoint from the sweep's and the ablation's ({used[0]} to {used[-1]})")
+        check(e.heldout_seed not in used and e.heldout_seed not in self.mechanism.seeds,
+               "evaluation.heldout_seed", e.heldout_seed,
+               f"a seed that no learning uses: not {used[0]} to {used[-1]} and not among mechanism.seeds")
         from replication.sim.geometry import check_objects, check_placements  # need a valid scene first
 
         check_objects(self.scene)
@@ -314,6 +332,7 @@ class Config(Section):
             view=dataclasses.replace(base.view, demos=3000, eval_every=250),
             evaluation=dataclasses.replace(
                 base.evaluation, seeds=2, bootstrap=500, ablation_seeds=2, ablation_demos=3000, rendered_check_demos=20,
+                multiverse_seeds=2, multiverse_demos=(3000, 9000),
                 parallel_right=(0.15, 0.2, 0.3, 0.4), angles=(0.0, 45.0, 90.0, 105.0, 135.0, 180.0),
                 map_back=(0.1, 0.3), map_right=(0.15, 0.3, 0.5), map_angles=(0.0, 90.0, 180.0), map_distance=(0.0, 0.2),
                 heldout_demos=100, imitation_demos=10, noise_levels=(1.0,), drop_levels=(0.3,)),
@@ -393,6 +412,29 @@ def _json_default(value: Any) -> Any:
 def config_hash(config: Config) -> str:
     """The configuration's stable hash; stamps every output."""
     return stable_hash(config)
+
+
+#: Fields that choose which draws a run takes, or (for testing) its last bits, and not which experiment it is:
+#: two configurations equal but for these are replications of one experiment, and verification compares them.
+REPLICATION_FIELDS = ("seed", "evaluation.first_seed", "perception.ulp_shift")
+
+
+def experiment_hash(config: Config) -> str:
+    """The hash of the experiment ``config`` replicates: its :func:`config_hash` with every field of
+    :data:`REPLICATION_FIELDS` at its default."""
+    return config_hash(config.replace(seed=0, evaluation={"first_seed": 0}, perception={"ulp_shift": 0}))
+
+
+def replication_changes(config: Config, other: Config) -> list[str]:
+    """The fields of :data:`REPLICATION_FIELDS` in which ``config`` differs from ``other``, as "name = a (b)"."""
+    out = []
+    for name in REPLICATION_FIELDS:
+        a, b = config, other
+        for part in name.split("."):
+            a, b = getattr(a, part), getattr(b, part)
+        if a != b:
+            out.append(f"{name} = {a!r} (the archive: {b!r})")
+    return out
 
 
 def describe(config: Config) -> list[dict[str, Any]]:

@@ -14,7 +14,7 @@ def tiny_config(seed: int = 0, **evaluation) -> Config:
                     "rendered_check_demos": 2, "parallel_right": (0.15, 0.3), "angles": (0.0, 105.0),
                     "map_back": (0.1,), "map_right": (0.3, 0.5), "map_angles": (0.0, 105.0), "map_distance": (0.0,),
                     "heldout_demos": 40, "imitation_demos": 2, "noise_levels": (1.0,), "drop_levels": (0.3,),
-                    "convergence_demos": 300, "convergence_every": 100,
+                    "convergence_demos": 300, "convergence_every": 100, "multiverse_demos": (150, 300),
                     **evaluation},
         mechanism={"seeds": (100,), "demos": 100, "starts": 3, "max_evaluations": 60, "slice_points": 5,
                    "map_points": 3, "coords_candidates": ("normalised", "standardised"), "beta_candidates": (0.01,)})

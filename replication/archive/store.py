@@ -22,6 +22,8 @@ import os
 import shutil
 from pathlib import Path
 
+import pandas as pd
+
 from replication.engine.cache import atomic_write_text
 from replication.paths import ARCHIVE_ROOT
 
@@ -114,3 +116,10 @@ def _record(root: Path, manifest: dict) -> None:
     writer.writeheader()
     writer.writerows([*rows, row])
     atomic_write_text(root / "history.csv", buffer.getvalue())
+
+
+def read_table(path: Path) -> pd.DataFrame | dict:
+    """An archived or built table: a CSV (gzipped or not) as a frame, a JSON table as a dict."""
+    if path.suffix == ".json":
+        return json.loads(path.read_text())
+    return pd.read_csv(path, keep_default_na=True)

@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from replication.archive.store import is_table
+from replication.archive.statistical import StatisticalVerification
+from replication.archive.store import is_table, read_table
 
 #: Floating-point tolerance: absolute (in the column's unit) and relative.
 ATOL = 1e-12
@@ -110,6 +111,29 @@ class Verification:
     reason: str = ""
     manifest: dict = field(default_factory=dict)
     verdicts: tuple[TableVerdict, ...] = ()
+    #: the statistical level (:mod:`replication.archive.statistical`), wherever the tables were compared
+    statistical: StatisticalVerification | None = None
+    cpu: str = ""  # this machine's CPU
+
+    @property
+    def same_cpu(self) -> bool:
+        return bool(self.cpu) and self.cpu == self.manifest.get("cpu")
+
+    def statistical_verdict(self, table: str) -> str:
+        """A table's verdict at the statistical level, as the report's table shows it."""
+        for judged in self.statistical.verdicts if self.statistical is not None else ():
+            if judged.table == table:
+                return judged.line(self.cpu).split(": ", 1)[1]
+        return "not compared"
+
+    def level_ok(self, level: str) -> bool:
+        """Whether the build verifies at ``level``: "bitwise", "statistical", or "auto" (the bitwise level on the
+        archive's own kind of CPU, the statistical level on any other)."""
+        if level == "auto":
+            level = "bitwise" if self.same_cpu else "statistical"
+        if level == "bitwise":
+            return self.ok
+        return self.statistical is not None and self.statistical.ok
 
     @property
     def ok(self) -> bool:
@@ -128,10 +152,16 @@ class Verification:
                 f"{m.get('packages', {}).get('numpy')}, CPU {m.get('cpu')})")
         return (f"{self.status}: {matched} of {len(compared)} tables match {made}"
                 + (f"; {missing} archived tables not built" if missing else "")
-                + (f"; {new} new tables not archived" if new else ""))
+                + (f"; {new} new tables not archived" if new else "")
+                + (f" ({self.reason})" if "a replication" in self.reason else ""))
 
-    def lines(self) -> list[str]:
-        return [v.line() for v in self.verdicts] + [self.summary()]
+    def lines(self, level: str = "bitwise") -> list[str]:
+        """The verdict lines of ``level`` ("bitwise", "statistical" or "both"), each naming the CPU."""
+        cpu = self.cpu or "this CPU"
+        bitwise = [f"{v.line()} on {cpu}" for v in self.verdicts] + [self.summary()]
+        statistical = self.statistical.lines() if self.statistical is not None else [
+            f"statistical level: not run ({self.status})"]
+        return {"bitwise": bitwise, "statistical": statistical, "both": bitwise + statistical}[level]
 
     def to_json(self) -> str:
         return json.dumps(asdict(self), indent=2, default=str)
@@ -218,12 +248,6 @@ def compare_json(name: str, archived: dict, found: dict) -> TableVerdict:
                         tuple(differences))
 
 
-def read_table(path: Path) -> pd.DataFrame | dict:
-    if path.suffix == ".json":
-        return json.loads(path.read_text())
-    return pd.read_csv(path, keep_default_na=True)
-
-
 def compare_directories(archive_tables: Path, run_tables: Path, names: list[str] | None = None) -> list[TableVerdict]:
     """Every archived table against the run's (``names``: the files this build wrote; others are "missing")."""
     archived = {p.name: p for p in sorted(archive_tables.glob("*")) if is_table(p)}
@@ -242,36 +266,62 @@ def compare_directories(archive_tables: Path, run_tables: Path, names: list[str]
     return verdicts
 
 
+def _replication_of(config, manifest: dict) -> list[str] | None:
+    """Whether ``config`` replicates the archived configuration (equal but for
+    :data:`replication.config.REPLICATION_FIELDS`): the fields that differ, or None where it does not."""
+    from replication.config import Config, experiment_hash, replication_changes
+
+    try:
+        archived = Config.from_dict(manifest.get("config") or {})
+    except (TypeError, ValueError):
+        return None
+    return replication_changes(config, archived) if experiment_hash(archived) == experiment_hash(config) else None
+
+
 def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | None = None, partial: bool = False,
-           archive_root: Path | None = None) -> Verification:
+           archive_root: Path | None = None, config=None) -> Verification:
     """The build's tables (``run_tables``; ``names``, the files it wrote, by default all there) against the
-    archive of its kind. An archived table the build did not write fails the verification unless the build is
-    ``partial`` (``--only``).  The archive is checked first against its manifest (:func:`archive_problems`); a
-    damaged one gives the status "archive unreadable", naming the file and why, and never an exception."""
+    archive of its kind, at both levels: bitwise (this module) and statistical
+    (:mod:`replication.archive.statistical`). An archived table the build did not write fails the verification
+    unless the build is ``partial`` (``--only``).  A build is compared when its configuration hash is the
+    archive's, or when its ``config`` differs from the archived one only in the fields that choose the draws
+    (:data:`replication.config.REPLICATION_FIELDS`: a replication).  The archive is checked first against its
+    manifest (:func:`archive_problems`); a damaged one gives the status "archive unreadable", naming the file and
+    why, and never an exception."""
+    from replication.archive.statistical import verify_statistically
     from replication.archive.store import ARCHIVE_ROOT, archive_dir
+    from replication.report.provenance import cpu_name
 
     directory = archive_dir(quick, archive_root or ARCHIVE_ROOT)
-    shown = _shown(directory)
+    shown, cpu = _shown(directory), cpu_name()
     try:
         manifest = _manifest(directory)
     except ArchiveUnreadable as error:
-        return Verification("archive unreadable", shown, str(error))
+        return Verification("archive unreadable", shown, str(error), cpu=cpu)
     if manifest is None:
-        return Verification("no archive", shown, f"no archived results at {shown}")
-    if manifest["config_hash"] != config_hash:
+        return Verification("no archive", shown, f"no archived results at {shown}", cpu=cpu)
+    changes = [] if manifest["config_hash"] == config_hash else (
+        None if config is None else _replication_of(config, manifest))
+    if changes is None:
         return Verification("not comparable", shown, f"this build's configuration ({config_hash}) is not the "
-                            f"archived one ({manifest['config_hash']}, version {manifest.get('version')})", manifest)
+                            f"archived one ({manifest['config_hash']}, version {manifest.get('version')})", manifest,
+                            cpu=cpu)
     if problems := archive_problems(directory, manifest):
-        return Verification("archive unreadable", shown, "; ".join(problems), manifest)
+        return Verification("archive unreadable", shown, "; ".join(problems), manifest, cpu=cpu)
     try:
         verdicts = compare_directories(directory / "tables", run_tables, names)
+        written = [v.table for v in verdicts if v.status in ("match", "differs")]
+        statistical = verify_statistically(directory / "tables", run_tables, {v.table: v.status for v in verdicts},
+                                           written, cpu, str(manifest.get("cpu")))
     except Exception as error:  # an archived table that matches its SHA-256 but cannot be parsed: a bad archive
-        return Verification("archive unreadable", shown, f"{shown}/tables: {_reason(error)}", manifest)
+        return Verification("archive unreadable", shown, f"{shown}/tables: {_reason(error)}", manifest, cpu=cpu)
     failed = [v for v in verdicts if not v.ok and not (partial and v.status == "missing")]
     matched = any(v.status == "match" for v in verdicts)
-    return Verification("verified" if matched and not failed else "differs", shown,
-                        "a partial build: only the tables it wrote are compared" if partial else "", manifest,
-                        tuple(verdicts))
+    reason = "; ".join(filter(None, [
+        "a partial build: only the tables it wrote are compared" if partial else "",
+        f"a replication of the archived experiment: {', '.join(changes)}" if changes else ""]))
+    return Verification("verified" if matched and not failed else "differs", shown, reason, manifest,
+                        tuple(verdicts), statistical, cpu)
 
 
 class ArchiveUnreadable(ValueError):
@@ -341,8 +391,10 @@ def _shown(directory: Path) -> str:
 
 def verification_from_json(text: str) -> Verification:
     """A :class:`Verification` read back from :meth:`Verification.to_json` (``verification.json``)."""
+    from replication.archive.statistical import from_dict
+
     data = json.loads(text)
     verdicts = tuple(TableVerdict(**{**v, "ignored": tuple(v["ignored"]), "problems": tuple(v["problems"]),
                                      "differences": tuple(ColumnDifference(**d) for d in v["differences"])})
                      for v in data.pop("verdicts"))
-    return Verification(**data, verdicts=verdicts)
+    return Verification(**{**data, "statistical": from_dict(data.get("statistical"))}, verdicts=verdicts)

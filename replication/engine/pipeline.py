@@ -56,6 +56,10 @@ class Stage:
     inputs: Callable[[Any], list[tuple[str, Any]]] | None = None  # the (stage, params) each call needs
     given_params: bool = True  # False: the parameters only choose the inputs, and fn does not take them
     renders: Callable[[Config], bool] | None = None  # whether a call with this configuration renders (needs GL)
+    #: the configuration a call is computed and keyed with, where fields the stage reads cannot change its result
+    #: (e.g. the observer's head, for what is made in the demonstrator's place): calls that differ only there share
+    #: one entry
+    canonical: Callable[[Config], Config] | None = None
 
     @property
     def cached(self) -> bool:
@@ -153,8 +157,13 @@ class Pipeline:
 
     # --- keys --------------------------------------------------------------------------------------------------
 
+    def _canonical(self, call: Call) -> Call:
+        canonical = self.stages[call.stage].canonical
+        return call if canonical is None else Call(call.stage, canonical(call.config), call.params)
+
     def key(self, call: Call) -> tuple[str, dict]:
         """The cache key of a call and its inputs: configuration fields, parameters, code and input keys."""
+        call = self._canonical(call)
         if call not in self._keys:
             stage = self.stages[call.stage]
             inputs = {
@@ -178,6 +187,7 @@ class Pipeline:
         for each entry another process holds, one at a time, and load it, computing it after all if that process
         did not store it.  A process waits only while it holds no lock, so no two can deadlock.
         """
+        calls = [self._canonical(call) for call in calls]
         results: list[Any] = [None] * len(calls)
         missing: dict[str, tuple[Call, dict, list[int]]] = {}
         for i, call in enumerate(calls):

@@ -19,13 +19,16 @@ A figure script in ``figures/`` is a stage too: it declares ``NEEDS`` and its
 
 from __future__ import annotations
 
-import numpy as np
+import functools
+
 import pandas as pd
 
 from replication.archive import convergence as archived_convergence
+from replication.archive import multiverse as archived_multiverse
 from replication.engine.pipeline import Stage, StageContext
 from replication.experiments import (
     mechanism,
+    multiverse,
     recognition,
     rendered,
     runs,
@@ -40,6 +43,7 @@ from replication.report import claims, summaries
 from replication.report.findings import budget as findings_budget
 from replication.report.findings import map as findings_map
 from replication.report.findings import mechanism as findings_mechanism
+from replication.report.findings import multiverse as findings_multiverse
 from replication.report.findings import purpose as findings_purpose
 from replication.report.findings import sweeps as findings_sweeps
 from replication.report.findings import values as findings_values
@@ -59,6 +63,21 @@ LANDSCAPE_READS = J_READS + ("mechanism.starts", "mechanism.start_spread_cells",
                              "mechanism.scale_range", "mechanism.rotation_deg", "seed")
 
 
+@functools.lru_cache(maxsize=1024)
+def in_demonstrators_place(config):
+    """``config`` with the observer's head at its defaults (``scene.gaze``, ``scene.head_yaw_deg``).  The values,
+    the demonstrations, the self view and the held-out sets are all made in the demonstrator's place, where every
+    head fixates the objects (:meth:`replication.sim.geometry.Robot.camera_axes_local`), so they cannot depend on how the
+    head watches from elsewhere: the readings and the multiverse's specifications that differ only there share
+    their entries."""
+    from replication.config import SceneConfig
+
+    default = SceneConfig()
+    if (config.scene.gaze, config.scene.head_yaw_deg) == (default.gaze, default.head_yaw_deg):
+        return config
+    return config.replace(scene={"gaze": default.gaze, "head_yaw_deg": default.head_yaw_deg})
+
+
 def _values_and_demonstrations(spec) -> list[tuple[str, object]]:
     return [("values", None), ("demonstrations", spec.seed)]
 
@@ -69,7 +88,7 @@ def _run_inputs(spec: RunSpec) -> list[tuple[str, object]]:
 
 def _view_runs(ctx: StageContext) -> dict[str, RunResult]:
     """Figs. 5-6: the base seed's run at each placement, with the triangle kept along the learning curve."""
-    specs = [(ctx.config, RunSpec(placement, ctx.config.seed, snapshots=True)) for _, placement in
+    specs = [(ctx.config, RunSpec(placement, ctx.config.evaluation.first_seed, snapshots=True)) for _, placement in
              FIGURE_PLACEMENTS]
     results = ctx.compute("view-run", specs, "Figs. 5-6")
     return {key: result for (key, _), result in zip(FIGURE_PLACEMENTS, results, strict=True)}
@@ -77,7 +96,7 @@ def _view_runs(ctx: StageContext) -> dict[str, RunResult]:
 
 def _rendered_checks(ctx: StageContext) -> dict[str, RenderedCheck]:
     view_runs = ctx.result("view-runs")
-    calls = [(ctx.config, RenderedCheckSpec(placement, ctx.config.seed, tuple(view_runs[key].phi_px.tolist())))
+    calls = [(ctx.config, RenderedCheckSpec(placement, ctx.config.evaluation.first_seed, tuple(view_runs[key].phi_px.tolist())))
              for key, placement in FIGURE_PLACEMENTS]
     results = ctx.compute("rendered-check", calls, "rendered check")
     return {key: check for (key, _), check in zip(FIGURE_PLACEMENTS, results, strict=True)}
@@ -94,7 +113,7 @@ def _ablation(ctx: StageContext) -> sweeps.Ablation:
     for name, change in variants.items():
         variant = sweeps.variant_config(config, change)
         for key, placement in sweeps.CONTROL_AND_FIGURES:
-            for seed in range(config.evaluation.ablation_seeds):
+            for seed in config.evaluation.ablation_seed_range:
                 calls.append((variant, RunSpec(placement, seed)))
                 labels.append((name, key))
     results = ctx.compute("view-run", calls, "ablation")
@@ -112,7 +131,7 @@ def _map(ctx: StageContext) -> sweeps.Sweep:
 
 
 def _runs_at(ctx: StageContext, placements, configs: dict, desc: str) -> sweeps.Sweep:
-    seeds = range(ctx.config.evaluation.seeds)
+    seeds = ctx.config.evaluation.seed_range
     calls = [(config, RunSpec(p, s)) for config in configs.values() for _, p in placements for s in seeds]
     results = iter(ctx.compute("view-run", calls, desc))
     return sweeps.Sweep(placements, {name: [[next(results) for _ in seeds] for _ in placements] for name in configs})
@@ -207,11 +226,11 @@ def _selection(ctx: StageContext) -> selection.Selection:
     return selection.Selection(palm_table, learning_table, palm, coords, beta)
 
 
-def _values_and_heldout(ctx: StageContext, config) -> tuple[value.Values, list]:
-    """The values of ``config`` and the held-out set of each learning seed."""
-    seeds = range(ctx.config.evaluation.seeds)
-    return (ctx.compute("values", [(config, None)])[0],
-            ctx.compute("held-out", [(config, seed) for seed in seeds], "held-out sets"))
+def _values_and_heldout(ctx: StageContext, config) -> tuple[value.Values, dict]:
+    """The values of ``config`` and the held-out set of each learning seed, by seed."""
+    seeds = ctx.config.evaluation.seed_range
+    sets = ctx.compute("held-out", [(config, seed) for seed in seeds], "held-out sets")
+    return ctx.compute("values", [(config, None)])[0], dict(zip(seeds, sets, strict=True))
 
 
 def _judged_placements(sweep: sweeps.Sweep) -> tuple[list, list]:
@@ -224,7 +243,7 @@ def _judged_placements(sweep: sweeps.Sweep) -> tuple[list, list]:
 def _recognition(ctx: StageContext) -> dict[tuple, recognition.Recognition]:
     """Every sweep run's learned T (and the identity and the oracle affine) on its seed's held-out set, and at
     the Figs. 5-6 placements too where the sweep leaves them out (series ``figure``)."""
-    sweep, out, seeds = ctx.result("sweep"), {}, range(ctx.config.evaluation.seeds)
+    sweep, out, seeds = ctx.result("sweep"), {}, ctx.config.evaluation.seed_range
     _, extra = _judged_placements(sweep)
     for name, config in sweeps.readings(ctx.config).items():
         values, heldout = _values_and_heldout(ctx, config)
@@ -249,7 +268,7 @@ def _imitation(ctx: StageContext) -> dict[tuple, recognition.Imitation]:
     keys, calls = [], []
     for name, config in sweeps.readings(ctx.config).items():
         for series, placement in placed:
-            for seed in range(ctx.config.evaluation.seeds):
+            for seed in ctx.config.evaluation.seed_range:
                 keys.append((name, series, placement, seed))
                 calls.append((config, recognition.ImitationSpec(placement, seed)))
     return dict(zip(keys, ctx.compute("imitation", calls, "imitation episodes"), strict=True))
@@ -261,7 +280,7 @@ def _imitation_policies(ctx: StageContext) -> dict[tuple, recognition.Imitation]
     keys, calls = [], []
     for policy in recognition.POLICIES:
         config = ctx.config.replace(evaluation={"imitation_policy": policy})
-        for seed in range(ctx.config.evaluation.seeds):
+        for seed in ctx.config.evaluation.seed_range:
             keys.append((policy, seed))
             calls.append((config, recognition.ImitationSpec(SELF, seed)))
     return dict(zip(keys, ctx.compute("imitation", calls, "imitation policies"), strict=True))
@@ -272,25 +291,29 @@ def _convergence(ctx: StageContext) -> pd.DataFrame:
     with ``evaluation.convergence_demos`` demonstrations and each of ``evaluation.convergence_betas``; the
     triangle error along the way, one row per placement, beta, seed and checkpoint."""
     e = ctx.config.evaluation
-    placed = pd.DataFrame([{"series": series, "back_m": p.back, "right_m": p.right, "angle_deg": p.angle_deg,
-                            "placement": p} for series, p in sweeps.sweep_placements(ctx.config)])
-    claimed = np.zeros(len(placed), bool)
-    for claim in claims.CLAIMS:
-        if claim.expects == "success":
-            claimed |= np.asarray(claim.covers(placed), bool)
+    placed = sweeps.sweep_placements(ctx.config)
+    claimed = [p for p, keep in zip(placed, claims.covered(placed, ("success",)), strict=True) if keep]
     calls, keys = [], []
     for beta in e.convergence_betas:
         config = ctx.config.replace(view={"demos": e.convergence_demos, "eval_every": e.convergence_every,
                                           "beta": beta})
-        for row in placed[claimed].itertuples():
-            for seed in range(e.seeds):
-                calls.append((config, RunSpec(row.placement, seed)))
-                keys.append({"series": row.series, "back_m": row.back_m, "right_m": row.right_m,
-                             "angle_deg": row.angle_deg, "beta": beta, "seed": seed})
+        for series, placement in claimed:
+            for seed in e.seed_range:
+                calls.append((config, RunSpec(placement, seed)))
+                keys.append({"series": series, "back_m": placement.back, "right_m": placement.right,
+                             "angle_deg": placement.angle_deg, "beta": beta, "seed": seed})
     results = ctx.compute("view-run", calls, "convergence")
     rows = [{**key, "demos": int(d), "rms_cells": float(r)} for key, run in zip(keys, results, strict=True)
             for d, r in zip(run.curve.demos, run.curve.rms_cells, strict=True)]
     return pd.DataFrame(rows)
+
+
+def _multiverse(ctx: StageContext) -> pd.DataFrame:
+    """The multiverse of silent choices (:mod:`replication.experiments.multiverse`): per specification, placement of
+    Fig. 8 that a claim covers, and seed (``evaluation.multiverse_seeds``), the triangle test and the imitation."""
+    placed = sweeps.sweep_placements(ctx.config)
+    claimed = [p for p, keep in zip(placed, claims.covered(placed), strict=True) if keep]
+    return multiverse.run(ctx.compute, ctx.config, claimed)
 
 
 #: The readings of the error budget (decision 20): the default under both views (decision 19).
@@ -323,7 +346,7 @@ def _robustness(ctx: StageContext) -> dict[tuple, tuple[RunResult, recognition.R
         for kind, noise, drop in conditions:
             config = base.replace(perception={"noise_cells": noise, "drop_fraction": drop})
             for label, placement in FIGURE_PLACEMENTS:
-                for seed in range(e.seeds):
+                for seed in e.seed_range:
                     keys.append((name, kind, noise, drop, label, seed))
                     calls.append((config, RunSpec(placement, seed)))
         for key, run in zip(keys, ctx.compute("view-run", calls, f"robustness ({name})"), strict=True):
@@ -332,13 +355,14 @@ def _robustness(ctx: StageContext) -> dict[tuple, tuple[RunResult, recognition.R
 
 
 STAGES: dict[str, Stage] = {stage.name: stage for stage in (
-    Stage("values", value.learn_robot_values, reads=("scene", "value", "seed"), result=value.Values),
+    Stage("values", value.learn_robot_values, reads=("scene", "value", "seed"), result=value.Values,
+          canonical=in_demonstrators_place),
     Stage("demonstrations", demonstrations.demonstration_set,
           reads=("scene", "value", "view.demos", "view.demonstrations", "view.speed_ratio", "view.start_region", "seed"),
-          needs=("values",), result=demonstrations.DemonstrationSet, params=int),
+          needs=("values",), result=demonstrations.DemonstrationSet, params=int, canonical=in_demonstrators_place),
     Stage("self-view", runs.self_view_of_set, reads=("scene",), needs=("values", "demonstrations"),
           result=runs.SelfViewOfSet, params=int, inputs=lambda seed: [("values", None), ("demonstrations", seed)],
-          given_params=False),
+          given_params=False, canonical=in_demonstrators_place),
     Stage("view-run", runs.run_on_inputs, reads=RUN_READS, needs=("values", "demonstrations", "self-view"),
           result=RunResult, params=RunSpec, inputs=_run_inputs,
           renders=lambda config: config.perception.mode == "rendered"),
@@ -352,7 +376,7 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
     Stage("held-out", recognition.heldout_demonstrations,
           reads=("scene", "value", "view.demonstrations", "view.speed_ratio", "view.start_region",
                  "evaluation.heldout_seed", "evaluation.heldout_demos", "seed"),
-          needs=("values",), result=demonstrations.DemonstrationSet, params=int),
+          needs=("values",), result=demonstrations.DemonstrationSet, params=int, canonical=in_demonstrators_place),
     Stage("imitation", recognition.imitate,
           reads=("scene", "perception", "value.gamma", "evaluation.imitation_demos", "evaluation.imitation_steps",
                  "evaluation.imitation_policy"),
@@ -371,18 +395,18 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
     Stage("scene", lambda ctx: scene_views.scene_table(ctx.config), reads=("scene",)),
     Stage("values-summary", lambda ctx: summaries.values_summary(ctx.config, ctx.result("values")),
           reads=("value.gamma",), needs=("values",)),
-    Stage("view-runs", _view_runs, reads=("seed",), needs=("view-run",)),
-    Stage("rendered-checks", _rendered_checks, reads=("seed",), needs=("view-runs", "rendered-check")),
+    Stage("view-runs", _view_runs, reads=("evaluation.first_seed",), needs=("view-run",)),
+    Stage("rendered-checks", _rendered_checks, reads=("evaluation.first_seed",), needs=("view-runs", "rendered-check")),
     Stage("view-summary", lambda ctx: summaries.view_summary(ctx.result("view-runs"), ctx.result("rendered-checks")),
           needs=("view-runs", "rendered-checks")),
-    Stage("ablation", _ablation, reads=("evaluation.ablation_seeds", "evaluation.ablation_demos"),
+    Stage("ablation", _ablation, reads=("evaluation.ablation_seeds", "evaluation.first_seed", "evaluation.ablation_demos"),
           needs=("view-run",)),
     Stage("ablation-summary", lambda ctx: summaries.ablation_summary(ctx.result("ablation")), needs=("ablation",)),
-    Stage("sweep", _sweep, reads=("evaluation.seeds", "evaluation.parallel_right", "evaluation.parallel_back",
+    Stage("sweep", _sweep, reads=("evaluation.seeds", "evaluation.first_seed", "evaluation.parallel_right", "evaluation.parallel_back",
                                   "evaluation.angles"), needs=("view-run",)),
     Stage("sweep-summary", lambda ctx: summaries.sweep_summary(ctx.config, ctx.result("sweep")),
           reads=("evaluation.bootstrap", "seed"), needs=("sweep",)),
-    Stage("map", _map, reads=("evaluation.seeds", "evaluation.map_back", "evaluation.map_right",
+    Stage("map", _map, reads=("evaluation.seeds", "evaluation.first_seed", "evaluation.map_back", "evaluation.map_right",
                               "evaluation.map_angles", "evaluation.map_distance"), needs=("view-run",)),
     Stage("map-summary", lambda ctx: summaries.sweep_summary(ctx.config, ctx.result("map"), "bootstrap-map"),
           reads=("evaluation.bootstrap", "seed"), needs=("map",)),
@@ -394,19 +418,25 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
     Stage("selection", _selection, reads=("mechanism.seeds", "mechanism.coords_candidates",
                                           "mechanism.beta_candidates"),
           needs=("objectives", "view-run", "objective-at")),
-    Stage("recognition", _recognition, reads=("evaluation.seeds",), needs=("sweep", "values", "held-out", "view-run")),
-    Stage("imitations", _imitation, reads=("evaluation.seeds",), needs=("imitation", "sweep")),
-    Stage("convergence", _convergence, reads=("evaluation.seeds", "evaluation.convergence_demos",
+    Stage("recognition", _recognition, reads=("evaluation.seeds", "evaluation.first_seed",), needs=("sweep", "values", "held-out", "view-run")),
+    Stage("imitations", _imitation, reads=("evaluation.seeds", "evaluation.first_seed",), needs=("imitation", "sweep")),
+    Stage("convergence", _convergence, reads=("evaluation.seeds", "evaluation.first_seed", "evaluation.convergence_demos",
                                               "evaluation.convergence_every", "evaluation.convergence_betas",
                                               "evaluation.parallel_right", "evaluation.parallel_back",
                                               "evaluation.angles"), needs=("view-run",)),
     Stage("archived-convergence", lambda ctx: archived_convergence.read_archived()),
+    Stage("archived-multiverse", lambda ctx: archived_multiverse.read_archived()),
+    Stage("multiverse", _multiverse, reads=("evaluation.first_seed", "evaluation.multiverse_seeds",
+                                            "evaluation.multiverse_demos", "evaluation.multiverse_betas",
+                                            "evaluation.multiverse_coords", "evaluation.imitation_bound",
+                                            "evaluation.parallel_right", "evaluation.parallel_back",
+                                            "evaluation.angles"), needs=("view-run", "imitation")),
     Stage("visibility", lambda ctx: visibility.visibility_table(ctx.config)),
     Stage("visibility-summary", lambda ctx: summaries.visibility_summary(ctx.result("sweep").table()),
           needs=("sweep",)),
     Stage("budgets", _budgets, needs=("sweep", "budget")),
     Stage("budget-tables", lambda ctx: summaries.budget_tables(ctx.result("budgets")), needs=("budgets",)),
-    Stage("imitation-policies", _imitation_policies, reads=("evaluation.seeds",), needs=("imitation",)),
+    Stage("imitation-policies", _imitation_policies, reads=("evaluation.seeds", "evaluation.first_seed",), needs=("imitation",)),
     Stage("imitation-tables", lambda ctx: summaries.imitation_tables(ctx.config, ctx.result("imitations"),
                                                                      ctx.result("imitation-policies")),
           reads=("evaluation.imitation_steps", "evaluation.imitation_bound", "evaluation.imitation_policy"),
@@ -414,7 +444,7 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
     Stage("threshold-tables", lambda ctx: claims.threshold_tables(ctx.config, ctx.result("sweep").table()),
           reads=("evaluation.threshold_cells", "evaluation.relative_thresholds", "evaluation.success_rms_cells"),
           needs=("sweep",)),
-    Stage("robustness", _robustness, reads=("evaluation.seeds", "evaluation.noise_levels", "evaluation.drop_levels"),
+    Stage("robustness", _robustness, reads=("evaluation.seeds", "evaluation.first_seed", "evaluation.noise_levels", "evaluation.drop_levels"),
           needs=("view-run", "values", "held-out")),
     Stage("purpose-tables", lambda ctx: summaries.purpose_tables(
         ctx.config, ctx.result("recognition"), ctx.result("robustness")),
@@ -439,6 +469,8 @@ STAGES: dict[str, Stage] = {stage.name: stage for stage in (
     Stage("findings-budget", lambda ctx: findings_budget.why_findings(
         ctx.result("visibility"), ctx.result("visibility-summary"), ctx.result("budget-tables")),
           needs=("visibility", "visibility-summary", "budget-tables")),
+    Stage("findings-multiverse", lambda ctx: findings_multiverse.multiverse_findings(ctx.result("archived-multiverse")),
+          needs=("archived-multiverse",)),
     Stage("findings-convergence", lambda ctx: findings_budget.convergence_findings(ctx.result("archived-convergence")),
           needs=("archived-convergence",)),
     Stage("mechanism-tables", lambda ctx: summaries.mechanism_tables(

@@ -156,6 +156,7 @@ def recognise(config: Config, values: Values, heldout: DemonstrationSet, run: Ru
 class ImitationSpec:
     placement: Placement
     seed: int  # the learning run's (its T is imitated with)
+    maps: tuple[str, ...] = IMITATION_MAPS  # the maps imitated with (the multiverse needs only the learned T's)
 
 
 @dataclass(frozen=True)
@@ -181,7 +182,7 @@ def imitate(config: Config, values: Values, heldout: DemonstrationSet, run: RunR
     frames = perceive_frames(config, spec.placement, demos)
     cell = mdp.grid.cell_px
     out = {key: {} for key in ("recognised", "touched", "success", "start", "path", "steps")}
-    for name, phi in maps_of(run, IMITATION_MAPS).items():
+    for name, phi in maps_of(run, spec.maps).items():
         named = named_objects(values, frames, phi, RULES[0])[:, -1]
         n = len(demos)
         touched, start_error, path, steps = np.zeros(n, bool), np.full(n, np.nan), np.full(n, np.nan), np.zeros(n, int)

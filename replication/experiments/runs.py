@@ -78,7 +78,10 @@ def self_view_of_set(config: Config, values: Values, demos: DemonstrationSet) ->
 
 def degrade(config: Config, spec: RunSpec, frames: Frames) -> Frames:
     """Beyond the paper: the learner's observations with Gaussian noise of ``perception.noise_cells`` grid cells and
-    a share ``perception.drop_fraction`` of frames lost, drawn from the run's own Generator; unchanged at 0."""
+    a share ``perception.drop_fraction`` of frames lost, drawn from the run's own Generator; unchanged at 0.  For
+    testing verification only, ``perception.ulp_shift`` moves every observed position that many ulps up."""
+    for _ in range(config.perception.ulp_shift):
+        frames = dataclasses.replace(frames, observed=np.nextafter(frames.observed, np.inf))
     noise, drop = config.perception.noise_cells, config.perception.drop_fraction
     if noise == 0 and drop == 0:
         return frames

@@ -105,6 +105,17 @@ CLAIMS = (
           "Figs. 7b, 8b; sweep_summary.csv; imitation_summary.csv",
           f"failure around the table beyond {ROTATION_LIMIT_DEG:g} degrees", pair="rotation"),
 )
+def covered(placed: list[tuple[str, Placement]], expects: tuple[str, ...] = ("success", "failure")) -> list[bool]:
+    """For each (series, placement), whether a claim that expects one of ``expects`` covers it."""
+    table = pd.DataFrame([{"series": series, "back_m": p.back, "right_m": p.right, "angle_deg": p.angle_deg}
+                          for series, p in placed])
+    out = np.zeros(len(table), bool)
+    for claim in CLAIMS:
+        if claim.expects in expects and len(table):
+            out |= np.asarray(claim.covers(table), bool)
+    return out.tolist()
+
+
 #: The criteria of a placement's success, in the order the report shows them.
 CRITERIA = ("geometric", "imitation")
 VERDICTS = ("reproduced", "not reproduced", "not covered")

@@ -55,6 +55,7 @@ SECTIONS = [
     ("map", "Beyond the paper: success over a grid of placements"),
     ("mechanism", "Beyond the paper: why TD view estimation falls short, and under which reading it works"),
     ("purpose", "Beyond the paper: recognising and imitating the observed behaviour, and robustness to perception"),
+    ("multiverse", "Beyond the paper: the multiverse of silent choices"),
 ]
 
 #: The method as implemented: each equation of the paper and the function that computes it.
@@ -82,7 +83,8 @@ def _equations(config: Config) -> list[dict]:
 #: name less ``findings-``) gives, in the order the section states them.
 FINDINGS_SECTIONS = {f"findings-{name}": section for name, section in (
     ("values", "values"), ("readings", "readings"), ("view", "view"), ("sweeps", "sweeps"), ("budget", "budget"),
-    ("convergence", "budget"), ("map", "map"), ("mechanism", "mechanism"), ("purpose", "purpose"))}
+    ("convergence", "budget"), ("map", "map"), ("mechanism", "mechanism"), ("purpose", "purpose"),
+    ("multiverse", "multiverse"))}
 
 
 def environment() -> jinja2.Environment:
@@ -329,7 +331,7 @@ def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None =
     info = provenance()
     atomic_write_text(out.out_dir / "provenance.json", json.dumps(info, indent=2, sort_keys=True))
     written = [a.path.name for a in out.artifacts if a.kind == "table"] + [scene.name]
-    checked = verify(info["config_hash"], ctx.config.quick, out.out_dir / "tables", written, partial)
+    checked = verify(info["config_hash"], ctx.config.quick, out.out_dir / "tables", written, partial, config=ctx.config)
     atomic_write_text(out.out_dir / "verification.json", checked.to_json())
     index = out.out_dir / "index.html"
     claim_rows = claims(values, sweep, None if imitation is None else imitation.summary)

@@ -1,0 +1,57 @@
+"""Studies archived apart from the full build (the convergence study, the multiverse): each a folder of
+``results/`` with its tables and a manifest that names the command, commit and time that made it.
+
+They take longer than the full build's time target allows, so each is its own command; every build reads the
+archived folder and its report shows it with the command that made it and when.  Written atomically; read so that
+a damaged study never stops a build.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import pandas as pd
+
+from replication.engine.cache import atomic_write_text
+
+#: What the manifest keeps of the provenance of the build that made a study.
+KEPT = ("config_hash", "git_commit", "git_dirty", "generated_utc", "python", "platform", "cpu", "packages")
+
+
+def write(directory: Path, tables: dict[str, pd.DataFrame], provenance: dict, seconds: float, command: str,
+          config: dict, **extra) -> Path:
+    """A study's tables (name -> table, each ``<name>.csv``) and its ``MANIFEST.json``, each written atomically."""
+    directory.mkdir(parents=True, exist_ok=True)
+    for name, table in tables.items():
+        atomic_write_text(directory / f"{name}.csv", table.to_csv(index=False))
+    manifest = {**{k: provenance.get(k) for k in KEPT}, "command": command, "seconds": round(seconds, 1),
+                "config": config, **extra}
+    atomic_write_text(directory / "MANIFEST.json", json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    return directory
+
+
+def read(directory: Path, checks: dict[str, Callable[[pd.DataFrame], object]]
+         ) -> tuple[dict[str, pd.DataFrame] | None, dict] | None:
+    """The archived study (its tables by name, and its manifest), or None where it has not been run.  Each table
+    is read and passed to its check (which raises on a table without the study's columns).  A damaged study never
+    stops a build: it reads as ``(None, {"unreadable": "<file>: <reason>"})``, which the report states."""
+    manifest_path = directory / "MANIFEST.json"
+    paths = [directory / f"{name}.csv" for name in checks]
+    if not manifest_path.exists() and not any(p.exists() for p in paths):
+        return None
+    tables = {}
+    for path in [*paths, manifest_path]:
+        try:
+            if path == manifest_path:
+                manifest = json.loads(path.read_bytes().decode("utf-8"))
+                if not isinstance(manifest, dict):
+                    raise ValueError("not a JSON object")
+            else:
+                frame = pd.read_csv(path)
+                checks[path.stem](frame)
+                tables[path.stem] = frame
+        except Exception as error:  # any damage: the report says which file and why
+            return None, {"unreadable": f"{path}: {type(error).__name__}: {' '.join(str(error).split())[:160]}"}
+    return tables, manifest

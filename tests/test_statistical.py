@@ -1,0 +1,211 @@
+"""The statistical level of verification (replication.archive.statistical) and the multiverse
+(replication.experiments.multiverse): the rule on made-up tables, the two tests of the level on real builds (a run
+moved by one ulp; a run on another block of seeds), and a small multiverse against the ordinary runs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from helpers import tiny_config
+
+from replication.archive.statistical import interval_columns, judge_table, verify_statistically
+from replication.archive.store import archive_dir
+from replication.archive.verify import verification_from_json, verify
+from replication.config import Config, config_hash, experiment_hash
+
+
+def _summary(rate, lo, hi, median=1.0):
+    return pd.DataFrame({"reading": ["default"], "series": ["parallel"], "right_m": [0.15], "method": ["td"],
+                         "seeds": [10], "successes": [int(10 * rate)], "success_rate": [rate], "success_lo": [lo],
+                         "success_hi": [hi], "median_rms_cells": [median], "median_lo": [median - 0.1],
+                         "median_hi": [median + 0.1]})
+
+
+def test_interval_columns_pair_each_statistic_with_its_bounds():
+    columns = _summary(0.5, 0.2, 0.8).columns
+    assert interval_columns(columns) == {"success_rate": ("success_lo", "success_hi"),
+                                         "median_rms_cells": ("median_lo", "median_hi")}
+    assert interval_columns(["accuracy", "accuracy_lo", "accuracy_hi", "x"]) == {"accuracy": ("accuracy_lo",
+                                                                                               "accuracy_hi")}
+
+
+@pytest.mark.parametrize(("found", "status", "places"), [
+    (_summary(0.6, 0.3, 0.9), "statistically equal", (2, 0, 0)),  # inside
+    (_summary(0.85, 0.6, 1.0, 1.05), "statistically equal", (1, 1, 0)),  # 0.85 outside [0.2, 0.8], intervals overlap
+    (_summary(1.0, 0.9, 1.0, 3.0), "differs", (0, 0, 2)),  # neither
+])
+def test_each_statistic_is_inside_overlapping_or_outside(found, status, places):
+    judged = judge_table("t.csv", _summary(0.5, 0.2, 0.8), found, bitwise_equal=False)
+    assert judged.status == status
+    assert (judged.inside, judged.overlapping, len(judged.outside)) == places
+    if judged.outside:
+        assert "success_rate at reading=default" in judged.line("cpu") and "DIFFERS on cpu" in judged.line("cpu")
+
+
+def test_a_row_that_is_another_placement_differs_and_a_table_without_intervals_is_not_judged():
+    moved = _summary(0.5, 0.2, 0.8).assign(right_m=0.2)
+    assert judge_table("t.csv", _summary(0.5, 0.2, 0.8), moved, False).problem.startswith("key right_m differs")
+    plain = pd.DataFrame({"x": [1.0]})
+    assert judge_table("t.csv", plain, plain.assign(x=2.0), False).status == "not judged"
+    assert judge_table("t.csv", plain, plain, True).status == "bitwise equal"
+
+
+def test_a_changed_claim_verdict_fails_the_statistical_level(tmp_path):
+    """The archive's own tables pass; the same tables with the learned T's imitation criterion flipped at every
+    placement (so every claim's imitation verdict that can change does) do not."""
+    archived = archive_dir(True) / "tables"
+    run = tmp_path / "run"
+    shutil.copytree(archived, run)
+    names = sorted(p.name for p in archived.glob("*.csv"))
+    same = verify_statistically(archived, run, {n: "match" for n in names}, names, "cpu", "cpu")
+    assert same.ok and same.claims_compared > 0 and not same.claim_changes
+    table = pd.read_csv(run / "imitation_summary.csv")
+    learned = table.index[(table["map"] == "learned") & (table.reading == "default")]
+    table.loc[learned, "criterion_met"] = ~table.loc[learned, "criterion_met"].astype(bool)
+    table.to_csv(run / "imitation_summary.csv", index=False)
+    changed = verify_statistically(archived, run, {n: "match" for n in names if n != "imitation_summary.csv"}, names,
+                                   "cpu", "cpu")
+    assert not changed.ok and changed.claim_changes
+    assert any("claim" in line and "in the archive" in line for line in changed.lines())
+
+
+def test_replications_compare_and_other_experiments_do_not():
+    base = Config()
+    assert experiment_hash(base.replace(evaluation={"first_seed": 10})) == experiment_hash(base)
+    assert experiment_hash(base.replace(perception={"ulp_shift": 1})) == experiment_hash(base)
+    assert experiment_hash(base.replace(view={"beta": 0.003})) != experiment_hash(base)
+    manifest = json.loads((archive_dir(False) / "MANIFEST.json").read_text())
+    other = verify(config_hash(base.replace(view={"beta": 0.003})), False, archive_dir(False) / "tables",
+                   config=base.replace(view={"beta": 0.003}))
+    assert other.status == "not comparable"
+    shifted = base.replace(perception={"ulp_shift": 1})
+    replica = verify(config_hash(shifted), False, archive_dir(False) / "tables", config=shifted)
+    assert replica.status == "verified" and "perception.ulp_shift = 1" in replica.reason, replica.reason
+    assert replica.statistical.ok and manifest["config_hash"] != config_hash(shifted)
+
+
+def _build(tmp_path: Path, cache: Path, *settings: str) -> Path:
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "replication", "figures", "--quick", "--out", str(out), "--cache-dir",
+               str(cache)] + [arg for s in settings for arg in ("--set", s)]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    return out
+
+
+@pytest.fixture(scope="module")
+def quick_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("statistical-cache")
+
+
+@pytest.mark.slow
+def test_a_run_moved_by_one_ulp_fails_bitwise_and_passes_statistically(tmp_path, quick_cache):
+    """(a): every observed palm position one ulp up (perception.ulp_shift = 1), a difference of the size two CPUs
+    make."""
+    checked = verification_from_json((_build(tmp_path, quick_cache, "perception.ulp_shift=1")
+                                      / "verification.json").read_text())
+    assert checked.status == "differs", checked.summary()
+    assert any(v.status == "differs" for v in checked.verdicts)
+    assert checked.statistical is not None and checked.statistical.ok, "\n".join(checked.statistical.lines())
+    assert checked.level_ok("statistical") and not checked.level_ok("bitwise")
+
+
+@pytest.mark.slow
+def test_a_run_on_another_block_of_seeds_is_judged_by_its_intervals_and_claims(tmp_path, quick_cache):
+    """(b) at the quick scale (seeds 10-11 against the archive's 0-1): every interval table and claim is compared,
+    and the share inside the archived intervals is reported (the full-scale result, seeds 10-19, is in
+    CHANGELOG.md)."""
+    checked = verification_from_json((_build(tmp_path, quick_cache, "evaluation.first_seed=10")
+                                      / "verification.json").read_text())
+    st = checked.statistical
+    assert st is not None and st.claims_compared > 0
+    judged = [v for v in st.verdicts if v.status != "not judged"]
+    assert {"sweep_summary.csv", "imitation_summary.csv", "recognition_summary.csv"} <= {v.table for v in judged}
+    assert 0.0 <= st.share_inside <= 1.0 and sum(st.counts().values()) > 0
+    assert "evaluation.first_seed = 10" in checked.reason
+
+
+def test_a_small_multiverse_equals_the_ordinary_runs_bit_for_bit(tmp_path):
+    """2 specifications x 1 placement x 2 seeds through the multiverse's stages, against each configuration's
+    ordinary run made directly (no pipeline, no cache)."""
+    from replication.engine.cache import Cache
+    from replication.engine.executors import make_executor
+    from replication.engine.pipeline import Call, Pipeline
+    from replication.engine.stages import STAGES
+    from replication.experiments import multiverse, recognition
+    from replication.experiments.results import RunSpec
+    from replication.experiments.runs import run_view_estimation
+    from replication.model.demonstrations import demonstration_set
+    from replication.model.value import learn_robot_values
+    from replication.sim.geometry import FIG5
+
+    config = tiny_config(multiverse_seeds=2)
+    every = multiverse.specifications(config)
+    assert len(every) == 64 and len({s.name for s in every}) == 64
+    specs = [every[0], every[-1]]  # they differ in every choice
+    placed = [("parallel", FIG5)]  # watched under both views
+    with make_executor(1, None, False) as executor:
+        pipeline = Pipeline(config, STAGES, Cache(tmp_path / "cache"), executor)
+        pipeline.progress = False
+        table = multiverse.run(lambda name, calls, desc=None: pipeline.compute(
+            [Call(name, c, p) for c, p in calls], desc or name), config, placed, specs, range(2))
+    assert len(table) == 4
+    rows = iter(table.itertuples())
+    for spec in specs:
+        values = learn_robot_values(spec.config)
+        for seed in range(2):
+            row = next(rows)
+            run = run_view_estimation(spec.config, values, demonstration_set(spec.config, values, seed),
+                                      RunSpec(FIG5, seed))
+            held = recognition.heldout_demonstrations(spec.config, values, seed)
+            imitated = recognition.imitate(spec.config, values, held, run, recognition.ImitationSpec(FIG5, seed))
+            assert (row.specification, row.seed) == (spec.name, seed)
+            assert np.isfinite(run.scores["td"].rms_cells)
+            assert row.td_rms_cells == run.scores["td"].rms_cells  # bit for bit
+            assert row.td_success == run.scores["td"].success
+            assert (row.imitation_successes, row.episodes) == (int(imitated.success["learned"].sum()),
+                                                               len(imitated.success["learned"]))
+
+
+def test_the_multiverse_is_judged_and_archived_as_the_full_run_is(tmp_path):
+    """Made-up runs in which the palm alone decides imitation: the verdicts follow the claims' rule, the palm moves
+    the imitation outcome most, and the archived study reads back into the same findings."""
+    from replication.archive import multiverse as archived
+    from replication.experiments.multiverse import specifications
+    from replication.report.findings.multiverse import multiverse_findings
+
+    config = tiny_config()
+    names = ["palm", "coordinates", "beta", "demonstrations", "granularity", "visibility"]
+    rows = []
+    for spec in specifications(config):
+        levels = dict(spec.levels)
+        for series, right, angle in (("parallel", 0.15, 0.0), ("parallel", 0.3, 0.0), ("rotation", 0.0, 150.0)):
+            for seed in range(2):
+                good = levels["palm"] == "equal" and angle < 105
+                rows.append({"specification": spec.name, **levels, "series": series, "back_m": 0.1 * (angle == 0),
+                             "right_m": right, "angle_deg": angle, "seed": seed, "td_rms_cells": 0.5,
+                             "td_success": seed == 0, "episodes": 20, "imitation_successes": 20 if good else 0})
+    runs = pd.DataFrame(rows)
+    provenance = {"config": config.to_dict(), "git_commit": "abc", "generated_utc": "now"}
+    from replication.experiments.multiverse import marked
+
+    labels = marked(config, specifications(config))
+    assert set(labels) == {"default", "paper-literal"} and labels["default"].startswith("palm=equal, coordinates=standardised")
+    folder = archived.write(runs, names, provenance, 12.0, "here", tmp_path / "multiverse", labels)
+    found = multiverse_findings(archived.read_archived(folder)).study
+    assert found.specifications == 64 and found.placements == 3 and found.seeds == 2
+    by = {(c.claim, c.criterion): c.reproduced for c in found.counts}
+    # imitation: equal palms succeed at 0.15 m and 0.3 m and fail at 150 deg; scaled palms fail everywhere
+    assert by["parallel", "imitation"] == 32 and by["parallel-beyond", "imitation"] == 64 - 32
+    assert by["rotation-beyond", "imitation"] == 64 and by["rotation", "imitation"] == 0  # no placement: not covered
+    # geometric: one seed of two passes, 50% >= SUCCESS_RATE, so every placement succeeds
+    assert by["parallel", "geometric"] == 64 and by["rotation-beyond", "geometric"] == 0
+    assert found.moves_most["imitation"].choice == "palm" and found.moves_most["imitation"].best_level == "equal"
+    assert {m.name for m in found.marked} == {"default", "paper-literal"}
