@@ -217,12 +217,25 @@ def test_the_changelogs_numbers_for_this_version_are_the_archives():
             assert cells[offset] == f"{row.success_rate:.1%} [{row.success_lo:.3f}]", (series, where, reading)
 
 
+def _previous_version() -> str:
+    versions = list(_changelog_sections())
+    return versions[versions.index(_version()) + 1]
+
+
 def test_the_changelogs_sentences_follow_its_table():
-    """The counts this version's entry states are those of its own table, of 0.3.0's, and of the archive."""
+    """The count this version's entry states is that of its own table against the previous version's."""
     body = " ".join(_changelog_sections()[_version()][1].split())
-    now, before = _changelog_rows(_version()), {tuple(r[:2]): r for r in _changelog_rows("0.3.0")}
+    previous = _previous_version()
+    now, before = _changelog_rows(_version()), {tuple(r[:2]): r for r in _changelog_rows(previous)}
     same = sum(r[2:8] == before[tuple(r[:2])][2:8] for r in now)
-    assert f"0.3.0's at {same} of the {len(now)} placements" in body
+    assert f"{previous}'s at {same} of the {len(now)} placements" in body
+
+
+def test_the_0_4_0_entrys_footnote_sentences_follow_its_archive():
+    """The footnote-3 view's numbers that 0.4.0's entry states, as the archive still holds them (the tables that
+    hold them have not changed since)."""
+    body = " ".join(_changelog_sections()["0.4.0"][1].split())
+    now = _changelog_rows("0.4.0")
     imitation = pd.read_csv(archive_dir(False) / "tables" / "imitation_summary.csv")
     learned = imitation[(imitation["map"] == "learned") & (imitation.series != "figure")]
     met = learned.groupby("reading").criterion_met.sum()
@@ -338,3 +351,27 @@ def test_the_archived_convergence_study_is_of_the_current_defaults():
     assert set(table.beta) == set(config.evaluation.convergence_betas)
     assert table.demos.max() == config.evaluation.convergence_demos - config.view.standardise_demos
     assert table.groupby(["series", "right_m", "angle_deg", "beta"]).seed.nunique().eq(config.evaluation.seeds).all()
+
+
+def test_the_archived_multiverse_is_of_the_current_defaults():
+    """``nox -s multiverse`` made results/multiverse/ from a clean tree with today's defaults: every specification
+    at every claimed placement with every seed, judged under both criteria."""
+    from replication.archive import multiverse as archived
+    from replication.experiments import multiverse
+    from replication.experiments.sweeps import sweep_placements
+    from replication.report.claims import covered
+
+    found = archived.read_archived()
+    assert found is not None, "no multiverse in results/multiverse: run nox -s multiverse"
+    tables, manifest = found
+    assert tables is not None, manifest
+    config = Config()
+    assert manifest["config_hash"] == config_hash(config), "regenerate it with nox -s multiverse"
+    assert manifest["git_dirty"] is False
+    specs = multiverse.specifications(config)
+    runs, verdicts = tables["multiverse_runs"], tables["multiverse"]
+    assert list(dict.fromkeys(runs.specification)) == [s.name for s in specs]
+    claimed = sum(covered(sweep_placements(config)))
+    assert len(runs) == len(specs) * claimed * config.evaluation.multiverse_seeds
+    assert len(verdicts) == 2 * len(specs) and set(verdicts.criterion) == {"geometric", "imitation"}
+    assert manifest["marked"] == multiverse.marked(config, specs)

@@ -188,7 +188,7 @@ def test_the_multiverse_is_judged_and_archived_as_the_full_run_is(tmp_path):
         levels = dict(spec.levels)
         for series, right, angle in (("parallel", 0.15, 0.0), ("parallel", 0.3, 0.0), ("rotation", 0.0, 150.0)):
             for seed in range(2):
-                good = levels["palm"] == "equal" and angle < 105
+                good = levels["palm"] == "equal" and right == 0.15
                 rows.append({"specification": spec.name, **levels, "series": series, "back_m": 0.1 * (angle == 0),
                              "right_m": right, "angle_deg": angle, "seed": seed, "td_rms_cells": 0.5,
                              "td_success": seed == 0, "episodes": 20, "imitation_successes": 20 if good else 0})
@@ -202,10 +202,11 @@ def test_the_multiverse_is_judged_and_archived_as_the_full_run_is(tmp_path):
     found = multiverse_findings(archived.read_archived(folder)).study
     assert found.specifications == 64 and found.placements == 3 and found.seeds == 2
     by = {(c.claim, c.criterion): c.reproduced for c in found.counts}
-    # imitation: equal palms succeed at 0.15 m and 0.3 m and fail at 150 deg; scaled palms fail everywhere
-    assert by["parallel", "imitation"] == 32 and by["parallel-beyond", "imitation"] == 64 - 32
+    # imitation: equal palms succeed at 0.15 m only, scaled palms nowhere (outcomes 3/3 and 2/3 of the placements)
+    assert by["parallel", "imitation"] == 32 and by["parallel-beyond", "imitation"] == 64
     assert by["rotation-beyond", "imitation"] == 64 and by["rotation", "imitation"] == 0  # no placement: not covered
     # geometric: one seed of two passes, 50% >= SUCCESS_RATE, so every placement succeeds
     assert by["parallel", "geometric"] == 64 and by["rotation-beyond", "geometric"] == 0
-    assert found.moves_most["imitation"].choice == "palm" and found.moves_most["imitation"].best_level == "equal"
+    (top,) = found.moves_most["imitation"]
+    assert top.choice == "palm" and top.best_level == "equal" and top.effect == pytest.approx(1.0 / 3)
     assert {m.name for m in found.marked} == {"default", "paper-literal"}

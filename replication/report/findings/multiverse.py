@@ -116,7 +116,7 @@ class MultiverseStudy:
     counts: tuple[ClaimCount, ...]
     best: dict[str, tuple[float, int]]  # criterion -> (the highest share reproduced, specifications reaching it)
     effects: tuple[Effect, ...]
-    moves_most: dict[str, Effect]  # criterion -> the choice that moves the outcome most
+    moves_most: dict[str, tuple[Effect, ...]]  # criterion -> the choices that move the outcome most (tied)
     marked: tuple[Marked, ...]
 
 
@@ -152,8 +152,12 @@ def multiverse_findings(archived) -> MultiverseFindings:
         best[criterion] = (float(rows.share_reproduced.max()), int((rows.share_reproduced == rows.share_reproduced.max()).sum()))
     effects = tuple(Effect(r.criterion, r.choice, float(r.effect), str(r.best_level), str(r.levels), str(r.mean_share))
                     for r in main_effects(table, names).itertuples())
-    moves = {c: max((e for e in effects if e.criterion == c), key=lambda e: e.effect) for c in CRITERIA
-             if any(e.criterion == c for e in effects)}
+    moves = {}
+    for criterion in CRITERIA:
+        mine = [e for e in effects if e.criterion == criterion]
+        if mine:
+            top = max(e.effect for e in mine)
+            moves[criterion] = tuple(e for e in mine if e.effect >= top - 1e-12)  # every choice tied at the top
     marked = []
     for label, spec in marked_specifications(manifest, table).items():
         share, rank = {}, {}
