@@ -61,8 +61,8 @@ def make(ctx):
         "specification's share of the claimed placements of Fig. 8 reproduced, sorted (top), and the level of each "
         "choice it takes (below). The default and the paper-literal specifications are marked."),
                    values={"command": COMMAND},
-                   alt="Specification curve of {{ f.study.specifications }} specifications, one column per criterion; "
-                       "{% for c, (share, n) in f.study.best.items() %}the best reproduce {{ (100 * share) | "
+                   alt="Specification curve of {{ f.multiverse.study.specifications }} specifications, one column per criterion; "
+                       "{% for c, (share, n) in f.multiverse.study.best.items() %}the best reproduce {{ (100 * share) | "
                        "fmt('.0f') }} percent of the claimed placements {{ 'geometrically' if c == 'geometric' else "
                        "'by imitation' }}{{ ' and ' if not loop.last }}"
                        "{% endfor %}.")

@@ -19,4 +19,4 @@ import os
 # so it is chosen here, before any submodule imports dm_control.
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-__version__ = "0.4.0"
+__version__ = "0.5.0"
