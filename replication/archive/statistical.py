@@ -132,14 +132,18 @@ class StatisticalVerification:
         return counts["inside"] / total if total else float("nan")
 
     def summary(self) -> str:
+        return f"statistical level: {self.describe()}"
+
+    def describe(self) -> str:
+        """The verdict in one sentence, without the level's name."""
         if self.reason and not self.verdicts:
-            return f"statistical level: {self.status}: {self.reason}"
+            return f"{self.status}: {self.reason}"
         by = {s: sum(v.status == s for v in self.verdicts) for s in
               ("bitwise equal", "statistically equal", "differs", "not judged")}
         counts, total = self.counts(), sum(self.counts().values())
         claims = (f"{self.claims_compared - len(self.claim_changes)} of {self.claims_compared} claim verdicts the "
                   "same" if self.claims_compared else "the claims not compared (" + self.reason + ")")
-        return (f"statistical level: {self.status} on {self.cpu} (archive made on {self.archive_cpu}): "
+        return (f"{self.status} on {self.cpu} (archive made on {self.archive_cpu}): "
                 f"{by['bitwise equal']} tables bitwise equal, {by['statistically equal']} statistically equal, "
                 f"{by['differs']} differ, {by['not judged']} not judged (no intervals); {counts['inside']} of "
                 f"{total} statistics inside the archived 95% intervals, {counts['overlapping']} with overlapping "

@@ -27,7 +27,7 @@ import pandas as pd
 import replication.model.value as value_module
 import replication.model.view as view_module
 from replication.archive.verify import CLOSE, EXACT, RULES, Verification, verify
-from replication.config import Config, describe
+from replication.config import REPLICATION_FIELDS, Config, describe
 from replication.engine.cache import atomic_write_text
 from replication.engine.output import Output
 from replication.engine.pipeline import StageContext
@@ -302,7 +302,7 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
         plain=plain,
         sentences=summary_sentences(config, claim_rows), claim_rules=rules_text(config), criteria=criteria_text(config), patterns=patterns or [],
         discussion=paragraphs, deviations=deviations(config), equations=_equations(config), citation=citations(),
-        verification=verification, rules=_rules(),
+        verification=verification, rules=_rules(), replication_fields=REPLICATION_FIELDS,
         commits=commits_line(verification, provenance.get("git_commit")) if verification else "",
         config_json=config.to_json(), headline=top, decisions=decisions_html(), fold_rows=FOLD_ROWS,
         scripts=[{"name": name, "anchor": _script_anchor(name), "source": source}
