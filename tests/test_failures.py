@@ -67,6 +67,13 @@ CLI_CASES = [
     # the scheduler, named and checked
     (["figures", "--scheduler", ""], ("--scheduler=''", "tcp://HOST:PORT")),
     (["figures", "--scheduler", "bogus"], ("--scheduler='bogus'", "tcp://HOST:PORT")),
+    # --set (issue 20): a malformed setting, an unknown field, a value out of range, a replication field
+    (["figures", "--set", "first_seed=10"], ("--set", "SECTION.FIELD=VALUE")),
+    (["verify", "--set", "evaluation.first_sed=10"], ("--set", "evaluation field")),
+    (["verify", "--set", "view.beta=2"], ("--set view.beta=2", "expected")),
+    (["figures", "--set", "evaluation.first_seed=-1"], ("--set evaluation.first_seed=-1", "expected")),
+    (["multiverse", "--set", "evaluation.multiverse_demos=[50]", "--allow-dirty"],
+     ("evaluation.multiverse_demos", "view.standardise_demos")),
     (["figures", "--scheduler", "tcp://host"], ("--scheduler='tcp://host'", "tcp://HOST:PORT")),
     (["figures", "--seed", "-1"], ("--seed=-1", "expected")),
 ]
