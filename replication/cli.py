@@ -210,7 +210,7 @@ def _verification(pipeline):
 def _verify(parser: argparse.ArgumentParser, args) -> int:
     _, pipeline, index, seconds, where = _build(parser, args, args.out)
     checked = _verification(pipeline)
-    level = args.level if args.level != "auto" else ("bitwise" if checked.same_cpu else "statistical")
+    level = checked.resolve(args.level)
     for line in checked.lines("both" if level == "statistical" else "bitwise"):
         print(f"verify: {line}")
     why = ""

@@ -126,12 +126,13 @@ class Verification:
                 return judged.line(self.cpu).split(": ", 1)[1]
         return "not compared"
 
+    def resolve(self, level: str) -> str:
+        """"auto" is the bitwise level on the archive's own kind of CPU and the statistical level on any other."""
+        return level if level != "auto" else ("bitwise" if self.same_cpu else "statistical")
+
     def level_ok(self, level: str) -> bool:
-        """Whether the build verifies at ``level``: "bitwise", "statistical", or "auto" (the bitwise level on the
-        archive's own kind of CPU, the statistical level on any other)."""
-        if level == "auto":
-            level = "bitwise" if self.same_cpu else "statistical"
-        if level == "bitwise":
+        """Whether the build verifies at ``level``: "bitwise", "statistical" or "auto" (:meth:`resolve`)."""
+        if self.resolve(level) == "bitwise":
             return self.ok
         return self.statistical is not None and self.statistical.ok
 
