@@ -191,13 +191,17 @@ def test_numbers_are_numbers_and_lists_are_tuples(written, stored):
     assert a == b and config_hash(a) == config_hash(b)
 
 
-def test_validation_costs_little_after_the_first_configuration():
-    """The placement checks are cached: derived configurations are made by the thousand in a build."""
+def test_validation_builds_the_scene_once_per_distinct_configuration():
+    """Class: correct.  The placement checks are cached: derived configurations are made by the thousand in a
+    build, and only a new (scene, evaluation) pair builds scenes again."""
+    from replication.sim import geometry
+
     Config()
-    start = time.perf_counter()
+    before = geometry._check_placements.cache_info()
     for _ in range(50):
         Config()
-    assert (time.perf_counter() - start) / 50 < 0.05
+    after = geometry._check_placements.cache_info()
+    assert after.misses == before.misses and after.hits == before.hits + 50
 
 
 # --- the archive: checked against its manifest; damage never stops a build -------------------------------------
