@@ -6,6 +6,7 @@ Every session installs the package with the exact versions in
 """
 
 import os
+import runpy
 
 import nox
 
@@ -13,7 +14,11 @@ nox.options.sessions = ["lint", "tests"]
 nox.options.reuse_existing_virtualenvs = True
 
 CONSTRAINTS = ("-c", "constraints.txt")
-ENV = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+#: The arithmetic pins of replication/cpu.py (the one place they are set), so that every session's processes start
+#: with them: the same bits on any x86-64 CPU.
+_CPU = runpy.run_path("replication/cpu.py")
+ENV = {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl"),
+       **{name: value for name, value in _CPU["pinned_environment"](os.environ).items() if name in _CPU["PINS"]}}
 
 
 def install(session, extras=""):

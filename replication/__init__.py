@@ -15,8 +15,13 @@ The modules mirror the paper:
 
 import os
 
+from replication import cpu
+
 # Headless rendering: MuJoCo reads MUJOCO_GL when dm_control is first imported,
 # so it is chosen here, before any submodule imports dm_control.
 os.environ.setdefault("MUJOCO_GL", "egl")
+# The arithmetic pins (one BLAS kernel, numpy's baseline loops, a generic JIT target, one libm variant, one
+# llvmpipe target), set before any submodule imports numpy: see replication/cpu.py.
+cpu.apply()
 
-__version__ = "0.5.0"
+__version__ = "0.6.0"

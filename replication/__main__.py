@@ -1,3 +1,3 @@
-from replication.cli import main
+from replication.cli import console
 
-raise SystemExit(main())
+console()

@@ -10,6 +10,8 @@ Writes ``reports/tables/benchmark.json``:
   ``mujoco.Renderer`` of the same camera at the same size;
 - the wall time of value learning (both robots, every object);
 - the wall time of every pipeline stage, from an empty cache;
+- the cost of the arithmetic pins (:mod:`replication.cpu`): the same build from an empty cache, in a fresh process
+  with the pins and in one without (``REPLICATION_UNPINNED=1``), and the ratio of their wall times;
 - demonstration sets in the multiverse: the wall time of one set (and its self view), and how many sets the
   multiverse makes when each specification made its own, when the cache shares them by exact keys, and when the
   sets made in the demonstrator's place are keyed without the observer's head (``Stage.canonical``).
@@ -31,7 +33,7 @@ import numpy as np
 
 from replication.config import Config
 from replication.engine.cache import Cache, atomic_write_text, unwritable
-from replication.engine.executors import available_cores, make_executor
+from replication.engine.executors import available_cores
 from replication.sim.geometry import FIG5
 
 
@@ -122,19 +124,35 @@ def _raw_rate(config: Config, q: np.ndarray) -> float:
     return rate
 
 
-def pipeline_stages(config: Config) -> dict:
-    """Every stage of a build from an empty cache, on a local pool of every core."""
-    from replication.build import make_pipeline
+def build_from_nothing(quick: bool, pinned: bool = True) -> dict:
+    """A whole build (``python -m replication figures``) from an empty cache and an empty numba cache, in a fresh
+    process, with or without the arithmetic pins: its wall time and every stage's, from its provenance."""
+    import os
+    import subprocess
+
+    from replication import cpu
 
     with tempfile.TemporaryDirectory(prefix="benchmark-") as scratch:
-        with make_executor() as executor:
-            pipeline = make_pipeline(config, Path(scratch) / "reports", Cache(Path(scratch) / "cache"), executor)
-            start = time.perf_counter()
-            pipeline.result("report")
-            wall = time.perf_counter() - start
-    return {"configuration": "quick" if config.quick else "full", "workers": executor.workers, "wall_s": wall,
-            "stages": {name: {"seconds": s.seconds, "computed": s.computed, "loaded": s.loaded,
-                              "compute_seconds": s.compute_seconds} for name, s in pipeline.stats.items()}}
+        env = {k: v for k, v in os.environ.items() if k not in cpu.PINS and k != cpu.UNPINNED}
+        env.update({"NUMBA_CACHE_DIR": str(Path(scratch) / "numba"), **({} if pinned else {cpu.UNPINNED: "1"})})
+        command = [sys.executable, "-m", "replication", "figures", "--out", str(Path(scratch) / "reports"),
+                   "--cache-dir", str(Path(scratch) / "cache"), *(["--quick"] if quick else [])]
+        start = time.perf_counter()
+        subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+        wall = time.perf_counter() - start
+        provenance = json.loads((Path(scratch) / "reports" / "provenance.json").read_text())
+    return {"configuration": "quick" if quick else "full", "pinned": provenance["arithmetic"]["pinned"],
+            "executor": provenance["executor"], "wall_s": wall,
+            "compute_s": sum(s["compute_seconds"] for s in provenance["stages"].values()),
+            "stages": provenance["stages"]}
+
+
+def pins_cost(quick: bool) -> dict:
+    """The build with and without the arithmetic pins, one after the other on this machine."""
+    pinned, unpinned = build_from_nothing(quick, True), build_from_nothing(quick, False)
+    return {"pinned": pinned, "unpinned": {k: v for k, v in unpinned.items() if k != "stages"},
+            "wall_ratio_pinned_over_unpinned": pinned["wall_s"] / unpinned["wall_s"],
+            "compute_ratio_pinned_over_unpinned": pinned["compute_s"] / unpinned["compute_s"]}
 
 
 def demonstration_sets(config: Config, repeats: int = 3) -> dict:
@@ -183,11 +201,13 @@ def main(out: Path, quick: bool = False) -> int:
         print(f"python -m replication benchmark: error: --out={str(out)!r} is not allowed: "
               f"{reason or 'it is a directory'}", file=sys.stderr)
         return 2
+    from replication import cpu
     from replication.report.provenance import cpu_name
 
-    results = {"cpu": cpu_name(), "cores": available_cores(), **td_engines(Config()), "renders": renders(Config()),
-               "demonstration_sets": demonstration_sets(Config()),
-               "pipeline": pipeline_stages(Config.quick_config() if quick else Config())}
+    results = {"cpu": cpu_name(), "cpu_level": cpu.isa_level(), "cores": available_cores(),
+               "arithmetic": cpu.in_effect(), **td_engines(Config()), "renders": renders(Config()),
+               "demonstration_sets": demonstration_sets(Config()), "pins": pins_cost(quick)}
+    results["pipeline"] = results["pins"].pop("pinned")
     text = json.dumps(results, indent=2, default=float)
     atomic_write_text(out, text)
     print(text)

@@ -95,9 +95,11 @@ def _parser() -> argparse.ArgumentParser:
                                            "exit 1 on any difference")
     _build_arguments(verify)
     verify.add_argument("--level", choices=LEVELS, default="auto",
-                        help="bitwise: every table equal to the archive's to the last bits; statistical: every "
-                             "statistic within the archived 95%% intervals and every claim's verdict the same; "
-                             "auto (default): bitwise on the archive's own CPU type, statistical on any other")
+                        help="bitwise: every table equal to the archive's to the last bits (or within rounding); "
+                             "statistical: every statistic within the archived 95%% intervals (deterministic ones "
+                             "within rounding) and no decided claim answer changed; auto (default): bitwise where "
+                             "this build and the archive both ran with the arithmetic pins and the same package "
+                             "versions, statistical elsewhere")
     archive = sub.add_parser("archive", help="build the full (or --quick) run and replace its archive in results/")
     _build_arguments(archive, out=False)
     convergence = sub.add_parser("convergence", help="the convergence study (decision 12): learned error against "
@@ -110,15 +112,42 @@ def _parser() -> argparse.ArgumentParser:
         command.add_argument("--allow-dirty", action="store_true",
                              help="archive from a working tree with uncommitted changes or untracked files (the "
                                   "manifest and results/history.csv then record git_dirty = true)")
+    sub.add_parser("env", help="print the arithmetic pins as shell exports, for starting Python (or a Dask worker) "
+                              "with them: eval \"$(python -m replication env)\"")
+    emulate = sub.add_parser("emulate", help="every table-making stage under the choices other CPUs' libraries "
+                                             "would make, each in a fresh process; exit 1 where any differs")
+    emulate.add_argument("--quick", action="store_true", help="the quick build's stages (minutes per setting)")
+    emulate.add_argument("--unpinned", action="store_true", help="with the arithmetic pins off (to see them matter)")
+    emulate.add_argument("--jobs", type=int, default=1, help="settings computed at once (default: 1)")
+    fingerprint = sub.add_parser("fingerprint", help="one digest per table-making stage, computed here from "
+                                                     "nothing, as JSON (what emulate compares)")
+    fingerprint.add_argument("--quick", action="store_true", help="the quick build's stages")
+    fingerprint.add_argument("--out", type=_folder("--out"), required=True, help="the JSON file to write")
     bench = sub.add_parser("benchmark", help="measure learning, rendering and pipeline throughput")
     bench.add_argument("--out", type=_folder("--out"), default=Path("reports/tables/benchmark.json"))
     bench.add_argument("--quick", action="store_true", help="time the quick pipeline instead of the full one")
     return parser
 
 
+def console() -> None:
+    """``python -m replication`` and the ``view-estimation`` script: this process started again with the arithmetic
+    pins in its environment where it lacked them (:func:`replication.cpu.restart_pinned`), then :func:`main`."""
+    from replication import cpu
+
+    cpu.restart_pinned()
+    raise SystemExit(main())
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    if args.command == "env":
+        from replication import cpu
+
+        print(cpu.shell_exports())
+        return 0
+    if args.command in ("emulate", "fingerprint"):
+        return _emulate(args)
     handle_signals()
     install_one_line_warnings()
     try:
@@ -144,6 +173,22 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{PROG}: interrupted by {signal.Signals(stop.signum).name}; every result finished so far is in the "
               "cache and a rerun resumes from it; the output folder holds no partial build", file=sys.stderr)
         return stop.status
+
+
+def _emulate(args) -> int:
+    """``emulate``: the comparison of :mod:`replication.emulate`; ``fingerprint``: one setting's digests."""
+    from replication import emulate
+    from replication.engine.cache import atomic_write_text
+
+    if args.command == "fingerprint":
+        atomic_write_text(args.out, json.dumps(emulate.fingerprint(args.quick), indent=1) + "\n")
+        return 0
+    comparison = emulate.compare(pinned=not args.unpinned, quick=args.quick, jobs=args.jobs)
+    for line in comparison.lines():
+        print(f"emulate: {line}")
+    print(f"emulate: {'identical under every setting' if comparison.identical else 'DIFFERS'} "
+          f"({'pins off' if args.unpinned else 'pinned'})")
+    return 0 if comparison.identical else 1
 
 
 def _setting(text: str) -> tuple[str, str, object]:
@@ -213,9 +258,7 @@ def _verify(parser: argparse.ArgumentParser, args) -> int:
     level = checked.resolve(args.level)
     for line in checked.lines("both" if level == "statistical" else "bitwise"):
         print(f"verify: {line}")
-    why = ""
-    if args.level == "auto":
-        why = " (auto: the archive's CPU type)" if checked.same_cpu else " (auto: not the archive's CPU type)"
+    why = f" (auto: {checked.why_level()})" if args.level == "auto" else ""
     print(f"verify: level {level}{why}; built in {seconds:.1f} s on {where}; report {index}")
     return 0 if checked.level_ok(level) else 1
 

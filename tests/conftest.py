@@ -5,6 +5,18 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+def pytest_configure(config):
+    """Start the test run again with the arithmetic pins in its environment if it lacked them (glibc reads its
+    tunables only when a process starts; replication/cpu.py), so that the tests see the same bits on any CPU."""
+    from replication import cpu
+
+    if not cpu.unpinned() and not cpu.started_pinned():
+        capture = config.pluginmanager.getplugin("capturemanager")
+        if capture is not None:
+            capture.stop_global_capturing()  # give the new process the terminal, not pytest's capture files
+        cpu.restart_pinned()
+
+
 @pytest.fixture(scope="session")
 def gl():
     """Skip rendering tests only where no GL backend exists at all, and say so."""

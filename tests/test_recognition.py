@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from helpers import tiny_config
 
+from replication.archive.statistical import ATOL, RTOL
 from replication.config import Config
 from replication.engine.cache import Cache
 from replication.engine.pipeline import Call, Pipeline
@@ -232,7 +233,11 @@ def quick_cells(tmp_path_factory):
 def test_imitation_at_figs_5_and_6_is_0_2_0s_where_its_inputs_are(quick_cells, gl, label, placement):
     """0.2.0 imitated at the Figs. 5-6 placements only, with the identity, the learned T and the oracle affine, by
     the policy now called ``cells``. With that policy, every one of those episodes is the same now: imitation at
-    every placement, the shared environments and the fourth map changed none of them."""
+    every placement, the shared environments and the fourth map changed none of them, where the inputs are
+    0.2.0's: the identity and the oracle affine.  0.2.0 computed without the arithmetic pins (on the CPU that made
+    its archive), so its distances agree within rounding, not bit for bit (every count, name and flag is exact),
+    and its learned T, which the per-step descent of eq. (7) made from its CPU's last bits, is not the one learned
+    with the pins: the learned map's episodes are not compared."""
     old = _archived_at("0.2.0", "quick", "imitation.csv")
     if old is None:
         pytest.skip("the 0.2.0 archive is not in this checkout's git history")
@@ -240,13 +245,14 @@ def test_imitation_at_figs_5_and_6_is_0_2_0s_where_its_inputs_are(quick_cells, g
         result = _one(quick_cells, "imitation", recognition.ImitationSpec(placement, seed))
         was = old[(old.reading == "default") & (old.configuration == label) & (old.seed == seed)]
         assert len(was) and set(was["map"]) == set(recognition.MAPS)
-        for row in was.itertuples():
+        for row in was[was["map"] != "learned"].itertuples():
             assert result.demonstrated[row.demo] == row.demonstrated
             assert result.recognised[row.map][row.demo] == row.recognised
             assert result.success[row.map][row.demo] == row.success
             assert result.steps[row.map][row.demo] == row.steps
-            np.testing.assert_equal(result.start_error_cells[row.map][row.demo], row.start_error_cells)
-            np.testing.assert_equal(result.path_distance_cells[row.map][row.demo], row.path_distance_cells)
+            for found, archived in ((result.start_error_cells, row.start_error_cells),
+                                    (result.path_distance_cells, row.path_distance_cells)):
+                np.testing.assert_allclose(found[row.map][row.demo], archived, rtol=RTOL, atol=ATOL)
 
 
 def test_the_default_policy_is_the_one_that_imitates_best_through_the_exact_map(quick_cells, gl):

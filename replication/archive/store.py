@@ -30,8 +30,8 @@ from replication.paths import ARCHIVE_ROOT
 HISTORY_FIELDS = ("version", "kind", "config_hash", "tables_digest", "git_commit", "git_dirty", "generated_utc",
                   "source")
 #: What provenance the manifest keeps of the build.
-KEPT = ("config_hash", "git_commit", "git_dirty", "generated_utc", "python", "platform", "cpu", "cpu_count",
-        "packages", "quick", "seed", "config")
+KEPT = ("config_hash", "git_commit", "git_dirty", "generated_utc", "python", "platform", "cpu", "cpu_level",
+        "cpu_count", "arithmetic", "packages", "quick", "seed", "config")
 
 
 def archive_dir(quick: bool, root: Path = ARCHIVE_ROOT) -> Path:

@@ -155,6 +155,22 @@ class DaskExecutor(Executor):
             raise ValueError(f"--scheduler={address!r}: no Dask scheduler answers there ({error})") from error
         self.workers = max(len(self._client.scheduler_info().get("workers", {})), 1)
         self.description = f"the Dask cluster at {address} ({self.workers} workers)"
+        self._check_arithmetic(address)
+
+    def _check_arithmetic(self, address: str) -> None:
+        """Refuse a cluster whose workers do not compute with the arithmetic pins (:mod:`replication.cpu`): their
+        results would differ in the last bits from this machine's, and eq. (7) would amplify that."""
+        from replication import cpu
+
+        states = self._client.run(cpu.in_effect)
+        unpinned = {worker: cpu.problems(state) for worker, state in states.items() if not state["pinned"]}
+        if unpinned and not cpu.unpinned():
+            self._client.close()
+            worker, why = next(iter(unpinned.items()))
+            raise ValueError(f"--scheduler={address!r}: {len(unpinned)} of {len(states)} Dask workers compute "
+                             f"without the arithmetic pins ({worker}: {'; '.join(why)}), so their results would "
+                             "differ in the last bits from another CPU's: start each worker with "
+                             "eval \"$(python -m replication env)\" before 'dask worker'")
 
     def map(self, fn: Callable[..., Any], args: list[tuple]) -> Iterator[tuple[int, Any]]:
         from dask.distributed import as_completed

@@ -10,6 +10,7 @@ import sys
 from datetime import UTC, datetime
 from pathlib import Path
 
+from replication import cpu
 from replication.config import Config, config_hash
 
 PACKAGES = ("dm-control", "mujoco", "numpy", "numba", "pandas", "matplotlib", "jinja2", "tqdm")
@@ -61,7 +62,9 @@ def collect(config: Config, stats: dict, repo: Path, executor: str | None = None
         "python": sys.version.split()[0],
         "platform": platform.platform(),
         "cpu": cpu_name(),
+        "cpu_level": cpu.isa_level(),
         "cpu_count": os.cpu_count(),
+        "arithmetic": cpu.in_effect(),
         "mujoco_gl": os.environ.get("MUJOCO_GL"),
         "packages": versions,
         "config_hash": config_hash(config),
