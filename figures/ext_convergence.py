@@ -22,10 +22,10 @@ def make(ctx):
         return
     medians = summary(table)
     flat = plateaus(medians)
-    ctx.out.table(medians, "convergence_summary", section="budget", script=SCRIPT, show=False,
+    ctx.out.table(medians, "convergence_summary", section="budget", script=SCRIPT, show=False, archived=True,
                   caption="The archived convergence study: the median, lowest and highest triangle error over the "
                           "seeds at each checkpoint, per placement and beta.")
-    ctx.out.table(flat, "convergence_plateaus", section="budget", script=SCRIPT,
+    ctx.out.table(flat, "convergence_plateaus", section="budget", script=SCRIPT, archived=True,
                   caption="Where each placement's median error reaches its plateau, per beta.")
     betas = sorted(medians.beta.unique())
     fig, axes = plt.subplots(1, len(betas), figsize=(WIDTH * 1.3, WIDTH * 0.42), sharey=True, squeeze=False)

@@ -23,10 +23,11 @@ def make(ctx):
         return
     table, manifest = tables["multiverse"], archived[1]
     names = [str(n) for n in manifest.get("choices", [])]
-    ctx.out.table(table, "multiverse", section="multiverse", script=SCRIPT, show=False,
+    ctx.out.table(table, "multiverse", section="multiverse", script=SCRIPT, show=False, archived=True,
                   caption="The archived multiverse: per specification and criterion, the Fig. 8 verdict of every claim "
                           "and the share of claimed placements reproduced.")
     ctx.out.table(main_effects(table, names), "multiverse_effects", section="multiverse", script=SCRIPT,
+                  archived=True,
                   caption="How much each choice moves the outcome: the mean share of claimed placements reproduced at "
                           "each level, over every other choice, and the spread between them.")
     marked = marked_specifications(manifest, table)

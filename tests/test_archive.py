@@ -81,8 +81,9 @@ def test_the_same_tables_verify(tmp_path):
     root, run, manifest = _copy_archive(tmp_path)
     checked = verify(manifest["config_hash"], True, run, archive_root=root)
     assert checked.ok and checked.status == "verified"
-    assert all(v.status == "match" for v in checked.verdicts)
+    assert all(v.status == "match" and v.kind == "bitwise equal" for v in checked.verdicts)
     assert len(checked.verdicts) == len(manifest["tables"])
+    assert checked.verdict_sentence("bitwise").startswith("This build reproduces the archive bit for bit")
 
 
 def test_a_number_perturbed_beyond_its_tolerance_is_named_by_table_and_column(tmp_path):
@@ -96,13 +97,27 @@ def test_a_number_perturbed_beyond_its_tolerance_is_named_by_table_and_column(tm
     assert [(d.column, d.first_row, d.rows) for d in bad[0].differences] == [("median_rms_cells", row, 1)]
     assert "sweep_summary.csv: DIFFERS: column median_rms_cells" in bad[0].line()
     n = len(manifest["tables"])
-    assert checked.summary().startswith(f"differs: {n - 1} of {n} tables match")
+    assert checked.summary().startswith(f"differs: {n - 1} of {n} tables bitwise equal and 0 equal within rounding")
+    assert checked.tally("bitwise") == {**checked.tally("bitwise"), "bitwise equal": n - 1, "differs": 1}
 
 
 def test_a_difference_within_the_tolerance_is_not_one(tmp_path):
     root, run, manifest = _copy_archive(tmp_path)
     _perturb(run / "sweep_summary.csv", "median_rms_cells", lambda x: x * (1 + RTOL / 10) + ATOL / 10)
-    assert verify(manifest["config_hash"], True, run, archive_root=root).ok
+    checked = verify(manifest["config_hash"], True, run, archive_root=root)
+    assert checked.ok
+    kinds = {v.table: v.kind for v in checked.verdicts}
+    assert kinds.pop("sweep_summary.csv") == "equal within rounding"
+    assert set(kinds.values()) == {"bitwise equal"}
+
+
+def test_tables_copied_from_an_archived_study_are_named_and_not_counted(tmp_path):
+    root, run, manifest = _copy_archive(tmp_path)
+    checked = verify(manifest["config_hash"], True, run, archive_root=root, archived=["multiverse.csv"])
+    verdict = next(v for v in checked.verdicts if v.table == "multiverse.csv")
+    assert verdict.kind == "archived, not recomputed" and checked.ok
+    assert checked.tally("bitwise")["archived, not recomputed"] == 1
+    assert checked.tally("bitwise")["bitwise equal"] == len(manifest["tables"]) - 1
 
 
 def test_counts_are_exact_and_wall_time_is_not_compared(tmp_path):
@@ -283,13 +298,18 @@ def test_verify_exits_non_zero_and_prints_each_verdict_on_a_difference(tmp_path,
     (tmp_path / "verification.json").write_text(checked.to_json())
     pipeline = SimpleNamespace(out=SimpleNamespace(out_dir=tmp_path))
     monkeypatch.setattr(cli, "_build", lambda parser, args, out: (None, pipeline, tmp_path / "index.html", 1.0, "here"))
-    assert cli.main(["verify", "--quick"]) == 1
+    assert cli.main(["verify", "--quick", "--level", "bitwise"]) == 1
     printed = capsys.readouterr().out.splitlines()
     assert any(line.startswith("verify: values.csv: DIFFERS: column V") for line in printed)
+    # one line per table, the summary and the level's own line, whatever this machine's CPU
     assert sum(line.startswith("verify: ") for line in printed) == len(manifest["tables"]) + 2
+    assert cli.main(["verify", "--quick"]) == 1  # auto, on whichever level this machine resolves it to
+    level = checked.resolve("auto")
+    printed = capsys.readouterr().out.splitlines()
+    assert any(line.startswith(f"verify: level {level} (auto: ") for line in printed)
     intact = root / "quick" / "tables"
     (tmp_path / "verification.json").write_text(verify(manifest["config_hash"], True, intact, archive_root=root).to_json())
-    assert cli.main(["verify", "--quick"]) == 0
+    assert cli.main(["verify", "--quick", "--level", "bitwise"]) == 0
 
 
 def test_the_0_2_0_entrys_sentences_follow_its_table():

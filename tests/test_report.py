@@ -482,7 +482,7 @@ def test_the_verification_line_names_the_archive_commit_and_the_build_commit():
 @pytest.mark.slow
 def test_the_built_verification_line_names_this_build_s_commit(built):
     index, _, out = built
-    status = re.search(r'id="verification-status">(.*?)</p>', index.read_text(), flags=re.S).group(1)
+    status = re.search(r'id="verification-status">(.*?)</div>', index.read_text(), flags=re.S).group(1)
     commit = json.loads((out / "provenance.json").read_text()).get("git_commit") or "unknown"
     assert f"this build is commit <code>{commit[:12]}</code>" in status
 

@@ -5,7 +5,6 @@ moved by one ulp; a run on another block of seeds), and a small multiverse again
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,7 +14,14 @@ import pandas as pd
 import pytest
 from helpers import tiny_config
 
-from replication.archive.statistical import interval_columns, judge_table, verify_statistically
+from replication.archive.statistical import (
+    ATOL,
+    RTOL,
+    compare_claims,
+    interval_columns,
+    judge_table,
+    verify_statistically,
+)
 from replication.archive.store import archive_dir
 from replication.archive.verify import verification_from_json, verify
 from replication.config import Config, config_hash, experiment_hash
@@ -34,6 +40,9 @@ def test_interval_columns_pair_each_statistic_with_its_bounds():
                                          "median_rms_cells": ("median_lo", "median_hi")}
     assert interval_columns(["accuracy", "accuracy_lo", "accuracy_hi", "x"]) == {"accuracy": ("accuracy_lo",
                                                                                                "accuracy_hi")}
+    # a rate over episodes with a seed-clustered interval is judged by that one (decision 26)
+    clustered = [*columns, "success_cluster_lo", "success_cluster_hi"]
+    assert interval_columns(clustered)["success_rate"] == ("success_cluster_lo", "success_cluster_hi")
 
 
 @pytest.mark.parametrize(("found", "status", "places"), [
@@ -42,38 +51,69 @@ def test_interval_columns_pair_each_statistic_with_its_bounds():
     (_summary(1.0, 0.9, 1.0, 3.0), "differs", (0, 0, 2)),  # neither
 ])
 def test_each_statistic_is_inside_overlapping_or_outside(found, status, places):
-    judged = judge_table("t.csv", _summary(0.5, 0.2, 0.8), found, bitwise_equal=False)
+    judged = judge_table("t.csv", _summary(0.5, 0.2, 0.8), found, None)
     assert judged.status == status
     assert (judged.inside, judged.overlapping, len(judged.outside)) == places
     if judged.outside:
         assert "success_rate at reading=default" in judged.line("cpu") and "DIFFERS on cpu" in judged.line("cpu")
 
 
+def test_a_deterministic_statistic_is_equal_within_rounding_or_outside():
+    """A zero-width archived interval (a baseline, the same for every seed) is compared within rounding: the
+    16th-digit difference two CPUs' unpinned arithmetic make is not "outside", a real one is."""
+    archived = _summary(0.0, 0.0, 0.0, 2.443102811451377).assign(median_lo=2.443102811451377,
+                                                                 median_hi=2.443102811451377)
+    rounded = archived.assign(median_rms_cells=2.4431028114513773, median_lo=2.4431028114513773,
+                              median_hi=2.4431028114513773)
+    judged = judge_table("t.csv", archived, rounded, None)
+    assert judged.status == "statistically equal" and judged.rounding == 2 and not judged.outside
+    assert "equal within rounding" in judged.line("cpu")
+    tiny = archived.assign(median_rms_cells=3.5e-15, median_lo=3.5e-15, median_hi=3.5e-15)
+    assert judge_table("t.csv", tiny, tiny.assign(median_rms_cells=4.2e-15), None).rounding == 2  # within ATOL
+    moved = rounded.assign(median_rms_cells=2.443102811451377 * (1 + 100 * RTOL) + ATOL)
+    judged = judge_table("t.csv", archived, moved, None)
+    assert judged.status == "differs" and [o.statistic for o in judged.outside] == ["median_rms_cells"]
+
+
 def test_a_row_that_is_another_placement_differs_and_a_table_without_intervals_is_not_judged():
     moved = _summary(0.5, 0.2, 0.8).assign(right_m=0.2)
-    assert judge_table("t.csv", _summary(0.5, 0.2, 0.8), moved, False).problem.startswith("key right_m differs")
+    assert judge_table("t.csv", _summary(0.5, 0.2, 0.8), moved, None).problem.startswith("key right_m differs")
     plain = pd.DataFrame({"x": [1.0]})
-    assert judge_table("t.csv", plain, plain.assign(x=2.0), False).status == "not judged"
-    assert judge_table("t.csv", plain, plain, True).status == "bitwise equal"
+    assert judge_table("t.csv", plain, plain.assign(x=2.0), None).status == "not judged"
+    assert judge_table("t.csv", plain, plain, "bitwise equal").status == "bitwise equal"
+    assert judge_table("t.csv", plain, plain, "equal within rounding").status == "equal within rounding"
 
 
-def test_a_changed_claim_verdict_fails_the_statistical_level(tmp_path):
-    """The archive's own tables pass; the same tables with the learned T's imitation criterion flipped at every
-    placement (so every claim's imitation verdict that can change does) do not."""
-    archived = archive_dir(True) / "tables"
-    run = tmp_path / "run"
-    shutil.copytree(archived, run)
-    names = sorted(p.name for p in archived.glob("*.csv"))
-    same = verify_statistically(archived, run, {n: "match" for n in names}, names, "cpu", "cpu")
-    assert same.ok and same.claims_compared > 0 and not same.claim_changes
-    table = pd.read_csv(run / "imitation_summary.csv")
-    learned = table.index[(table["map"] == "learned") & (table.reading == "default")]
-    table.loc[learned, "criterion_met"] = ~table.loc[learned, "criterion_met"].astype(bool)
-    table.to_csv(run / "imitation_summary.csv", index=False)
-    changed = verify_statistically(archived, run, {n: "match" for n in names if n != "imitation_summary.csv"}, names,
-                                   "cpu", "cpu")
-    assert not changed.ok and changed.claim_changes
-    assert any("claim" in line and "in the archive" in line for line in changed.lines())
+def _answers(changes: dict | None = None) -> pd.DataFrame:
+    rows = [{"key": "parallel", "reading": "default", "question": q, "verdict": "reproduced", "passed": 2,
+             "placements": 2, "margin": 3, "margin_unit": "seeds", "other_share": 0.0, "decided": True}
+            for q in ("geometric", "imitation")]
+    table = pd.DataFrame(rows)
+    for (question, column), value in (changes or {}).items():
+        table.loc[table.question == question, column] = value
+    return table
+
+
+def test_a_decided_answer_that_changes_fails_and_an_undecided_one_is_only_named(tmp_path):
+    """Decision 26: an answer that differs counts as changed only where both sides decided it."""
+    compared, undecided, changes = compare_claims(_answers(), _answers({("geometric", "verdict"): "not reproduced"}))
+    assert (compared, undecided) == (2, 0) and [(c.criterion, c.decided) for c in changes] == [("geometric", True)]
+    loose = _answers({("imitation", "decided"): False, ("imitation", "other_share"): 0.3})
+    compared, undecided, changes = compare_claims(loose, loose.assign(verdict="not reproduced"))
+    assert undecided == 1 and {(c.criterion, c.decided) for c in changes} == {("geometric", True),
+                                                                               ("imitation", False)}
+    archive, run = tmp_path / "archive", tmp_path / "run"
+    for folder, answers in ((archive, _answers()),
+                            (run, _answers({("imitation", "verdict"): "not reproduced",
+                                            ("imitation", "decided"): False}))):
+        folder.mkdir()
+        answers.to_csv(folder / "claims.csv", index=False)
+    moved = verify_statistically(archive, run, {}, ["claims.csv"], "cpu", "cpu")
+    assert moved.ok and len(moved.moved_undecided) == 1 and not moved.changed
+    assert any("undecided, reproduced in the archive, not reproduced here" in line for line in moved.lines())
+    _answers({("geometric", "verdict"): "not reproduced"}).to_csv(run / "claims.csv", index=False)
+    changed = verify_statistically(archive, run, {}, ["claims.csv"], "cpu", "cpu")
+    assert not changed.ok and [c.claim for c in changed.changed] == ["parallel"]
 
 
 def test_replications_compare_and_other_experiments_do_not():

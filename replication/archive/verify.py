@@ -9,15 +9,18 @@ Tolerances, stated per column (:data:`RULES`, :func:`rule_for`):
 
 * counts, identifiers, flags and labels (every column that is not floating point): exactly equal;
 * floating-point columns: ``|run - archive| <= ATOL + RTOL * |archive|``, NaN equal to NaN, infinities equal in
-  sign.  The same code on the same kind of CPU writes bit-identical tables (the CSVs keep every digit), so these
-  absorb nothing but decimal round trips; a larger difference is reported, never hidden.  MuJoCo's and numpy's
-  results can differ across CPUs, and per-step descent (eq. 7) amplifies a last-bit difference, so a run on
-  another CPU may differ: the verdict then names each table and column;
-* wall-time columns (``seconds``): not compared, since they measure the machine, not the method.
+  sign.  With the arithmetic pins (:mod:`replication.cpu`) the same code writes bit-identical tables on every
+  x86-64 CPU (the CSVs keep every digit), so these absorb nothing but decimal round trips; a larger difference is
+  reported, never hidden.  A table is *bitwise equal* when its bytes are the archive's, *equal within rounding*
+  when they are not but every value is within these tolerances;
+* wall-time columns (``seconds``): not compared, since they measure the machine, not the method;
+* tables a build copies from a study archived apart (the convergence study, the multiverse) are *archived, not
+  recomputed*: named, never counted as matches.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -26,12 +29,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from replication.archive.statistical import StatisticalVerification
-from replication.archive.store import is_table, read_table
-
-#: Floating-point tolerance: absolute (in the column's unit) and relative.
-ATOL = 1e-12
-RTOL = 1e-9
+from replication.archive.statistical import ATOL, RTOL, StatisticalVerification
+from replication.archive.store import is_table, read_table, sha256
 
 
 @dataclass(frozen=True)
@@ -48,8 +47,8 @@ class Rule:
 
 
 EXACT = Rule("exact", "counts, identifiers, flags and labels")
-CLOSE = Rule("close", "floating point: bit-identical on one kind of CPU; the tolerance absorbs decimal round trips",
-             ATOL, RTOL)
+CLOSE = Rule("close", "floating point: bit-identical on every x86-64 CPU with the arithmetic pins; the tolerance "
+                      "absorbs decimal round trips", ATOL, RTOL)
 IGNORED = Rule("ignored", "wall time: it measures the machine, not the method")
 #: Columns with a rule of their own, by name; every other column follows its type (EXACT or CLOSE).
 RULES: dict[str, Rule] = {"seconds": IGNORED}
@@ -73,23 +72,46 @@ class ColumnDifference:
 @dataclass(frozen=True)
 class TableVerdict:
     table: str
-    status: str  # "match", "differs", "missing" (archived, not built), "new" (built, not archived)
+    #: "match", "differs", "missing" (archived, not built), "new" (built, not archived), "archived" (copied from a
+    #: study archived apart: not recomputed, not compared)
+    status: str
     rows: int = 0
     columns: int = 0
     ignored: tuple[str, ...] = ()
     problems: tuple[str, ...] = ()  # shape and column-set differences
     differences: tuple[ColumnDifference, ...] = ()
+    exact: bool = False  # a match whose bytes are the archive's (bitwise equal), not only within the tolerances
 
     @property
     def ok(self) -> bool:
-        return self.status in ("match", "new")
+        return self.status in ("match", "new", "archived")
+
+    @property
+    def kind(self) -> str:
+        """The verdict in the words the report counts: "bitwise equal", "equal within rounding", "differs", ..."""
+        if self.status == "match":
+            return "bitwise equal" if self.exact else "equal within rounding"
+        return {"archived": "archived, not recomputed"}.get(self.status, self.status)
+
+    def short(self) -> str:
+        """The verdict's detail in a few words: the table's size, or what differs."""
+        if self.status == "match":
+            return f"{self.rows} rows, {self.columns} columns"
+        if self.status == "differs":
+            named = [d.column for d in self.differences]
+            return "; ".join([*self.problems, *([f"{len(named)} column{'s' if len(named) != 1 else ''} differ: "
+                                                 + ", ".join(named[:4]) + (" ..." if len(named) > 4 else "")]
+                                                if named else [])])
+        return self.line().split(": ", 1)[1]
 
     def line(self) -> str:
-        head = f"{self.table}: {self.status.upper() if not self.ok else self.status}"
+        head = f"{self.table}: {self.kind.upper() if not self.ok else self.kind}"
         if self.status == "match":
             extra = f" ({self.rows} rows, {self.columns} columns" + (
                 f"; not compared: {', '.join(self.ignored)})" if self.ignored else ")")
             return head + extra
+        if self.status == "archived":
+            return head + " (copied from the study's own archive; not compared)"
         if self.status == "missing":
             return head + " (archived, but this build did not write it)"
         if self.status == "new":
@@ -100,6 +122,10 @@ class TableVerdict:
             f"this run {d.found}" + (f", largest difference {d.max_abs:.3g}" if d.max_abs is not None else "")
             for d in self.differences]
         return head + ": " + "; ".join(parts)
+
+
+#: The packages whose versions decide the arithmetic: a bitwise comparison needs the archive's.
+ARITHMETIC_PACKAGES = ("mujoco", "numpy", "scipy", "numba", "dm-control", "pandas")
 
 
 @dataclass(frozen=True)
@@ -114,10 +140,22 @@ class Verification:
     #: the statistical level (:mod:`replication.archive.statistical`), wherever the tables were compared
     statistical: StatisticalVerification | None = None
     cpu: str = ""  # this machine's CPU
+    cpu_level: str = ""  # its x86-64 level (:func:`replication.cpu.isa_level`)
+    arithmetic: dict = field(default_factory=dict)  # what this build's libraries chose (replication.cpu.in_effect)
+    packages: dict = field(default_factory=dict)  # this build's versions of ARITHMETIC_PACKAGES
 
     @property
     def same_cpu(self) -> bool:
         return bool(self.cpu) and self.cpu == self.manifest.get("cpu")
+
+    @property
+    def same_arithmetic(self) -> bool:
+        """Whether this build and the archive computed with the arithmetic pins and the same versions of the
+        packages that compute: then every bit must agree, whatever the two CPUs."""
+        archived = self.manifest.get("arithmetic") or {}
+        versions = self.manifest.get("packages") or {}
+        return (bool(archived.get("pinned")) and bool(self.arithmetic.get("pinned"))
+                and all(versions.get(p) == self.packages.get(p) for p in ARITHMETIC_PACKAGES))
 
     def statistical_verdict(self, table: str) -> str:
         """A table's verdict at the statistical level, as the report's table shows it."""
@@ -126,9 +164,33 @@ class Verification:
                 return judged.line(self.cpu).split(": ", 1)[1]
         return "not compared"
 
+    def detail(self, table: str, level: str = "auto") -> str:
+        """A table's verdict in a few words at ``level``: its size where it matched, what differs where not."""
+        verdict = next(v for v in self.verdicts if v.table == table)
+        if verdict.status == "differs" and self.resolve(level) == "statistical" and self.statistical is not None:
+            judged = next((j for j in self.statistical.verdicts if j.table == table), None)
+            if judged is not None:
+                return judged.short()
+        return verdict.short()
+
     def resolve(self, level: str) -> str:
-        """"auto" is the bitwise level on the archive's own kind of CPU and the statistical level on any other."""
-        return level if level != "auto" else ("bitwise" if self.same_cpu else "statistical")
+        """"auto" is the bitwise level where the arithmetic is the archive's (both pinned, the same versions;
+        :attr:`same_arithmetic`) or the CPU is the archive's own, and the statistical level elsewhere."""
+        if level != "auto":
+            return level
+        return "bitwise" if self.same_arithmetic or self.same_cpu else "statistical"
+
+    def why_level(self) -> str:
+        """Why ``auto`` chose its level, in a few words."""
+        if self.same_arithmetic:
+            return "the archive's arithmetic: both pinned, the same package versions"
+        if self.same_cpu:
+            return "the archive's CPU type"
+        if not self.arithmetic.get("pinned"):
+            return "this build's arithmetic is not pinned"
+        if not (self.manifest.get("arithmetic") or {}).get("pinned"):
+            return "the archive's arithmetic was not pinned"
+        return "package versions differ from the archive's"
 
     def level_ok(self, level: str) -> bool:
         """Whether the build verifies at ``level``: "bitwise", "statistical" or "auto" (:meth:`resolve`)."""
@@ -140,21 +202,67 @@ class Verification:
     def ok(self) -> bool:
         return self.status == "verified"
 
+    def counts(self) -> dict[str, int]:
+        """Tables by their bitwise verdict: bitwise equal, equal within rounding, differs, missing, new, archived."""
+        kinds = ("bitwise equal", "equal within rounding", "differs", "missing", "new", "archived, not recomputed")
+        return {kind: sum(v.kind == kind for v in self.verdicts) for kind in kinds}
+
     def summary(self) -> str:
         if self.status in ("no archive", "not comparable", "archive unreadable"):
             return f"{self.status}: {self.reason}"
-        compared = [v for v in self.verdicts if v.status in ("match", "differs")]
-        matched = sum(v.status == "match" for v in compared)
-        missing = sum(v.status == "missing" for v in self.verdicts)
-        new = sum(v.status == "new" for v in self.verdicts)
+        counts = self.counts()
+        compared = counts["bitwise equal"] + counts["equal within rounding"] + counts["differs"]
         m = self.manifest
         made = (f"archive {self.archive} (version {m.get('version')}, config {m.get('config_hash')}, commit "
                 f"{str(m.get('git_commit'))[:12]}, mujoco {m.get('packages', {}).get('mujoco')}, numpy "
                 f"{m.get('packages', {}).get('numpy')}, CPU {m.get('cpu')})")
-        return (f"{self.status}: {matched} of {len(compared)} tables match {made}"
-                + (f"; {missing} archived tables not built" if missing else "")
-                + (f"; {new} new tables not archived" if new else "")
+        return (f"{self.status}: {counts['bitwise equal']} of {compared} tables bitwise equal and "
+                f"{counts['equal within rounding']} equal within rounding to {made}"
+                + (f"; {counts['archived, not recomputed']} archived, not recomputed"
+                   if counts["archived, not recomputed"] else "")
+                + (f"; {counts['missing']} archived tables not built" if counts["missing"] else "")
+                + (f"; {counts['new']} new tables not archived" if counts["new"] else "")
                 + (f" ({self.reason})" if "a replication" in self.reason else ""))
+
+    def table_status(self, level: str = "auto") -> dict[str, str]:
+        """Each table's verdict at ``level`` (resolved as :meth:`resolve`): "bitwise equal", "equal within
+        rounding", "archived, not recomputed", and for the rest the level's own: "differs" at the bitwise level;
+        "statistically equal", "differs" or "not judged" at the statistical one."""
+        level, out = self.resolve(level), {}
+        judged = {v.table: v.status for v in (self.statistical.verdicts if self.statistical else ())}
+        for v in self.verdicts:
+            if v.status in ("match", "archived") or level == "bitwise":
+                out[v.table] = v.kind
+            else:
+                out[v.table] = judged.get(v.table, "not judged" if v.status == "differs" else v.kind)
+        return out
+
+    def tally(self, level: str = "auto") -> dict[str, int]:
+        statuses = list(self.table_status(level).values())
+        kinds = ("bitwise equal", "equal within rounding", "statistically equal", "differs", "not judged",
+                 "archived, not recomputed", "missing", "new")
+        return {kind: statuses.count(kind) for kind in kinds}
+
+    def verdict_sentence(self, level: str = "auto") -> str:
+        """The verification in one plain sentence, at ``level``."""
+        if self.status in ("no archive", "not comparable", "archive unreadable"):
+            return f"Not verified: {self.status} ({self.reason})."
+        level, counts = self.resolve(level), self.tally(level)
+        recomputed = sum(counts[k] for k in ("bitwise equal", "equal within rounding", "statistically equal",
+                                             "differs", "not judged"))
+        if level == "bitwise":
+            if self.ok:
+                how = "bit for bit" if not counts["equal within rounding"] else "bit for bit or within rounding"
+                return f"This build reproduces the archive {how}: all {recomputed} tables it recomputed agree."
+            return (f"This build does not reproduce the archive bit for bit: {counts['differs'] + counts['missing']} "
+                    f"of {recomputed + counts['missing']} tables differ or are missing.")
+        st = self.statistical
+        if st is not None and st.ok:
+            return ("This build reproduces the archive's results statistically, not bit for bit: no statistic "
+                    "falls outside the archived intervals and no decided claim answer changed.")
+        changed = len(st.changed) if st is not None else 0
+        return (f"This build does not reproduce the archive: {counts['differs']} tables differ at the statistical "
+                f"level and {changed} decided claim answer{'s' if changed != 1 else ''} changed.")
 
     def lines(self, level: str = "bitwise") -> list[str]:
         """The verdict lines of ``level`` ("bitwise", "statistical" or "both"), each naming the CPU."""
@@ -249,21 +357,26 @@ def compare_json(name: str, archived: dict, found: dict) -> TableVerdict:
                         tuple(differences))
 
 
-def compare_directories(archive_tables: Path, run_tables: Path, names: list[str] | None = None) -> list[TableVerdict]:
-    """Every archived table against the run's (``names``: the files this build wrote; others are "missing")."""
+def compare_directories(archive_tables: Path, run_tables: Path, names: list[str] | None = None,
+                        copied: tuple[str, ...] = ()) -> list[TableVerdict]:
+    """Every archived table against the run's (``names``: the files this build wrote; others are "missing";
+    ``copied``: those it copied from a study archived apart, "archived" and not compared)."""
     archived = {p.name: p for p in sorted(archive_tables.glob("*")) if is_table(p)}
     written = sorted(names) if names is not None else sorted(
         p.name for p in run_tables.glob("*") if is_table(p))
     verdicts = []
     for name in sorted(set(archived) | set(written)):
-        if name not in written:
+        if name in copied and name in written:
+            verdicts.append(TableVerdict(name, "archived"))
+        elif name not in written:
             verdicts.append(TableVerdict(name, "missing"))
         elif name not in archived:
             verdicts.append(TableVerdict(name, "new"))
-        elif name.endswith(".json"):
-            verdicts.append(compare_json(name, read_table(archived[name]), read_table(run_tables / name)))
         else:
-            verdicts.append(compare_frames(name, read_table(archived[name]), read_table(run_tables / name)))
+            compare = compare_json if name.endswith(".json") else compare_frames
+            verdict = compare(name, read_table(archived[name]), read_table(run_tables / name))
+            exact = verdict.status == "match" and sha256(archived[name]) == sha256(run_tables / name)
+            verdicts.append(dataclasses.replace(verdict, exact=exact))
     return verdicts
 
 
@@ -280,7 +393,7 @@ def _replication_of(config, manifest: dict) -> list[str] | None:
 
 
 def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | None = None, partial: bool = False,
-           archive_root: Path | None = None, config=None) -> Verification:
+           archive_root: Path | None = None, config=None, archived: list[str] | tuple[str, ...] = ()) -> Verification:
     """The build's tables (``run_tables``; ``names``, the files it wrote, by default all there) against the
     archive of its kind, at both levels: bitwise (this module) and statistical
     (:mod:`replication.archive.statistical`). An archived table the build did not write fails the verification
@@ -288,41 +401,53 @@ def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | N
     archive's, or when its ``config`` differs from the archived one only in the fields that choose the draws
     (:data:`replication.config.REPLICATION_FIELDS`: a replication).  The archive is checked first against its
     manifest (:func:`archive_problems`); a damaged one gives the status "archive unreadable", naming the file and
-    why, and never an exception."""
+    why, and never an exception.  ``archived`` are the tables the build copied from studies archived apart: they
+    are named "archived, not recomputed" and never counted as matches."""
+    import importlib.metadata
+
+    from replication import cpu as arithmetic
     from replication.archive.statistical import verify_statistically
     from replication.archive.store import ARCHIVE_ROOT, archive_dir
     from replication.report.provenance import cpu_name
 
     directory = archive_dir(quick, archive_root or ARCHIVE_ROOT)
     shown, cpu = _shown(directory), cpu_name()
+    packages = {}
+    for name in ARITHMETIC_PACKAGES:
+        try:
+            packages[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            packages[name] = None
+    here = {"cpu": cpu, "cpu_level": arithmetic.isa_level(), "arithmetic": arithmetic.in_effect(),
+            "packages": packages}
     try:
         manifest = _manifest(directory)
     except ArchiveUnreadable as error:
-        return Verification("archive unreadable", shown, str(error), cpu=cpu)
+        return Verification("archive unreadable", shown, str(error), **here)
     if manifest is None:
-        return Verification("no archive", shown, f"no archived results at {shown}", cpu=cpu)
+        return Verification("no archive", shown, f"no archived results at {shown}", **here)
     changes = [] if manifest["config_hash"] == config_hash else (
         None if config is None else _replication_of(config, manifest))
     if changes is None:
         return Verification("not comparable", shown, f"this build's configuration ({config_hash}) is not the "
                             f"archived one ({manifest['config_hash']}, version {manifest.get('version')})", manifest,
-                            cpu=cpu)
+                            **here)
     if problems := archive_problems(directory, manifest):
-        return Verification("archive unreadable", shown, "; ".join(problems), manifest, cpu=cpu)
+        return Verification("archive unreadable", shown, "; ".join(problems), manifest, **here)
     try:
-        verdicts = compare_directories(directory / "tables", run_tables, names)
+        verdicts = compare_directories(directory / "tables", run_tables, names, tuple(archived))
         written = [v.table for v in verdicts if v.status in ("match", "differs")]
-        statistical = verify_statistically(directory / "tables", run_tables, {v.table: v.status for v in verdicts},
+        statistical = verify_statistically(directory / "tables", run_tables, {v.table: v.kind for v in verdicts},
                                            written, cpu, str(manifest.get("cpu")))
     except Exception as error:  # an archived table that matches its SHA-256 but cannot be parsed: a bad archive
-        return Verification("archive unreadable", shown, f"{shown}/tables: {_reason(error)}", manifest, cpu=cpu)
+        return Verification("archive unreadable", shown, f"{shown}/tables: {_reason(error)}", manifest, **here)
     failed = [v for v in verdicts if not v.ok and not (partial and v.status == "missing")]
     matched = any(v.status == "match" for v in verdicts)
     reason = "; ".join(filter(None, [
         "a partial build: only the tables it wrote are compared" if partial else "",
         f"a replication of the archived experiment: {', '.join(changes)}" if changes else ""]))
     return Verification("verified" if matched and not failed else "differs", shown, reason, manifest,
-                        tuple(verdicts), statistical, cpu)
+                        tuple(verdicts), statistical, **here)
 
 
 class ArchiveUnreadable(ValueError):

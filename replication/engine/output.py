@@ -82,6 +82,7 @@ class Artifact:
     data: Any = None  # the figure's bytes, or the table
     show: bool = True
     tables: tuple[str, ...] = ()  # a figure's: the tables it draws from
+    archived: bool = False  # a table copied from a study archived apart, not recomputed by this build
     values: dict = field(default_factory=dict)  # what the caption's template may name beyond the configuration
     alt: str = ""  # a figure's: what it shows, in a sentence with its headline number (a template, as the caption)
     seeds: str = ""  # a figure's: which seeds (demonstration sets) made it
@@ -177,16 +178,17 @@ class Output:
                                   alt=alt))
 
     def table(self, table: pd.DataFrame, name: str, *, section: str, caption: str, script: str,
-              show: bool = True, compressed: bool = False) -> Artifact:
+              show: bool = True, compressed: bool = False, archived: bool = False) -> Artifact:
         """Save a table as CSV, or with ``compressed`` as gzipped CSV (``.csv.gz``, without a timestamp, so the
-        same table gives the same bytes) for the per-episode tables that would be several MB."""
+        same table gives the same bytes) for the per-episode tables that would be several MB; ``archived``: a
+        table of a study archived apart, which this build copies and does not recompute (verification says so)."""
         text = table.to_csv(index=False)
         path = self.out_dir / "tables" / f"{name}.csv{'.gz' if compressed else ''}"
         if compressed:
             atomic_write_bytes(path, gzip.compress(text.encode(), mtime=0))
         else:
             atomic_write_text(path, text)
-        return self._add(Artifact("table", name, path, section, caption, script, table, show))
+        return self._add(Artifact("table", name, path, section, caption, script, table, show, archived=archived))
 
     def json(self, data: Any, name: str, *, section: str) -> Path:
         """Write ``tables/<name>.json``, linked from ``section`` with its tables."""

@@ -16,6 +16,12 @@ Two questions, kept apart, for every claim of Figs. 5-8 and every reading:
 2. *Does learning beat no learning?*  At every placement the claim covers, the learned T's median error is below
    the identity's, and its imitation success rate above the identity's.
 
+Each answer carries its noise (decision 26): its *margin*, how many seeds (geometric) or episodes (imitation) would
+have to come out the other way to change it, and the share of resamples of the seeds (the same seeds at every
+placement the claim covers) under which it comes out differently.  An answer that changes in more than
+:data:`UNDECIDED_SHARE` of them is *undecided*: within its own noise, so another block of seeds could give the
+other answer.
+
 Fig. 4 is *reproduced* when every value map peaks at 1, is 0 outside the reachable area, and has slopes that
 differ by at least :data:`SLOPE_RATIO`.
 
@@ -26,6 +32,8 @@ mark is the paper's (:func:`paper_mark`).
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -43,6 +51,9 @@ from replication.sim.geometry import FIG5, FIG6, Placement
 
 SUCCESS_RATE = 0.5
 SLOPE_RATIO = 1.5
+#: Decision 26: an answer that another answer replaces in more than this share of the resamples of its seeds is
+#: undecided.
+UNDECIDED_SHARE = 0.05
 #: Footnote 3 and Sec. III-B: success up to this right offset in the parallel series, failure beyond.
 PARALLEL_LIMIT_M = 0.2
 #: Sec. III-B, Figs. 7b and 8b: success up to this angle around the table, failure beyond.
@@ -136,15 +147,42 @@ def _paired(table: pd.DataFrame, method: str, key: str = "method") -> pd.DataFra
 
 @dataclass(frozen=True)
 class Answer:
-    """One question about one claim under one reading: the verdict, and per placement what decided it."""
+    """One question about one claim under one reading: the verdict, per placement what decided it, and its noise
+    (decision 26): the margin and the share of seed resamples that give another answer."""
 
     verdict: str
     passed: int  # placements that went the way the claim says
     placements: int
     detail: str
+    margin: int | None = None  # seeds or episodes that would have to come out the other way to change the verdict
+    unit: str = ""  # what the margin counts: "seeds", "episodes", or "seeds and episodes"
+    other_share: float = 0.0  # share of the seed resamples under which the verdict is another
+
+    @property
+    def decided(self) -> bool:
+        return not self.other_share > UNDECIDED_SHARE
+
+    def noise_text(self) -> str:
+        """The margin and the resamples, in words (empty where the answer has no noise to state)."""
+        if self.margin is None:
+            return ""
+        unit = self.unit if self.margin != 1 else {"seeds": "seed", "episodes": "episode"}.get(self.unit, self.unit)
+        return f"{self.margin} {unit} from the boundary; another answer in {self.other_share:.0%} of seed resamples"
 
 
 NOT_COVERED = Answer("not covered", 0, 0, "no placement of this build covers the claim")
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """The per-seed results the noise of the answers is computed from (decision 26): ``runs``, the sweep's rows
+    (``sweep.csv``: one per reading, placement, seed and method), ``episodes``, the imitation episodes
+    (``imitation.csv.gz``), ``resamples`` of the seeds, drawn from ``rng``."""
+
+    runs: pd.DataFrame
+    episodes: pd.DataFrame
+    resamples: int
+    rng: Callable[..., np.random.Generator]
 
 
 def _answer(claim: Claim, rows: pd.DataFrame, succeeded: Callable[[pd.DataFrame], pd.Series], describe) -> Answer:
@@ -157,10 +195,58 @@ def _answer(claim: Claim, rows: pd.DataFrame, succeeded: Callable[[pd.DataFrame]
                   "; ".join(describe(r) for _, r in rows.iterrows()))
 
 
-def _geometric(claim: Claim, sweep: pd.DataFrame) -> Answer:
-    return _answer(claim, _paired(sweep, "td"), lambda rows: rows.success_rate >= SUCCESS_RATE,
-                   lambda r: f"{_label(r)}: {r.successes:.0f} of {r.seeds:.0f} seeds ({r.success_lo:.0%}-"
-                             f"{r.success_hi:.0%}), " + _median_text(r.median_rms_cells))
+def _verdict_of(expects: str, succeeded: np.ndarray) -> np.ndarray:
+    """The claim's verdict from each placement's success (axis 0), as True for "reproduced"."""
+    went = succeeded if expects == "success" else ~succeeded
+    return went.all(axis=0)
+
+
+def _margin(expects: str, flips: np.ndarray, succeeded: np.ndarray) -> int:
+    """Outcomes to change for the claim's verdict to change, from each placement's ``flips`` (outcomes to change
+    for its success to change): the weakest placement where every one went the claim's way, else all those that
+    did not."""
+    went = succeeded if expects == "success" else ~succeeded
+    return int(flips.min()) if went.all() else int(flips[~went].sum())
+
+
+def _noisy(answer: Answer, margin: int, unit: str, verdicts: np.ndarray, observed) -> Answer:
+    """``answer`` with its margin and the share of resampled ``verdicts`` that are not the ``observed`` one."""
+    share = float(np.mean(verdicts != observed)) if len(verdicts) else 0.0
+    return dataclasses.replace(answer, margin=margin, unit=unit, other_share=share)
+
+
+def _seeds(rows: pd.DataFrame, placements: pd.DataFrame, column: str, seeds: np.ndarray) -> np.ndarray:
+    """``column`` of ``rows`` as a (placement, seed) array, in the order of ``placements`` and ``seeds``."""
+    keys = [k for k in PLACEMENT_KEYS if k in placements]
+    table = rows.pivot_table(index=keys, columns="seed", values=column, aggfunc="first", dropna=False)
+    index = pd.MultiIndex.from_frame(placements[keys])
+    return table.reindex(index=index, columns=seeds).to_numpy(float)
+
+
+def _draws(evidence: Evidence, n: int, *names) -> np.ndarray:
+    """Seed indices of every resample: (resamples, n), the same seeds for every placement of a claim."""
+    return evidence.rng(*names).integers(0, n, size=(evidence.resamples, n))
+
+
+def _geometric(claim: Claim, sweep: pd.DataFrame, evidence: Evidence | None, reading: str) -> Answer:
+    answer = _answer(claim, _paired(sweep, "td"), lambda rows: rows.success_rate >= SUCCESS_RATE,
+                     lambda r: f"{_label(r)}: {r.successes:.0f} of {r.seeds:.0f} seeds ({r.success_lo:.0%}-"
+                               f"{r.success_hi:.0%}), " + _median_text(r.median_rms_cells))
+    if evidence is None or answer is NOT_COVERED:
+        return answer
+    rows = _paired(sweep, "td")
+    placed = rows[claim.covers(rows)]
+    runs = evidence.runs[(evidence.runs.reading == reading) & (evidence.runs.method == "td")]
+    seeds = np.sort(runs.seed.unique())
+    success = _seeds(runs, placed, "success", seeds) > 0.5  # (placement, seed)
+    n = success.shape[1]
+    need = int(np.ceil(SUCCESS_RATE * n - 1e-9))  # successes for a circle
+    k = success.sum(axis=1)
+    ok = k >= need
+    flips = np.where(ok, k - need + 1, need - k)
+    drawn = success[:, _draws(evidence, n, "claims", claim.key, reading, "geometric")].sum(axis=2) >= need
+    return _noisy(answer, _margin(claim.expects, flips, ok), "seeds", _verdict_of(claim.expects, drawn),
+                  answer.verdict == "reproduced")
 
 
 def _median_text(median: float) -> str:
@@ -168,13 +254,67 @@ def _median_text(median: float) -> str:
     return f"median {median:.2f} cells" if np.isfinite(median) else "no median (most seeds never see the triangle)"
 
 
-def _imitation(claim: Claim, imitation: pd.DataFrame) -> Answer:
-    return _answer(claim, _paired(imitation, "learned", key="map"), lambda rows: rows.criterion_met,
-                   lambda r: f"{_label(r)}: {r.success_rate:.0%} of {r.episodes:.0f} episodes "
-                             f"({r.success_lo:.0%}-{r.success_hi:.0%})")
+def _imitation_rule(bound: float) -> Callable[[int], int | None]:
+    """The least successes of n episodes whose exact 95% lower bound reaches ``bound`` (decision 22; None: no
+    count of n does), by n."""
+    from replication.report.summaries import binomial_interval
+
+    @functools.cache
+    def least(n: int) -> int | None:
+        passing = [k for k in range(n + 1) if binomial_interval(k, n)[0] >= bound]
+        return passing[0] if passing else None
+
+    return least
 
 
-def _beats(claim: Claim, sweep: pd.DataFrame, imitation: pd.DataFrame) -> Answer:
+def _imitation(claim: Claim, imitation: pd.DataFrame, evidence: Evidence | None, reading: str,
+               bound: float | None) -> Answer:
+    answer = _answer(claim, _paired(imitation, "learned", key="map"), lambda rows: rows.criterion_met,
+                     lambda r: f"{_label(r)}: {r.success_rate:.0%} of {r.episodes:.0f} episodes "
+                               f"({r.success_lo:.0%}-{r.success_hi:.0%})")
+    if evidence is None or answer is NOT_COVERED or bound is None:
+        return answer
+    rows = _paired(imitation, "learned", key="map")
+    placed = rows[claim.covers(rows)]
+    episodes = evidence.episodes[(evidence.episodes.reading == reading) & (evidence.episodes["map"] == "learned")]
+    per_seed = episodes.groupby([*PLACEMENT_KEYS, "seed"], sort=False).success.agg(["sum", "size"]).reset_index()
+    seeds = np.sort(per_seed.seed.unique())
+    k, n = (np.nan_to_num(_seeds(per_seed, placed, column, seeds)).astype(int) for column in ("sum", "size"))
+    least = _imitation_rule(bound)
+    need = np.array([least(int(total)) if least(int(total)) is not None else int(total) + 1 for total in n.sum(1)])
+    ok = k.sum(axis=1) >= need
+    flips = np.where(ok, k.sum(axis=1) - need + 1, need - k.sum(axis=1))
+    draws = _draws(evidence, len(seeds), "claims", claim.key, reading, "imitation")
+    drawn_k, drawn_n = k[:, draws].sum(axis=2), n[:, draws].sum(axis=2)  # (placement, resample)
+    need_drawn = np.vectorize(lambda total: least(int(total)) if least(int(total)) is not None
+                              else int(total) + 1)(drawn_n)
+    return _noisy(answer, _margin(claim.expects, flips, ok), "episodes",
+                  _verdict_of(claim.expects, drawn_k >= need_drawn), answer.verdict == "reproduced")
+
+
+def _beats_verdict(error_better: np.ndarray, use_better: np.ndarray) -> np.ndarray:
+    """"yes", "no" or "partly" from each comparison's outcome (axis 0)."""
+    both = np.concatenate([error_better, use_better], axis=0)
+    return np.where(both.all(axis=0), "yes", np.where(~both.any(axis=0), "no", "partly"))
+
+
+def _median_flips(errors: np.ndarray, threshold: float) -> int:
+    """Seeds whose error would have to cross ``threshold`` for the median's side of it to change: those on its
+    side moved across one at a time, the closest first."""
+    below = bool(np.median(errors) < threshold)
+    moved = errors.copy()
+    side = np.flatnonzero(moved < threshold if below else moved >= threshold)
+    order = side[np.argsort(-moved[side] if below else moved[side], kind="stable")]
+    across = np.nextafter(threshold, np.inf) if below else np.nextafter(threshold, -np.inf)
+    for count, i in enumerate(order, 1):
+        moved[i] = across
+        if bool(np.median(moved) < threshold) != below:
+            return count
+    return len(order)
+
+
+def _beats(claim: Claim, sweep: pd.DataFrame, imitation: pd.DataFrame, evidence: Evidence | None = None,
+           reading: str = "") -> Answer:
     """Learning beats no learning: error below the identity's and imitation above it, at every placement."""
     geo, imi = _paired(sweep, "td"), _paired(imitation, "learned", key="map")
     geo, imi = (t[claim.covers(t)] if len(t) else t for t in (geo, imi))
@@ -183,9 +323,37 @@ def _beats(claim: Claim, sweep: pd.DataFrame, imitation: pd.DataFrame) -> Answer
     error = int((geo.median_rms_cells < geo.median_rms_cells_identity).sum())
     use = int((imi.success_rate > imi.success_rate_identity).sum())
     both = error == len(geo) and use == len(imi)
-    return Answer("yes" if both else ("no" if error == 0 and use == 0 else "partly"), error + use,
-                  len(geo) + len(imi), f"median error below the identity's at {error} of {len(geo)} placements; "
-                  f"imitation success above the identity's at {use} of {len(imi)}")
+    answer = Answer("yes" if both else ("no" if error == 0 and use == 0 else "partly"), error + use,
+                    len(geo) + len(imi), f"median error below the identity's at {error} of {len(geo)} placements; "
+                    f"imitation success above the identity's at {use} of {len(imi)}")
+    if evidence is None:
+        return answer
+    runs = evidence.runs[evidence.runs.reading == reading]
+    seeds = np.sort(runs.seed.unique())
+    td = np.nan_to_num(_seeds(runs[runs.method == "td"], geo, "rms_cells", seeds), nan=np.inf)
+    ident = np.nan_to_num(_seeds(runs[runs.method == "identity"], geo, "rms_cells", seeds), nan=np.inf)
+    episodes = evidence.episodes[evidence.episodes.reading == reading]
+    counts = episodes.groupby([*PLACEMENT_KEYS, "map", "seed"], sort=False).success.agg(["sum", "size"]).reset_index()
+    learned_k, learned_n, ident_k, ident_n = (
+        np.nan_to_num(_seeds(counts[counts["map"] == name], imi, column, seeds)).astype(int)
+        for name in ("learned", "identity") for column in ("sum", "size"))
+    better_error = np.median(td, axis=1) < np.median(ident, axis=1)
+    better_use = learned_k.sum(1) * ident_n.sum(1) > ident_k.sum(1) * learned_n.sum(1)
+    error_flips = np.array([_median_flips(t, float(np.median(i))) for t, i in zip(td, ident, strict=True)], int)
+    gap = learned_k.sum(1) - ident_k.sum(1)  # episodes of equal count: successes to move for a tie or a lead
+    use_flips = np.where(better_use, gap, 1 - gap)
+    outcomes = np.concatenate([better_error, better_use])
+    flips = np.concatenate([error_flips, use_flips])
+    if answer.verdict == "partly":
+        margin = int(min(flips[~outcomes].sum(), flips[outcomes].sum()))
+    else:
+        margin = int(flips.min())
+    units = [u for u, present in (("seeds", len(geo)), ("episodes", len(imi))) if present]
+    draws = _draws(evidence, len(seeds), "claims", claim.key, reading, "beats")
+    drawn_error = np.median(td[:, draws], axis=2) < np.median(ident[:, draws], axis=2)
+    lk, ln, ik, i_n = (a[:, draws].sum(axis=2) for a in (learned_k, learned_n, ident_k, ident_n))
+    drawn = _beats_verdict(drawn_error, lk * i_n > ik * ln)
+    return _noisy(answer, margin, " and ".join(units), drawn, answer.verdict)
 
 
 def _values_claim(values: ValuesSummary) -> dict:
@@ -208,9 +376,11 @@ def _values_claim(values: ValuesSummary) -> dict:
             "evidence": "Fig. 4, values_summary.csv, values.csv"}
 
 
-def claims(values: ValuesSummary | None, sweep: pd.DataFrame | None, imitation: pd.DataFrame | None) -> list[dict]:
+def claims(values: ValuesSummary | None, sweep: pd.DataFrame | None, imitation: pd.DataFrame | None,
+           evidence: Evidence | None = None, bound: float | None = None) -> list[dict]:
     """The claims this build's results cover: Fig. 4 from the values, Figs. 5-8 from the sweep and the imitation
-    summaries, one row per claim and reading, each with its answers to the two questions."""
+    summaries, one row per claim and reading, each with its answers to the two questions; with ``evidence`` (the
+    per-seed results) and the imitation ``bound``, each answer's noise (decision 26)."""
     out = [_values_claim(values)] if values is not None else []
     if sweep is None:
         return out
@@ -221,8 +391,9 @@ def claims(values: ValuesSummary | None, sweep: pd.DataFrame | None, imitation: 
             s, i = sweep[sweep.reading == reading], imitation[imitation.reading == reading]
             out.append({"key": claim.key, "claim": claim.title, "paper": claim.paper, "reading": reading,
                         "expects": claim.expects, "pair": claim.pair,
-                        "answers": {"geometric": _geometric(claim, s), "imitation": _imitation(claim, i),
-                                    "beats": _beats(claim, s, i)},
+                        "answers": {"geometric": _geometric(claim, s, evidence, reading),
+                                    "imitation": _imitation(claim, i, evidence, reading, bound),
+                                    "beats": _beats(claim, s, i, evidence, reading)},
                         "evidence": claim.evidence})
     return out
 
@@ -490,3 +661,22 @@ def plain_summary(rows: list[dict], reading: str = "default") -> dict | None:
     return {"reading": reading, "geometric": total(success, "geometric"), "imitation": total(success, "imitation"),
             "beats": (sum(r["answers"]["beats"].verdict == "yes" for r in success), len(success)),
             "failing": total(failure, "imitation"), "limits": (PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG)}
+
+
+#: The questions asked of each claim, as ``claims.csv`` names them.
+QUESTIONS = ("geometric", "imitation", "beats")
+
+
+def claims_table(rows: list[dict]) -> pd.DataFrame:
+    """``claims.csv``: every claim's answer under every reading and question, with its noise (decision 26); what
+    the statistical level of verification compares."""
+    out = []
+    for row in rows:
+        for question, answer in row["answers"].items():
+            out.append({"key": row["key"], "reading": row["reading"], "question": question,
+                        "verdict": answer.verdict, "passed": answer.passed, "placements": answer.placements,
+                        "margin": answer.margin, "margin_unit": answer.unit, "other_share": answer.other_share,
+                        "decided": answer.decided})
+    table = pd.DataFrame(out, columns=["key", "reading", "question", "verdict", "passed", "placements", "margin",
+                                       "margin_unit", "other_share", "decided"])
+    return table.astype({"margin": "Int64"})

@@ -33,7 +33,9 @@ from replication.engine.output import Output
 from replication.engine.pipeline import StageContext
 from replication.report.citation import citations
 from replication.report.claims import (
+    Evidence,
     claims,
+    claims_table,
     criteria_text,
     discussion,
     imitation_check,
@@ -318,6 +320,16 @@ def _rules() -> list[dict]:
               for name, rule in RULES.items())]
 
 
+def _evidence(config: Config, sweep, imitation) -> Evidence | None:
+    """The per-seed results the claims' noise is computed from (decision 26), where this build made them."""
+    if sweep is None or imitation is None:
+        return None
+    from replication.seeding import stage_rng
+
+    return Evidence(sweep.table(), imitation.episodes, config.evaluation.bootstrap,
+                    lambda *names: stage_rng(config, "bootstrap", *names))
+
+
 def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None = None, partial: bool = False) -> str:
     """The report stage: scene.json, provenance.json, verification.json and index.html from this build's results
     and figures; the verification compares the tables this build wrote with the archive of its kind.  Last, the
@@ -330,11 +342,18 @@ def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None =
     minima, terms = (None, None) if mechanism is None else (mechanism.minima, mechanism.terms)
     info = provenance()
     atomic_write_text(out.out_dir / "provenance.json", json.dumps(info, indent=2, sort_keys=True))
+    claim_rows = claims(values, sweep, None if imitation is None else imitation.summary,
+                        _evidence(ctx.config, ctx.available("sweep"), imitation), ctx.config.evaluation.imitation_bound)
+    if sweep is not None:
+        out.table(claims_table(claim_rows), "claims", section="sweeps", script="replication/report/claims.py",
+                  show=False, caption="Every claim's answer under every reading and question, with its margin and "
+                                      "the share of seed resamples that give another answer (decision 26).")
     written = [a.path.name for a in out.artifacts if a.kind == "table"] + [scene.name]
-    checked = verify(info["config_hash"], ctx.config.quick, out.out_dir / "tables", written, partial, config=ctx.config)
+    archived = [a.path.name for a in out.artifacts if a.kind == "table" and a.archived]
+    checked = verify(info["config_hash"], ctx.config.quick, out.out_dir / "tables", written, partial, config=ctx.config,
+                     archived=archived)
     atomic_write_text(out.out_dir / "verification.json", checked.to_json())
     index = out.out_dir / "index.html"
-    claim_rows = claims(values, sweep, None if imitation is None else imitation.summary)
     patterns = [] if thresholds is None else pattern_sentences(ctx.config, thresholds.pattern)
     if imitation is not None:
         patterns = [imitation_check(ctx.config, imitation.policies, imitation.summary, sweep), *patterns]

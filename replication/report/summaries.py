@@ -137,6 +137,18 @@ def bootstrap_ci(values: np.ndarray, statistic, n: int, rng: np.random.Generator
     return (float(np.nanpercentile(stats, 2.5, method=method)), float(np.nanpercentile(stats, 97.5, method=method)))
 
 
+def cluster_rate_ci(successes: np.ndarray, trials: np.ndarray, n: int, rng: np.random.Generator
+                    ) -> tuple[float, float]:
+    """Seed-clustered percentile-bootstrap 95% interval of a rate over episodes (decision 26): resample the seeds
+    (each with its ``successes`` of ``trials`` episodes, which share one learned T), pool their episodes."""
+    successes, trials = np.asarray(successes, float), np.asarray(trials, float)
+    if successes.size == 0 or trials.sum() == 0:
+        return float("nan"), float("nan")
+    draws = rng.integers(0, successes.size, size=(n, successes.size))
+    rates = successes[draws].sum(axis=1) / trials[draws].sum(axis=1)
+    return float(np.percentile(rates, 2.5)), float(np.percentile(rates, 97.5))
+
+
 #: The keys of a placement in the sweep's tables.
 PLACEMENT_KEYS = ["reading", "series", "back_m", "right_m", "angle_deg"]
 
@@ -390,7 +402,7 @@ def figure_label(placement: Placement) -> str:
 
 def imitation_tables(config, imitation: dict, policies: dict) -> ImitationTables:
     """Every episode, and per reading, placement and map: episodes, successes, the success rate with its exact 95%
-    interval over the episodes, the range of the seeds' own rates, whether the lower bound reaches
+    interval over the episodes (decision 22) and its seed-clustered one (decision 26), the range of the seeds' own rates, whether the lower bound reaches
     ``evaluation.imitation_bound`` (decision 22), the share named right, the median start error and path distance,
     and the share of each outcome."""
     rows = []
@@ -409,11 +421,16 @@ def imitation_tables(config, imitation: dict, policies: dict) -> ImitationTables
     if len(episodes):
         episodes["outcome"] = _imitation_outcomes(episodes, config.evaluation.imitation_steps)
     summary = []
+    rng = stage_rng(config, "bootstrap", "imitation")
     for key, group in episodes.groupby([*PLACEMENT_KEYS, "map"], sort=False):
         where = dict(zip([*PLACEMENT_KEYS, "map"], key, strict=True))
         per_seed = group.groupby("seed").success.mean()
+        counts = group.groupby("seed").success.agg(["sum", "size"])
+        cluster = cluster_rate_ci(counts["sum"].to_numpy(), counts["size"].to_numpy(), config.evaluation.bootstrap,
+                                  rng)
         placement = Placement(where["angle_deg"], where["back_m"], where["right_m"])
         summary.append({**where, "configuration": figure_label(placement), "seeds": len(per_seed),
+                        "success_cluster_lo": cluster[0], "success_cluster_hi": cluster[1],
                         "episodes": len(group), "successes": int(group.success.sum()),
                         "seed_rate_min": float(per_seed.min()), "seed_rate_max": float(per_seed.max()),
                         "recognised_right": float((group.recognised == group.demonstrated).mean()),
@@ -424,6 +441,8 @@ def imitation_tables(config, imitation: dict, policies: dict) -> ImitationTables
     table = with_rate(pd.DataFrame(summary), "successes", "episodes")
     if len(table):
         table["criterion_met"] = table.success_lo >= config.evaluation.imitation_bound
+        cluster = ["success_cluster_lo", "success_cluster_hi"]
+        table = table[[c for c in table.columns if c not in cluster] + cluster]
     rows = []
     for policy in dict.fromkeys(p for p, _ in policies):
         for name in IMITATION_MAPS_EXACT:
