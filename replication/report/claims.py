@@ -337,9 +337,10 @@ def _beats(claim: Claim, sweep: pd.DataFrame, imitation: pd.DataFrame, evidence:
     learned_k, learned_n, ident_k, ident_n = (
         np.nan_to_num(_seeds(counts[counts["map"] == name], imi, column, seeds)).astype(int)
         for name in ("learned", "identity") for column in ("sum", "size"))
-    better_error = np.median(td, axis=1) < np.median(ident, axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # unseen triangles are infinitely far: medians of inf
+        better_error = np.median(td, axis=1) < np.median(ident, axis=1)
+        error_flips = np.array([_median_flips(t, float(np.median(i))) for t, i in zip(td, ident, strict=True)], int)
     better_use = learned_k.sum(1) * ident_n.sum(1) > ident_k.sum(1) * learned_n.sum(1)
-    error_flips = np.array([_median_flips(t, float(np.median(i))) for t, i in zip(td, ident, strict=True)], int)
     gap = learned_k.sum(1) - ident_k.sum(1)  # episodes of equal count: successes to move for a tie or a lead
     use_flips = np.where(better_use, gap, 1 - gap)
     outcomes = np.concatenate([better_error, better_use])
@@ -350,7 +351,8 @@ def _beats(claim: Claim, sweep: pd.DataFrame, imitation: pd.DataFrame, evidence:
         margin = int(flips.min())
     units = [u for u, present in (("seeds", len(geo)), ("episodes", len(imi))) if present]
     draws = _draws(evidence, len(seeds), "claims", claim.key, reading, "beats")
-    drawn_error = np.median(td[:, draws], axis=2) < np.median(ident[:, draws], axis=2)
+    with np.errstate(over="ignore", invalid="ignore"):
+        drawn_error = np.median(td[:, draws], axis=2) < np.median(ident[:, draws], axis=2)
     lk, ln, ik, i_n = (a[:, draws].sum(axis=2) for a in (learned_k, learned_n, ident_k, ident_n))
     drawn = _beats_verdict(drawn_error, lk * i_n > ik * ln)
     return _noisy(answer, margin, " and ".join(units), drawn, answer.verdict)
