@@ -28,3 +28,27 @@ def refused(change: dict, name: str) -> str:
     assert message.startswith(f"{name}="), message
     assert "\n" not in message and "expected" in message, message
     return message
+
+
+def archived_table(version: str, kind: str, table: str):
+    """A table of the archive as ``version`` left it, from git history (None where history is not at hand)."""
+    import io
+    import json
+    import subprocess
+    from pathlib import Path
+
+    import pandas as pd
+
+    root = Path(__file__).resolve().parents[1]
+
+    def git(*args):
+        return subprocess.run(["git", *args], cwd=root, capture_output=True, check=True).stdout
+
+    try:
+        for commit in git("log", "--format=%H", "--", f"results/{kind}/MANIFEST.json").decode().split():
+            if json.loads(git("show", f"{commit}:results/{kind}/MANIFEST.json"))["version"] == version:
+                data = git("show", f"{commit}:results/{kind}/tables/{table}")
+                return pd.read_csv(io.BytesIO(data), compression="gzip" if table.endswith(".gz") else None)
+    except (subprocess.CalledProcessError, FileNotFoundError, KeyError, ValueError):
+        return None
+    return None

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from helpers import archived_table
 
 import replication
 from replication.archive.store import (
@@ -46,6 +47,19 @@ def test_the_archive_is_of_the_current_defaults_and_version(kind):
     for key in ("git_commit", "cpu", "python"):
         assert manifest[key]
     assert manifest["packages"]["mujoco"] and manifest["packages"]["numpy"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_archive_was_made_with_the_arithmetic_pins_and_names_what_decides_its_bits(kind):
+    """A manifest records what each library chose and every package whose version decides the arithmetic, so
+    that ``verify --level auto`` can tell when every bit must agree (replication/cpu.py)."""
+    from replication.archive.verify import ARITHMETIC_PACKAGES
+    from replication.report.provenance import PACKAGES
+
+    assert set(ARITHMETIC_PACKAGES) <= set(PACKAGES)
+    manifest = read_manifest(archive_dir(kind == "quick"))
+    assert manifest["arithmetic"]["pinned"], manifest["arithmetic"]
+    assert all(manifest["packages"].get(name) for name in ARITHMETIC_PACKAGES), manifest["packages"]
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -247,11 +261,13 @@ def test_the_changelogs_sentences_follow_its_table():
 
 
 def test_the_0_4_0_entrys_footnote_sentences_follow_its_archive():
-    """The footnote-3 view's numbers that 0.4.0's entry states, as the archive still holds them (the tables that
-    hold them have not changed since)."""
+    """The footnote-3 view's numbers that 0.4.0's entry states, as 0.4.0's archive holds them (from git history:
+    0.6.0's pins changed the imitation tables)."""
     body = " ".join(_changelog_sections()["0.4.0"][1].split())
     now = _changelog_rows("0.4.0")
-    imitation = pd.read_csv(archive_dir(False) / "tables" / "imitation_summary.csv")
+    imitation = archived_table("0.4.0", "full", "imitation_summary.csv")
+    if imitation is None:
+        pytest.skip("the 0.4.0 archive is not in this checkout's git history")
     learned = imitation[(imitation["map"] == "learned") & (imitation.series != "figure")]
     met = learned.groupby("reading").criterion_met.sum()
     assert f"succeeds at {met['footnote-3 view']} of the {len(now)} placements under the footnote-3 view" in body

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from helpers import tiny_config
+from helpers import archived_table, tiny_config
 
 from replication.archive.statistical import ATOL, RTOL
 from replication.config import Config
@@ -199,29 +199,6 @@ def test_imitation_runs_at_every_sweep_placement_with_exact_intervals(pipeline, 
     assert set(summary.configuration) >= {"fig5", "fig6"}
 
 
-def _archived_at(version: str, kind: str, table: str):
-    """A table of the archive as ``version`` left it, from git history (None where history is not at hand)."""
-    import io
-    import json
-    import subprocess
-    from pathlib import Path
-
-    import pandas as pd
-
-    root = Path(__file__).resolve().parents[1]
-
-    def git(*args):
-        return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, check=True).stdout
-
-    try:
-        for commit in git("log", "--format=%H", "--", f"results/{kind}/MANIFEST.json").split():
-            if json.loads(git("show", f"{commit}:results/{kind}/MANIFEST.json"))["version"] == version:
-                return pd.read_csv(io.StringIO(git("show", f"{commit}:results/{kind}/tables/{table}")))
-    except (subprocess.CalledProcessError, FileNotFoundError, KeyError, ValueError):
-        return None
-    return None
-
-
 @pytest.fixture(scope="module")
 def quick_cells(tmp_path_factory):
     """The quick configuration with 0.2.0's imitation policy."""
@@ -238,7 +215,7 @@ def test_imitation_at_figs_5_and_6_is_0_2_0s_where_its_inputs_are(quick_cells, g
     its archive), so its distances agree within rounding, not bit for bit (every count, name and flag is exact),
     and its learned T, which the per-step descent of eq. (7) made from its CPU's last bits, is not the one learned
     with the pins: the learned map's episodes are not compared."""
-    old = _archived_at("0.2.0", "quick", "imitation.csv")
+    old = archived_table("0.2.0", "quick", "imitation.csv")
     if old is None:
         pytest.skip("the 0.2.0 archive is not in this checkout's git history")
     for seed in range(quick_cells.config.evaluation.seeds):

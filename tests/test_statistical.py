@@ -165,13 +165,12 @@ def test_a_run_moved_by_one_ulp_fails_bitwise_and_is_judged_statistically(shifte
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured in 0.5.0 (CHANGELOG.md, results/statistical/): under the issue's "
-                   "rule a one-ulp change fails the statistical level, at the quick scale (52 of 7357 statistics "
-                   "outside both intervals, 2 claim answers changed) and the full scale (7 of 14557 outside, in "
-                   "imitation_summary.csv and recognition_summary.csv): the per-step descent turns a last-bit "
-                   "change into another learned T for some seeds, and the intervals do not cover that (imitation's "
-                   "pool a placement's episodes as if independent, though a seed's share one T; recognition's are "
-                   "percentile bootstraps over the seeds)")
+@pytest.mark.xfail(strict=True, reason="measured in 0.6.0 (CHANGELOG.md, results/statistical/), under decision 26's "
+                   "rule fixed before the measurement: a one-ulp change still fails the statistical level, at the quick "
+                   "scale (52 of 7357 statistics outside both intervals; 0 decided claim answers changed) and the full "
+                   "scale (5 of 14557 outside: a paper-literal seed at the control that the shift sends from 1.16 to "
+                   "15.7 cells, which no interval of the archive's ten seeds covers, and rates of 200 of 200 episodes "
+                   "whose seed-clustered bootstrap interval [1, 1] has zero width and so counts as deterministic)")
 def test_a_run_moved_by_one_ulp_passes_statistically(shifted):
     """(a), the half the issue asks for and the measurement refutes; strict, so it fails once it passes."""
     assert shifted.statistical is not None and shifted.statistical.ok, "\n".join(shifted.statistical.lines())
@@ -180,8 +179,8 @@ def test_a_run_moved_by_one_ulp_passes_statistically(shifted):
 @pytest.mark.slow
 def test_a_run_on_another_block_of_seeds_is_judged_by_its_intervals_and_claims(tmp_path, quick_cache):
     """(b) at the quick scale (seeds 10-11 against the archive's 0-1): every interval table and claim is compared,
-    and the share inside the archived intervals is reported (the full-scale result, seeds 10-19, is in
-    CHANGELOG.md)."""
+    the share inside the archived intervals is reported, and every claim answer that moves is an undecided one
+    (decision 26; the full-scale result, seeds 10-19, is in CHANGELOG.md)."""
     checked = verification_from_json((_build(tmp_path, quick_cache, "evaluation.first_seed=10")
                                       / "verification.json").read_text())
     st = checked.statistical
@@ -190,6 +189,7 @@ def test_a_run_on_another_block_of_seeds_is_judged_by_its_intervals_and_claims(t
     assert {"sweep_summary.csv", "imitation_summary.csv", "recognition_summary.csv"} <= {v.table for v in judged}
     assert 0.0 <= st.share_inside <= 1.0 and sum(st.counts().values()) > 0
     assert "evaluation.first_seed = 10" in checked.reason
+    assert all(not change.decided for change in st.claim_changes), [c.text() for c in st.claim_changes]
 
 
 def test_a_small_multiverse_equals_the_ordinary_runs_bit_for_bit(tmp_path):

@@ -166,7 +166,8 @@ class Answer:
         """The margin and the resamples, in words (empty where the answer has no noise to state)."""
         if self.margin is None:
             return ""
-        unit = self.unit if self.margin != 1 else {"seeds": "seed", "episodes": "episode"}.get(self.unit, self.unit)
+        plural = {"seeds and episodes": "seeds or episodes"}.get(self.unit, self.unit)
+        unit = plural if self.margin != 1 else {"seeds": "seed", "episodes": "episode"}.get(self.unit, "seed or episode")
         return f"{self.margin} {unit} from the boundary; another answer in {self.other_share:.0%} of seed resamples"
 
 

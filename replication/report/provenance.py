@@ -13,7 +13,7 @@ from pathlib import Path
 from replication import cpu
 from replication.config import Config, config_hash
 
-PACKAGES = ("dm-control", "mujoco", "numpy", "numba", "pandas", "matplotlib", "jinja2", "tqdm")
+PACKAGES = ("dm-control", "mujoco", "numpy", "scipy", "numba", "pandas", "matplotlib", "jinja2", "tqdm", "threadpoolctl")
 
 
 def _git(*args: str, cwd: Path) -> str | None:
