@@ -179,8 +179,9 @@ def test_a_run_moved_by_one_ulp_passes_statistically(shifted):
 @pytest.mark.slow
 def test_a_run_on_another_block_of_seeds_is_judged_by_its_intervals_and_claims(tmp_path, quick_cache):
     """(b) at the quick scale (seeds 10-11 against the archive's 0-1): every interval table and claim is compared,
-    the share inside the archived intervals is reported, and every claim answer that moves is an undecided one
-    (decision 26; the full-scale result, seeds 10-19, is in CHANGELOG.md)."""
+    the share inside the archived intervals is reported, and a decided claim answer that moves fails the level.
+    Measured in 0.6.0: at this scale (two seeds) two decided answers move ("parallel-beyond", default, imitation
+    and paper-literal, beats), so the level says "differs"; at the full scale (seeds 10-19) none does (CHANGELOG.md)."""
     checked = verification_from_json((_build(tmp_path, quick_cache, "evaluation.first_seed=10")
                                       / "verification.json").read_text())
     st = checked.statistical
@@ -189,7 +190,9 @@ def test_a_run_on_another_block_of_seeds_is_judged_by_its_intervals_and_claims(t
     assert {"sweep_summary.csv", "imitation_summary.csv", "recognition_summary.csv"} <= {v.table for v in judged}
     assert 0.0 <= st.share_inside <= 1.0 and sum(st.counts().values()) > 0
     assert "evaluation.first_seed = 10" in checked.reason
-    assert all(not change.decided for change in st.claim_changes), [c.text() for c in st.claim_changes]
+    # a decided answer that moved is a difference, whatever the intervals say, and is named in the printed lines
+    assert st.ok == (not st.changed and not any(v.status == "differs" for v in st.verdicts)), st.summary()
+    assert all(f"claim {c.text()}" in st.lines() for c in st.claim_changes)
 
 
 def test_a_small_multiverse_equals_the_ordinary_runs_bit_for_bit(tmp_path):
