@@ -4,24 +4,22 @@ Visibility: the derivation of the footnote-3 view and what it watches at every p
 every sweep placement, under both views of the default reading: the median triangle error of the oracle affine
 (the model class at its best), the region affine (what the demonstrations can teach), J's minimiser (the
 objective's bias) and the learned T. The traps: J along the straight segments from the learned T
-to the region affine and to the oracle. Writes ``visibility.csv``, ``visibility_summary.csv``,
-``error_budget.csv``, ``error_budget_summary.csv``, ``budget_segments.csv`` and ``budget_shapes.csv``.
+to the region affine and to the oracle. Draws on ``error_budget_summary.csv`` and ``budget_segments.csv``.
 """
 
 import numpy as np
 from style import METHOD_COLOURS, WIDTH, finite_runs, plt, standalone
 
-from replication.report.findings.budget import TRAPS
+from replication.studies.budget import PART_LEGEND, TRAPS, trap_curves
+from replication.studies.stats import seeds_text
 
 SCRIPT = "figures/ext_budget.py"
-NEEDS = ("visibility", "visibility-summary", "budget-tables")
+SECTION = "budget"
+NEEDS = ("budget-tables", "write-budget")
 FINDINGS = ("findings-budget",)
-PART_STYLE = {"oracle_affine": ("oracle affine (model class)", METHOD_COLOURS["oracle_affine"], "-"),
-              "region_affine": ("region affine (the demonstrations)", METHOD_COLOURS["region_affine"], "-"),
-              "minimiser": ("J's minimiser, the lower of two searches (the objective)", "#000000", "--"),
-              "minimiser_from_learned": ("J's minimiser searched from the learned T", "#7f7f7f", ":"),
-              "minimiser_from_region": ("J's minimiser searched from the region affine", "#bcbd22", ":"),
-              "learned": ("learned T (the learning)", METHOD_COLOURS["td"], "-")}
+PART_STYLE = {"oracle_affine": (METHOD_COLOURS["oracle_affine"], "-"), "region_affine": (METHOD_COLOURS["region_affine"], "-"),
+              "minimiser": ("#000000", "--"), "minimiser_from_learned": ("#7f7f7f", ":"),
+              "minimiser_from_region": ("#bcbd22", ":"), "learned": (METHOD_COLOURS["td"], "-")}
 #: The floor of the budget's log axis [cells]: the control's oracle fits are exact to rounding, drawn on it.
 FLOOR = 0.05
 SERIES = (("parallel", "right_m", "right offset [m]"), ("rotation", "angle_deg", "angle around the table [deg]"))
@@ -36,7 +34,8 @@ def _budget_figure(ctx, summary, seeds):
         for c, (series, x, xlabel) in enumerate(SERIES):
             ax = axes[r, c]
             rows = summary[(summary.reading == reading) & (summary.series == series)].sort_values(x)
-            for part, (label, colour, style) in PART_STYLE.items():
+            for part, (colour, style) in PART_STYLE.items():
+                label = PART_LEGEND[part]
                 for i, (xs, ys) in enumerate(finite_runs(rows[x], rows[f"{part}_rms_cells"].clip(lower=FLOOR))):
                     ax.plot(xs, ys, style, marker="o", ms=3, color=colour, label=None if i else label)
             ax.set_yscale("log")
@@ -46,7 +45,7 @@ def _budget_figure(ctx, summary, seeds):
             ax.set_title(f"({'abcd'[2 * r + c]}) {reading}: {series}", fontsize=8)
     axes[0, 0].legend(fontsize=5.5, loc="upper left")
     fig.tight_layout()
-    ctx.out.figure(fig, "error_budget", section="budget", script=SCRIPT, tables=("error_budget_summary",),
+    ctx.out.figure(fig, "error_budget", section=SECTION, script=SCRIPT, tables=("error_budget_summary",),
                    seeds=seeds, caption=(
         "The error budget (decision 20) at every sweep placement, under the default reading with the wide view and "
         "with the footnote-3 view: the median triangle error, over the seeds, of the oracle affine (the best affine "
@@ -64,24 +63,22 @@ def _budget_figure(ctx, summary, seeds):
 
 
 def _segments_figure(ctx, segments, seeds):
-    here = segments[(segments.reading == "default") & (segments.series == "rotation")]
-    angles = [a for low, high in TRAPS.values() for a in sorted(here.angle_deg.unique()) if low <= a <= high]
+    curves = trap_curves(segments)
+    angles = list(dict.fromkeys(angle for segment in curves.values() for angle in segment))
     fig, axes = plt.subplots(1, 2, figsize=(WIDTH * 1.3, WIDTH * 0.4), sharey=True)
     cmap = plt.get_cmap("viridis")
     for ax, segment in zip(axes, ("learned to region", "learned to oracle"), strict=True):
         for i, angle in enumerate(angles):
-            rows = here[(here.angle_deg == angle) & (here.segment == segment)]
-            start = rows[rows.t == 0].set_index("seed").j
-            relative = rows.assign(j=rows.j / rows.seed.map(start)).groupby("t").j.median()
+            relative = curves[segment][angle]
             ax.plot(relative.index, relative.to_numpy(), color=cmap(i / max(len(angles) - 1, 1)), lw=1.2,
                     label=f"{angle:g} deg")
         ax.axhline(1.0, color="#999999", lw=0.6, ls=":")
         ax.set_xlabel(f"along the segment, {segment.replace('learned', 'learned T')} (0 to 1)")
         ax.set_title(segment.replace("learned", "learned T"), fontsize=8)
-    axes[0].set_ylabel("J / J at the learned T (median)")
+    axes[0].set_ylabel("J / J(learned T), median")
     axes[0].legend(fontsize=6, ncol=2)
     fig.tight_layout()
-    ctx.out.figure(fig, "budget_segments", section="budget", script=SCRIPT, tables=("budget_segments",), seeds=seeds,
+    ctx.out.figure(fig, "budget_segments", section=SECTION, script=SCRIPT, tables=("budget_segments",), seeds=seeds,
                    caption=(
         "The traps: J along the straight segments (in the affine's parameters, pixels) from the learned T to the "
         "region affine (left) and to the oracle affine (right), relative to J at the learned T, median over the "
@@ -97,23 +94,8 @@ def _segments_figure(ctx, segments, seeds):
 
 def make(ctx):
     config = ctx.config
-    table, visible, budget = ctx.result("visibility"), ctx.result("visibility-summary"), ctx.result("budget-tables")
-    seeds = f"seeds 0-{config.evaluation.seeds - 1} per placement"
-    for name, data, caption, show in (
-            ("visibility", table, "Decision 19: the readings of footnote 3's \"0.2 m away\", whether Fig. 5 is "
-             "within each, the parallel offset of each limit, and the head the rule derives.", True),
-            ("visibility_summary", visible, "The share of the triangle and of the demonstrations the observer "
-             "sees, per reading and placement (medians over the seeds), and in how many seeds it sees the whole "
-             "triangle.", False),
-            ("error_budget", budget.runs, "Decision 20, every run: the triangle error and shape of each part of the "
-             "budget, and J there.", False),
-            ("error_budget_summary", budget.summary, "Decision 20 per placement: the medians of each part, the "
-             "steps between them, the part with the largest step, and the parts in order of error.", False),
-            ("budget_segments", budget.segments, "J along the straight segments from the learned T to the region "
-             "affine and to the oracle, every run.", False),
-            ("budget_shapes", budget.shapes, "The learned T relative to the oracle (shift, scale, rotation, shear) "
-             "and the barriers of J on the segments, every run.", False)):
-        ctx.out.table(data, name, section="budget", script=SCRIPT, caption=caption, show=show)
+    budget = ctx.result("budget-tables")
+    seeds = seeds_text(config.evaluation.seed_range, "per placement")
     _budget_figure(ctx, budget.summary, seeds)
     _segments_figure(ctx, budget.segments, seeds)
 

@@ -7,26 +7,20 @@ placement where the paper claims success, for each beta.
 
 from style import WIDTH, plt, standalone
 
-from replication.archive.convergence import COMMAND
-from replication.experiments.convergence import KEYS, plateaus, summary
+from replication.experiments.convergence import KEYS
+from replication.studies.convergence import COMMAND, archived_seeds_text
 
 SCRIPT = "figures/ext_convergence.py"
-NEEDS = ("archived-convergence",)
+SECTION = "budget"
+NEEDS = ("convergence-summary", "write-convergence")
 FINDINGS = ("findings-convergence",)
 
 
 def make(ctx):
-    archived = ctx.result("archived-convergence")
-    table = None if archived is None else archived[0]
-    if table is None:  # not run, or damaged: the section's text says which
+    summarised = ctx.result("convergence-summary")
+    if summarised is None or summarised[0] is None:  # not run, or damaged: the section's text says which
         return
-    medians = summary(table)
-    flat = plateaus(medians)
-    ctx.out.table(medians, "convergence_summary", section="budget", script=SCRIPT, show=False, archived=True,
-                  caption="The archived convergence study: the median, lowest and highest triangle error over the "
-                          "seeds at each checkpoint, per placement and beta.")
-    ctx.out.table(flat, "convergence_plateaus", section="budget", script=SCRIPT, archived=True,
-                  caption="Where each placement's median error reaches its plateau, per beta.")
+    medians = summarised[0]
     betas = sorted(medians.beta.unique())
     fig, axes = plt.subplots(1, len(betas), figsize=(WIDTH * 1.3, WIDTH * 0.42), sharey=True, squeeze=False)
     cmap = plt.get_cmap("viridis")
@@ -43,8 +37,8 @@ def make(ctx):
     axes[0, 0].set_ylabel("median triangle RMS error [cells]")
     axes[0, 0].legend(fontsize=5.5, ncol=2)
     fig.tight_layout()
-    ctx.out.figure(fig, "convergence", section="budget", script=SCRIPT, tables=("convergence_summary",),
-                   seeds=f"seeds 0-{int(medians.seeds.max()) - 1} per placement", caption=(
+    ctx.out.figure(fig, "convergence", section=SECTION, script=SCRIPT, tables=("convergence_summary",),
+                   seeds=archived_seeds_text(summarised), caption=(
         "Convergence (decision 12), from the archived study made by {{ command }}: the median triangle error "
         "over the seeds against the number of demonstrations learned from, at the placements where the paper "
         "claims success, default reading, for each beta."), values={"command": COMMAND},

@@ -7,8 +7,11 @@ than the demonstrator the observer stands. The default reading, ``evaluation.see
 import numpy as np
 from style import WIDTH, plt, standalone
 
+from replication.studies.stats import seeds_text
+
 SCRIPT = "figures/ext_map.py"
-NEEDS = ("map", "map-summary")
+SECTION = "map"
+NEEDS = ("map-summary", "write-map")
 FINDINGS = ("findings-map",)
 METHODS = {"td": "TD (default reading)", "oracle_affine": "oracle affine", "identity": "identity"}
 GRIDS = (("parallel", "right_m", "back_m", "right offset [m]", "back offset [m]"),
@@ -17,12 +20,7 @@ GRIDS = (("parallel", "right_m", "back_m", "right offset [m]", "back offset [m]"
 
 def make(ctx):
     config = ctx.config
-    sweep, summary = ctx.result("map"), ctx.result("map-summary")
-    ctx.out.table(sweep.table(), "map", section="map", script=SCRIPT, show=False,
-                  caption="The success map's every placement, seed and method.")
-    ctx.out.table(summary, "map_summary", section="map", script=SCRIPT, show=False,
-                  caption="The success map per placement and method: success rate with its exact 95% interval and "
-                          "median error with a bootstrap 95% interval.")
+    summary = ctx.result("map-summary")
     fig, axes = plt.subplots(len(GRIDS), len(METHODS), figsize=(WIDTH * 1.9, WIDTH * 0.85), squeeze=False)
     for r, (series, xname, yname, xlabel, ylabel) in enumerate(GRIDS):
         sub = summary[summary.series == series]
@@ -44,8 +42,8 @@ def make(ctx):
             ax.set_ylabel(ylabel, fontsize=7)
             ax.set_title(f"{series}: {title}", fontsize=8)
     fig.tight_layout()
-    ctx.out.figure(fig, "map_success", section="map", script=SCRIPT, tables=("map", "map_summary"),
-                   seeds=f"seeds 0-{config.evaluation.seeds - 1} per placement", caption=(
+    ctx.out.figure(fig, "map_success", section=SECTION, script=SCRIPT, tables=("map", "map_summary"),
+                   seeds=seeds_text(config.evaluation.seed_range, "per placement"), caption=(
         "Success over {{ config.evaluation.seeds }} seeds at each placement of the map: each cell gives how many "
         "seeds succeed, its colour the rate (green: all; red: none), for the TD method under the default reading, "
         "the oracle affine (the best any affine map can do on the triangle) and the identity. Empty cells: "

@@ -8,10 +8,12 @@ placements reproduced, sorted; below, which level of each choice the specificati
 import numpy as np
 from style import WIDTH, plt, standalone
 
-from replication.report.findings.multiverse import COMMAND, CRITERIA, main_effects, marked_specifications
+from replication.studies.claims import CRITERIA
+from replication.studies.multiverse import COMMAND, marked_specifications
 
 SCRIPT = "figures/ext_multiverse.py"
-NEEDS = ("archived-multiverse",)
+SECTION = "multiverse"
+NEEDS = ("archived-multiverse", "write-multiverse")
 FINDINGS = ("findings-multiverse",)
 MARK_STYLE = {"default": ("o", "#d62728"), "paper-literal": ("s", "#1f77b4")}
 
@@ -23,13 +25,6 @@ def make(ctx):
         return
     table, manifest = tables["multiverse"], archived[1]
     names = [str(n) for n in manifest.get("choices", [])]
-    ctx.out.table(table, "multiverse", section="multiverse", script=SCRIPT, show=False, archived=True,
-                  caption="The archived multiverse: per specification and criterion, the Fig. 8 verdict of every claim "
-                          "and the share of claimed placements reproduced.")
-    ctx.out.table(main_effects(table, names), "multiverse_effects", section="multiverse", script=SCRIPT,
-                  archived=True,
-                  caption="How much each choice moves the outcome: the mean share of claimed placements reproduced at "
-                          "each level, over every other choice, and the spread between them.")
     marked = marked_specifications(manifest, table)
     levels = [(name, str(level)) for name in names for level in dict.fromkeys(table[name].astype(str))]
     fig, axes = plt.subplots(2, len(CRITERIA), figsize=(WIDTH * 1.4, WIDTH * 0.85), sharex=True, squeeze=False,
@@ -50,12 +45,12 @@ def make(ctx):
         top.legend(fontsize=5.5, loc="upper right")
         for i, (name, level) in enumerate(levels):
             on = rows[name].astype(str).to_numpy() == level
-            bottom.plot(x[on], np.full(on.sum(), i), "|", ms=4, color="#333333")
+            bottom.plot(x[on], np.full(len(x[on]), i), "|", ms=4, color="#333333")
         bottom.set_yticks(range(len(levels)), [f"{n}: {lv}" for n, lv in levels], fontsize=5.5)
         bottom.set_ylim(len(levels) - 0.5, -0.5)
-        bottom.set_xlabel("specification, sorted by the share reproduced")
+        bottom.set_xlabel("specifications, by share reproduced")
     fig.tight_layout()
-    ctx.out.figure(fig, "multiverse", section="multiverse", script=SCRIPT, tables=("multiverse",),
+    ctx.out.figure(fig, "multiverse", section=SECTION, script=SCRIPT, tables=("multiverse",),
                    seeds=f"{int(manifest.get('config', {}).get('multiverse_seeds', 0))} seeds per specification and "
                          "placement", caption=(
         "The specification curve, from the archived multiverse made by {{ command }}: for each criterion, every "

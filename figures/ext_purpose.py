@@ -6,16 +6,17 @@ Figures: recognition accuracy against the fraction of a held-out demonstration o
 placements (bands: bootstrap 95% intervals over the learning seeds); accuracy at half the trajectory over the
 sweep placements; the triangle error and recognition under noise and dropped frames. Tables: ``recognition.csv.gz``,
 ``robustness.csv`` and their summaries. The section's sentences are its findings
-(``replication.report.findings.purpose``).
+(``replication.studies.purpose``).
 """
 
 from style import METHOD_COLOURS, WIDTH, plt, standalone
 
 from replication.experiments.recognition import RULES
-from replication.report.findings.purpose import HALF, PLACEMENTS, READINGS, RULE_TEXT, figure_rows
+from replication.studies.purpose import HALF, PLACEMENTS, READINGS, RULE_TEXT, figure_rows, seeds_line
 
 SCRIPT = "figures/ext_purpose.py"
-NEEDS = ("purpose-tables",)
+SECTION = "purpose"
+NEEDS = ("purpose-tables", "write-purpose")
 FINDINGS = ("findings-purpose",)
 MAPS = {"learned": ("learned T", METHOD_COLOURS["td"]), "identity": ("identity", METHOD_COLOURS["identity"]),
         "oracle_affine": ("oracle affine", METHOD_COLOURS["oracle_affine"])}
@@ -42,7 +43,7 @@ def _recognition_figure(ctx, summary, readings, seeds):
                 ax.set_ylabel(f"rule: {RULE_TEXT[rule]}\naccuracy")
     axes[0, 0].legend(fontsize=6, loc="upper left")
     fig.tight_layout()
-    ctx.out.figure(fig, "purpose_recognition", section="purpose", script=SCRIPT,
+    ctx.out.figure(fig, "purpose_recognition", section=SECTION, script=SCRIPT,
                    tables=("recognition", "recognition_summary"), seeds=seeds, caption=(
         "Recognition (beyond the paper): the share of held-out demonstrations whose object the observer names "
         "right after each fraction of the demonstration, mapping what it sees through its learned T (green), "
@@ -80,7 +81,7 @@ def _sweep_figure(ctx, summary, readings, seeds):
             ax.set_title(f"{name} series", fontsize=7)
     fig.tight_layout(rect=(0, 0.1, 1, 1))
     fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=7, frameon=False)
-    ctx.out.figure(fig, "purpose_recognition_sweep", section="purpose", script=SCRIPT,
+    ctx.out.figure(fig, "purpose_recognition_sweep", section=SECTION, script=SCRIPT,
                    tables=("recognition_summary",), seeds=seeds, caption=(
         "Recognition after half of each held-out demonstration at every placement of the Figs. 7-8 sweeps: mean "
         "over the seeds with bootstrap 95% intervals, for the learned T, the identity and the oracle affine "
@@ -123,7 +124,7 @@ def _robustness_figure(ctx, rob, readings, seeds):
             ax.set_title(PLACEMENTS[label], fontsize=7)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
     fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=4, fontsize=7, frameon=False)
-    ctx.out.figure(fig, "purpose_robustness", section="purpose", script=SCRIPT,
+    ctx.out.figure(fig, "purpose_robustness", section=SECTION, script=SCRIPT,
                    tables=("robustness", "robustness_summary"), seeds=seeds, caption=(
         "Robustness (beyond the paper): T learned from observed palm positions with Gaussian noise (top) or with "
         "frames lost at random (bottom), at the Figs. 5 and 6 placements. Left: the triangle error of the learned T "
@@ -138,26 +139,10 @@ def _robustness_figure(ctx, rob, readings, seeds):
     plt.close(fig)
 
 
-def _tables(ctx, tables):
-    for name, table, caption, show in (
-            ("recognition", tables.recognition, "Recognition per reading, placement, seed, rule and map: accuracy "
-             "after each fraction observed; rows with no fraction give the accuracy at the end and the earliness.",
-             False),
-            ("recognition_summary", tables.recognition_summary, "Recognition accuracy (and earliness) over the seeds: "
-             "mean and bootstrap 95% interval.", False),
-            ("robustness", tables.robustness, "Learning with noisy or lost observations, per reading, condition, "
-             "placement and seed: triangle error and recognition at half the trajectory.", False),
-            ("robustness_summary", tables.robustness_summary, "Robustness over the seeds: median triangle error "
-             "(bootstrap 95% interval) against the identity's, and recognition at half the trajectory.", False)):
-        ctx.out.table(table, name, section="purpose", script=SCRIPT, caption=caption, show=show,
-                      compressed=name == "recognition")
-
-
 def make(ctx):
     config, tables = ctx.config, ctx.result("purpose-tables")
     readings = [r for r in READINGS if r in set(tables.recognition_summary.reading)]
-    seeds = f"seeds 0-{config.evaluation.seeds - 1}, each on its own held-out set"
-    _tables(ctx, tables)
+    seeds = seeds_line(config)
     _recognition_figure(ctx, tables.recognition_summary, readings, seeds)
     _sweep_figure(ctx, tables.recognition_summary, readings, seeds)
     _robustness_figure(ctx, tables.robustness_summary, readings, seeds)

@@ -7,11 +7,13 @@ and its detections (right).  The observer stands at the Fig. 5(a) placement.
 
 from fractions import Fraction
 
-import pandas as pd
 from style import OBJECT_COLOURS, WIDTH, plt, standalone
 
+from replication.studies.simulator import observer_detected
+
 SCRIPT = "figures/fig3_viewer.py"
-NEEDS = ("viewer-frames",)
+SECTION = "simulator"
+NEEDS = ("viewer-frames", "write-simulator")
 
 
 def _detections(ax, frame, title):
@@ -38,7 +40,7 @@ def make(ctx):
     ax = fig.add_subplot(grid[:, 1:3])
     ax.imshow(frames.overview)
     scale = Fraction(ctx.config.scene.observer_scale).limit_denominator(12)
-    ax.set_title(f"overview: demonstrator (large) and observer ({scale} size)")
+    ax.set_title(f"overview: demonstrator and observer ({scale})")
     ax.axis("off")
     ax = fig.add_subplot(grid[0, 3])
     ax.imshow(frames.observer.image)
@@ -46,20 +48,13 @@ def make(ctx):
     ax.axis("off")
     _detections(fig.add_subplot(grid[1, 3]), frames.observer, "detection (observer)")
     fig.tight_layout()
-    rows = [{"robot": who, "detected": name, "u_px": float(det.uv[0]), "v_px": float(det.uv[1]),
-             "visible": bool(det.visible), "pixels": int(det.pixels)}
-            for who, frame in (("demonstrator", frames.demonstrator), ("observer", frames.observer))
-            for name, det in frame.detections.items()]
-    ctx.out.table(pd.DataFrame(rows), "fig3_detections", section="simulator", script=SCRIPT, show=False,
-                  caption="Fig. 3's colour detections: each robot's view, the detected palm and objects, their "
-                          "centroids and pixel counts.")
-    ctx.out.figure(fig, "fig3_viewer", fmt="png", section="simulator", script=SCRIPT, tables=("fig3_detections",),
+    ctx.out.figure(fig, "fig3_viewer", fmt="png", section=SECTION, script=SCRIPT, tables=("fig3_detections",),
                    seeds="none drawn (a fixed arm pose)", perception="rendered colour processing",
                    caption="Fig. 3 regenerated. Left: demonstrator's head-camera view and the colour detections "
-                           "(palm yellow, objects red, green, blue; crosses mark centroids). Centre: overview. "
+                           "(palm yellow, objects red, green, blue; crosses mark centroids). Centre: overview of both robots, the observer smaller. "
                            "Right: the observer's view from the Fig. 5(a) placement and its detections. "
                            "Perception mode: rendered colour thresholding at {{ size[0] }} x {{ size[1] }}.",
-                   values={"size": frames.size, "detected": sum(d.visible for d in frames.observer.detections.values())},
+                   values={"size": frames.size, "detected": observer_detected(frames)},
                    alt="The simulated scene: the demonstrator's and the observer's head-camera views with their colour "
                        "detections ({{ detected }} found in the observer's view), and an overview of both robots at the "
                        "table.")

@@ -13,7 +13,8 @@ from style import OBJECT_COLOURS, WIDTH, image_axes, plt, standalone
 from replication.sim.geometry import Scene
 
 SCRIPT = "figures/fig4_values.py"
-NEEDS = ("values", "values-summary")
+SECTION = "values"
+NEEDS = ("values", "values-summary", "write-values")
 FINDINGS = ("findings-values",)
 
 
@@ -56,11 +57,9 @@ def make(ctx):
         image_axes(ax2, w, h)
     fig.tight_layout(rect=(0, 0, 0.94, 1))
     fig.colorbar(image, cax=fig.add_axes((0.95, 0.08, 0.012, 0.38)), label="V")
-    ctx.out.table(summary.values, "values", section="values", script=SCRIPT, show=False,
-                  caption="The observer's learned values: object, grid row i, column j, V, reachable.")
-    ctx.out.figure(fig, "fig4_values", fmt="png", section="values", script=SCRIPT, tables=("values", "values_summary"),
+    ctx.out.figure(fig, "fig4_values", fmt="png", section=SECTION, script=SCRIPT, tables=("values", "values_summary"),
                    seeds=f"value learning from seed {config.seed}", perception="none (values in the self view)",
-                   values={"peak": float(values.values.max())},
+                   values={"peak": summary.peak},
                    alt="The observer's three value functions over its own image grid, as surfaces and as maps, each "
                        "highest at its own object; the largest value is {{ peak | fmt('.2f') }}.",
                    caption="Fig. 4 regenerated: the observer's state values for reaching the red, green and blue "
@@ -69,11 +68,6 @@ def make(ctx):
                            "where the palm can be; black on the floor, the edge of the reachable area. Bottom: "
                            "white outline, the reachable area; circles, the objects (thick: the one reached); the colour bar gives V.")
     plt.close(fig)
-    table = summary.table
-    ctx.out.table(table, "values_summary", section="values", script=SCRIPT,
-                  caption="Value learning per object: cells, sweeps, TD updates, largest difference from exact "
-                          "dynamic programming, and the gentlest and steepest mean slope around the goal.")
-
 
 if __name__ == "__main__":
     standalone(make)

@@ -3,7 +3,7 @@
 For each: (a) the configuration from above, to scale; (b) the final
 trajectories, observation red, estimation green, imitation (true self view)
 blue; (c) the estimated triangle's transit during learning, and the learning
-curve with the baselines.  Writes ``fig5_learning.csv`` and ``fig6_learning.csv``.
+curve with the baselines, from ``fig5_learning.csv`` and ``fig6_learning.csv``.
 """
 
 import numpy as np
@@ -11,11 +11,11 @@ from matplotlib import patches
 from style import ESTIMATION, IMITATION, METHOD_COLOURS, OBJECT_COLOURS, OBSERVATION, WIDTH, image_axes, plt, standalone
 
 from replication.sim.geometry import FIGURE_PLACEMENTS, Scene
+from replication.studies.view import figure_title
 
 SCRIPT = "figures/fig5_6_a_view.py"
-NEEDS = ("view-runs", "rendered-checks", "view-summary")
-TITLES = {"fig5": "Fig. 5: observer {p.back:g} m back and {p.right:g} m right, same orientation",
-          "fig6": "Fig. 6: observer {p.angle_deg:g} degrees around the table"}
+SECTION = "view"
+NEEDS = ("view-runs", "rendered-checks", "write-view")
 
 
 def draw_top_view(ax, scene: Scene) -> None:
@@ -46,7 +46,7 @@ def make(ctx):
     config = ctx.config
     runs, checks = ctx.result("view-runs"), ctx.result("rendered-checks")
     for key, placement in FIGURE_PLACEMENTS:
-        result, check, title = runs[key], checks[key], TITLES[key].format(p=placement)
+        result, check, title = runs[key], checks[key], figure_title(key, placement)
         tri = result.triangle
         w, h = config.scene.image_width, config.scene.image_height
         fig, axes = plt.subplots(1, 4, figsize=(WIDTH * 1.6, WIDTH * 0.42))
@@ -81,9 +81,7 @@ def make(ctx):
         fig.suptitle(title)
         fig.tight_layout()
         score = result.scores["td"]
-        ctx.out.table(curve, f"{key}_learning", section="view", script=SCRIPT, show=False,
-                      caption=f"{title}: learning curve (demonstrations seen, TD steps, RMS and max error in cells, phi_ij).")
-        ctx.out.figure(fig, f"{key}_view", section="view", script=SCRIPT, tables=(f"{key}_learning", "view_summary"),
+        ctx.out.figure(fig, f"{key}_view", section=SECTION, script=SCRIPT, tables=(f"{key}_learning", "view_summary"),
                        seeds=f"demonstration set {result.spec.seed}", values={
                            "title": title, "seed": result.spec.seed, "perception": result.perception, "score": score,
                            "rendered": check.td_rms_cells_rendered},
@@ -100,9 +98,7 @@ def make(ctx):
             "{{ 'success' if score.success else 'failure' }}. With the triangle seen through colour processing of "
             "rendered images, the same T scores {{ rendered | fmt('.2f') }} cells."))
         plt.close(fig)
-    ctx.out.table(ctx.result("view-summary"), "view_summary", section="view", script=SCRIPT,
-                  caption="Figs. 5-6 runs: final errors of the TD method and the baselines on the triangle (cells), "
-                          "rho, and the check of projected against rendered colour perception.")
+
 
 if __name__ == "__main__":
     standalone(make)

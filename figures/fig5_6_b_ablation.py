@@ -1,16 +1,20 @@
 """The choices that decide whether view estimation works (Sec. II-D, decisions 3-4, 8, 10-11).
 
 Draws the runs of every variant of ``replication.experiments.sweeps.ablation_variants`` at
-the Fig. 5 and Fig. 6 placements (the ``ablation`` stage), writes
-``view_ablation.csv`` and its summary, and states which reading of the paper
-works (the view section's findings, ``replication.report.findings.view``).
+the Fig. 5 and Fig. 6 placements (the ``ablation`` stage), draws on
+``view_ablation.csv`` and its summary, and names the findings that state which reading of the paper
+works (the view section's findings, ``replication.studies.view``).
 """
 
 import numpy as np
 from style import WIDTH, plt, standalone
 
+from replication.studies.stats import seeds_text
+from replication.studies.view import identity_median
+
 SCRIPT = "figures/fig5_6_b_ablation.py"
-NEEDS = ("ablation", "ablation-summary")
+SECTION = "view"
+NEEDS = ("ablation", "write-view")
 FINDINGS = ("findings-view",)
 FIGURES = ("fig5", "fig6")
 COLOURS = {"control": "#2ca02c", "fig5": "#444444", "fig6": "#1f77b4"}
@@ -21,7 +25,7 @@ WORDS = {"observed": "observed touch", "literal": "literal reward", "step": "per
 
 def variant_label(name: str) -> str:
     """A variant's name in words: the grid's 'reward / granularity / beta=b' spelled out."""
-    if name.count(" / ") == 2:
+    if len(name.split(" / ")) == 3:
         reward, granularity, beta = name.split(" / ")
         return f"{WORDS[reward]}, {WORDS[granularity]}, beta {beta.split('=')[1]}"
     return name.removeprefix("default, ")
@@ -29,16 +33,9 @@ def variant_label(name: str) -> str:
 
 def make(ctx):
     config = ctx.config
-    ablation, summary = ctx.result("ablation"), ctx.result("ablation-summary")
+    ablation = ctx.result("ablation")
     variants = ablation.variants
     table = ablation.table()
-    ctx.out.table(table, "view_ablation", section="view", script=SCRIPT, show=False,
-                  caption="Ablation: one row per variant, configuration and seed.")
-    ctx.out.table(summary, "view_ablation_summary", section="view", script=SCRIPT,
-                  caption="Ablation summary over {{ config.evaluation.ablation_seeds }} seeds, "
-                          "{{ config.evaluation.ablation_demos }} demonstrations per run: median final RMS error "
-                          "(cells), range, the identity's error, success rate with its exact 95% interval, and "
-                          "corners in their goal regions.")
     fig, ax = plt.subplots(figsize=(WIDTH, 0.24 * len(variants) + 1))
     y = np.arange(len(variants))
     for offset, (key, colour) in zip((-0.2, 0.0, 0.2), COLOURS.items(), strict=True):
@@ -48,21 +45,21 @@ def make(ctx):
             ax.plot(values, np.full(len(values), i + offset), "o", ms=3, color=colour, alpha=0.7,
                     label=PLACEMENT_NAMES[key] if i == 0 else None)
         if key in FIGURES:
-            ident = table[table.configuration == key]["identity_rms_cells"].median()
-            ax.axvline(ident, color=colour, ls="--", lw=0.8)
+            ax.axvline(identity_median(table, key), color=colour, ls="--", lw=0.8)
     ax.axvline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8)
     ax.set_yticks(y, [variant_label(v) for v in variants], fontsize=7)
     ax.invert_yaxis()
     ax.set_xscale("log")
-    ax.set_xlabel("final triangle RMS error [cells] (dashed: identity; dotted: success bound)")
+    ax.set_xlabel("final triangle RMS error [cells]")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    ctx.out.figure(fig, "view_ablation", section="view", script=SCRIPT,
+    ctx.out.figure(fig, "view_ablation", section=SECTION, script=SCRIPT,
                    tables=("view_ablation", "view_ablation_summary"),
-                   seeds=f"seeds 0-{config.evaluation.ablation_seeds - 1} per variant and placement",
+                   seeds=seeds_text(config.evaluation.ablation_seed_range, "per variant and placement"),
                    caption="Final errors of every ablation variant at the control (green: the observer in the "
                            "demonstrator's own place, where T = I is right), Fig. 5 (grey) and Fig. 6 (blue) "
-                           "placements, one dot per seed; dashed, the identity's error at Figs. 5 and 6. The grid's "
+                           "placements, one dot per seed; dashed, the identity's error at Figs. 5 and 6; dotted, "
+                           "the success bound. The grid's "
                            "variants are named by the final step's reward (the observed touch or the literal "
                            "r(F_hash(d_x))), when eq. (7) updates (per step or per demonstration) and beta.",
                    values={"runs": len(table)},

@@ -6,7 +6,7 @@ Fig. 7: for every placement, the final trajectories of the median seed
 (geometric, decisions 15 and 21; imitation, decision 22) beside the paper's
 marks, the error against offset and angle for the TD method and the
 baselines with bootstrap 95% bands, and imitation success with exact 95%
-intervals.  Writes ``sweep.csv``, ``sweep_summary.csv``, ``imitation.csv.gz``
+intervals.  Draws on ``sweep.csv``, ``sweep_summary.csv``, ``imitation.csv.gz``
 and ``imitation_summary.csv``.
 """
 
@@ -28,20 +28,17 @@ from style import (
 )
 
 from replication.experiments.results import METHODS
-from replication.report.claims import PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG, SUCCESS_RATE, paper_mark
-from replication.report.findings.sweeps import placement_label
-from replication.report.summaries import median_run
+from replication.studies.claims import PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG, SUCCESS_RATE, criteria_text, paper_mark
+from replication.studies.stats import median_run, seeds_text
+from replication.studies.sweeps import placement_label
 
 SCRIPT = "figures/fig7_8_sweeps.py"
-NEEDS = ("sweep", "sweep-summary", "imitation-tables")
+SECTION = "sweeps"
+NEEDS = ("sweep", "sweep-summary", "imitation-tables", "write-sweeps", "write-imitation")
 FINDINGS = ("findings-sweeps",)
 
 
-
-
-
-
-def _trajectories(ctx, sweep, reading: str, seeds: int):
+def _trajectories(ctx, sweep, reading: str, seeds: range):
     """Fig. 7 for one reading: the median seed's final trajectories at every placement, in image pixels."""
     config = ctx.config
     placements, by_placement = sweep.placements, sweep.runs[reading]
@@ -77,8 +74,8 @@ def _trajectories(ctx, sweep, reading: str, seeds: int):
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False)
     fig.tight_layout(rect=(0, 0.04, 1, 1))
     suffix = READING_SUFFIX[reading]
-    ctx.out.figure(fig, f"fig7_trajectories{suffix}", section="sweeps", script=SCRIPT, tables=("sweep",),
-                   seeds=f"the median of seeds 0-{seeds - 1} at each placement, named in its title",
+    ctx.out.figure(fig, f"fig7_trajectories{suffix}", section=SECTION, script=SCRIPT, tables=("sweep",),
+                   seeds="the median of " + seeds_text(seeds, "at each placement, named in its title"),
                    values={"reading": reading},
                    caption="Fig. 7 regenerated, {{ reading }} reading: final trajectories at every placement, in the "
                            "observer's {{ config.scene.image_width }} x {{ config.scene.image_height }} px image "
@@ -93,52 +90,24 @@ def _trajectories(ctx, sweep, reading: str, seeds: int):
 def make(ctx):
     config = ctx.config
     sweep, summary, imitation = ctx.result("sweep"), ctx.result("sweep-summary"), ctx.result("imitation-tables")
-    ctx.out.table(sweep.table(), "sweep", section="sweeps", script=SCRIPT, show=False,
-                  caption="Every reading, placement, seed and method (sweep.csv): the triangle's errors and shape.")
-    ctx.out.table(summary, "sweep_summary", section="sweeps", script=SCRIPT, show=False,
-                  caption="Per reading, series, placement and method: success rate with its exact 95% interval, "
-                          "median RMS error with a bootstrap 95% interval, and the median shape scores.")
-    td = summary[summary.method == "td"]
-    ctx.out.table(td[["reading", "series", "right_m", "angle_deg", "seeds", "successes", "success_rate", "success_lo",
-                      "success_hi", "median_rms_cells", "median_lo", "median_hi", "median_area_ratio",
-                      "median_procrustes"]],
-                  "sweep_summary_td", section="sweeps", script=SCRIPT,
-                  caption="The TD method per reading and placement (the full table, all methods, is "
-                          "sweep_summary.csv).")
-    ctx.out.table(imitation.episodes, "imitation", section="sweeps", script=SCRIPT, show=False, compressed=True,
-                  caption="Every imitation episode: the object shown and the one named, whether the composer episode "
-                          "touched it, the start error and the path's distance from the true view of self.")
-    ctx.out.table(imitation.summary, "imitation_summary", section="sweeps", script=SCRIPT, show=False,
-                  caption="Imitation per reading, placement and map: success with its exact 95% interval over the "
-                          "episodes, the seeds' own range, whether the placement succeeds by imitation, and how the "
-                          "episodes ended.")
-    ctx.out.table(imitation.policies, "imitation_policies", section="sweeps", script=SCRIPT,
-                  caption="The imitation test itself (decision 23): imitation with the exact maps at the control "
-                          "(the identity there; the oracle homography), under each policy, with exact 95% "
-                          "intervals.")
-    seeds = config.evaluation.seeds
+    seeds = config.evaluation.seed_range
     for reading in sweep.runs:
         _trajectories(ctx, sweep, reading, seeds)
     readings = list(sweep.runs)
     fig = _fig8(config, summary, imitation.summary, readings)
     episodes = int(imitation.summary.episodes.max()) if len(imitation.summary) else 0
-    ctx.out.figure(fig, "fig8_success", section="sweeps", script=SCRIPT,
+    ctx.out.figure(fig, "fig8_success", section=SECTION, script=SCRIPT,
                    tables=("sweep_summary", "sweep_summary_td", "imitation_summary"),
-                   seeds=f"seeds 0-{seeds - 1} per placement",
+                   seeds=seeds_text(seeds, "per placement"),
                    values={"readings": readings, "episodes": episodes, "parallel": PARALLEL_LIMIT_M,
-                           "rotation": ROTATION_LIMIT_DEG, "rate": SUCCESS_RATE, "floor": LOG_FLOOR,
+                           "rotation": ROTATION_LIMIT_DEG, "criteria": criteria_text(config, html=False), "floor": LOG_FLOOR,
                            "styles": [(reading, LINE_WORDS[READING_STYLE[reading]]) for reading in readings]},
                    caption="Fig. 8 regenerated, under both criteria and for the {{ readings | join(' and the ') }} "
                            "reading{{ 's' if readings | length > 1 }}. (a, b) A circle where a placement succeeds, a "
                            "cross where it fails; the top row is the paper's claim (success up to {{ parallel | "
-                           "fmt('g') }} m and {{ rotation | fmt('g') }} degrees). Geometric: at least {{ rate | "
-                           "fmt('.0%') }} of {{ config.evaluation.seeds }} seeds have an RMS error under {{ "
-                           "config.evaluation.success_rms_cells | fmt('g') }} cell, every corner in its goal and an "
-                           "area ratio in [{{ config.evaluation.area_ratio_range[0] | fmt('g') }}, {{ "
-                           "config.evaluation.area_ratio_range[1] | fmt('g') }}] (decisions 15, 21), annotated with "
-                           "the success rate; imitation: the lower end of the exact 95% interval of the learned T's "
-                           "imitation success is at least {{ config.evaluation.imitation_bound | fmt('g') }} "
-                           "(decision 22), annotated with the success rate over {{ episodes }} episodes. (c, d) "
+                           "fmt('g') }} m and {{ rotation | fmt('g') }} degrees). {{ criteria }} Each mark is "
+                           "annotated with its success rate, over the seeds or, by imitation, over {{ episodes }} "
+                           "episodes. (c, d) "
                            "Median RMS error over the seeds, with bootstrap 95% bands, of the TD method ({% for r, w in "
                            "styles %}{{ w }}: {{ r }}{{ '; ' if not loop.last }}{% endfor %}) and of the baselines "
                            "({{ readings[0] }} reading), each method with its own marker; a value under {{ floor | "
@@ -208,7 +177,7 @@ def _errors(ax, config, sub, readings, xname) -> None:
                                     alpha=0.12, lw=0)
                 top = max(top, float(np.nanmax(np.where(band, hi, y)[above])))
             if below.any():
-                ax.plot(x[below], np.full(int(below.sum()), LOG_FLOOR), marker, ms=4, mfc="white", mec=colour,
+                ax.plot(x[below], np.full(len(x[below]), LOG_FLOOR), marker, ms=4, mfc="white", mec=colour,
                         mew=1, ls="none", clip_on=False, zorder=3,
                         label=None if above.any() else label + f" (< {LOG_FLOOR:g})")
     ax.axhline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8)

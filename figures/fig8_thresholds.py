@@ -4,19 +4,20 @@ on the RMS error and on the corners' RMS error relative to the triangle's size (
 One heat map per reading and measure: placements down (the paper's mark beside each), thresholds across, the
 success rate over the seeds as colour. Marked on each row: the TD method's median (white dot), and the floors
 of the oracle affine (the best affine on the triangle) and the region affine (the best affine the demonstrations
-could teach); the vertical line is the chosen threshold. Writes ``threshold_curve.csv`` and
-``threshold_pattern.csv``.
+could teach); the vertical line is the chosen threshold. Draws on ``threshold_curve.csv``.
 """
 
 import numpy as np
 import pandas as pd
 from style import METHOD_COLOURS, WIDTH, plt, standalone
 
-from replication.report.claims import MEASURE_TEXT, paper_mark
-from replication.report.summaries import PLACEMENT_KEYS
+from replication.studies.claims import paper_mark
+from replication.studies.stats import PLACEMENT_KEYS, seeds_text
+from replication.studies.thresholds import MEASURE_TEXT
 
 SCRIPT = "figures/fig8_thresholds.py"
-NEEDS = ("threshold-tables", "sweep-summary")
+SECTION = "sweeps"
+NEEDS = ("threshold-tables", "sweep-summary", "write-thresholds")
 FLOORS = {"td": ("o", "white", "TD median"), "oracle_affine": ("|", METHOD_COLOURS["oracle_affine"], "oracle affine"),
           "region_affine": ("|", METHOD_COLOURS["region_affine"], "region affine")}
 MEDIAN = {"rms_cells": "median_rms_cells", "relative_corner_rms": "median_relative_corner_rms"}
@@ -31,13 +32,7 @@ def _row_label(row) -> str:
 def make(ctx):
     config = ctx.config
     tables, summary = ctx.result("threshold-tables"), ctx.result("sweep-summary")
-    curve, pattern = tables.curve, tables.pattern
-    ctx.out.table(curve, "threshold_curve", section="sweeps", script=SCRIPT, show=False,
-                  caption="The TD method's success at every placement and threshold, on each measure, with exact 95% "
-                          "intervals; the other conditions of success held.")
-    ctx.out.table(pattern, "threshold_pattern", section="sweeps", script=SCRIPT, show=False,
-                  caption="At each threshold: the placements of each series that get the paper's mark, and whether all "
-                          "do.")
+    curve = tables.curve
     readings = list(dict.fromkeys(curve.reading))
     measures = list(MEASURE_TEXT)
     placements = curve[(curve.reading == readings[0]) & (curve.measure == measures[0])].drop_duplicates(PLACEMENT_KEYS)
@@ -78,8 +73,8 @@ def make(ctx):
     fig.tight_layout(rect=(0, 0, 0.93, 1))
     bar = fig.add_axes((0.945, 0.25, 0.015, 0.5))
     fig.colorbar(image, cax=bar, label="success rate over the seeds")
-    ctx.out.figure(fig, "fig8_thresholds", section="sweeps", script=SCRIPT, tables=("threshold_curve", "sweep_summary"),
-                   seeds=f"seeds 0-{config.evaluation.seeds - 1} per placement", caption=(
+    ctx.out.figure(fig, "fig8_thresholds", section=SECTION, script=SCRIPT, tables=("threshold_curve", "sweep_summary"),
+                   seeds=seeds_text(config.evaluation.seed_range, "per placement"), caption=(
         "Success against threshold: the TD method's success rate over the seeds at each placement (rows; the paper's "
         "mark in brackets, o success, x failure) as the threshold on the triangle's RMS error (left) or on its "
         "corners' RMS error relative to the true triangle's RMS radius (right) varies, every corner in its goal and "

@@ -1,3 +1,5 @@
+"""``python -m replication``: the command line (:mod:`replication.cli`)."""
+
 from replication.cli import console
 
 console()

@@ -163,11 +163,11 @@ def demonstration_sets(config: Config, repeats: int = 3) -> dict:
     import statistics
 
     from replication.engine.pipeline import Call, Pipeline
-    from replication.engine.stages import STAGES
     from replication.experiments import multiverse
     from replication.experiments.runs import self_view_of_set
     from replication.model.demonstrations import demonstration_set
     from replication.model.value import learn_robot_values
+    from replication.studies import STAGES
 
     values = learn_robot_values(config)
     times = []

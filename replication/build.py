@@ -7,16 +7,18 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
+from replication.archive.verify import verify
 from replication.config import Config
 from replication.engine.cache import Cache
 from replication.engine.executors import Executor
 from replication.engine.output import Output
 from replication.engine.pipeline import Pipeline, Stage
-from replication.engine.stages import STAGES, figure_stage
 from replication.paths import FIGURES_DIR, REPO_ROOT, check_folder
 from replication.report.page import write_report
 from replication.report.provenance import collect
 from replication.sim import check_gl
+from replication.sim.geometry import check_scene
+from replication.studies import STAGES, figure_stage
 
 #: The engine's time target for the full run from an empty cache on a 2-core machine, seconds (what a study that
 #: wants to be part of ``nox -s figures`` must fit in).
@@ -60,6 +62,7 @@ def make_pipeline(config: Config, out_dir: Path | str = "reports", cache: Cache 
                   executor: Executor | None = None, only: list[str] | None = None,
                   progress: bool | None = None) -> Pipeline:
     """The pipeline of a build: every stage, the chosen figures, and the report that needs them."""
+    check_scene(config)
     paths = select_figures(only)
     modules = [load_script(path) for path in paths]
     figures = [figure_stage(module) for module in modules]
@@ -68,8 +71,12 @@ def make_pipeline(config: Config, out_dir: Path | str = "reports", cache: Cache 
     scripts = {f"figures/{path.name}": path.read_text() for path in [*paths, FIGURES_DIR / "style.py"]}
     partial = set(paths) != set(figure_scripts())
     findings = [name for module in modules for name in getattr(module, "FINDINGS", ())]
+
+    def check(config_hash, tables, written, archived):
+        return verify(config_hash, config.quick, tables, written, partial, config=config, archived=archived)
+
     stages["report"] = Stage("report", lambda ctx: write_report(
-        ctx, lambda: collect(config, pipeline.stats, REPO_ROOT, pipeline.executor.description), scripts, partial),
+        ctx, lambda: collect(config, pipeline.stats, REPO_ROOT, pipeline.executor.description), check, scripts),
                              needs=("scene", *(f.name for f in figures), *findings))
     return pipeline
 

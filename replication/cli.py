@@ -211,8 +211,12 @@ def _config(parser: argparse.ArgumentParser, args) -> Config:
     for section, field, value in getattr(args, "set", []):
         changes.setdefault(section, {})[field] = value
     try:
+        from replication.sim.geometry import check_scene
+
         config = Config.quick_config(seed=seed) if args.quick else Config(seed=seed)
-        return config.replace(**changes) if changes else config
+        config = config.replace(**changes) if changes else config
+        check_scene(config)
+        return config
     except ValueError as error:
         parser.error(f"--{error}" if str(error).startswith("seed=") else f"--set {error}" if changes else str(error))
 
@@ -302,8 +306,8 @@ def _study(parser: argparse.ArgumentParser, args, name: str):
     the build's provenance and wall time, and where it ran."""
     from replication.build import REPO_ROOT, check_cache
     from replication.engine.pipeline import Pipeline
-    from replication.engine.stages import STAGES
     from replication.report.provenance import collect
+    from replication.studies import STAGES
 
     _clean_tree(parser, args, name)
     config = _config(parser, args)

@@ -318,10 +318,6 @@ class Config(Section):
         check(e.heldout_seed not in used and e.heldout_seed not in self.mechanism.seeds,
                "evaluation.heldout_seed", e.heldout_seed,
                f"a seed that no learning uses: not {used[0]} to {used[-1]} and not among mechanism.seeds")
-        from replication.sim.geometry import check_objects, check_placements  # need a valid scene first
-
-        check_objects(self.scene)
-        check_placements(self.scene, self.evaluation)
 
     @classmethod
     def quick_config(cls, **overrides: Any) -> Config:

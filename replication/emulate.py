@@ -125,7 +125,7 @@ def fingerprint(quick: bool = False) -> dict:
     from replication.config import Config
     from replication.engine.cache import Cache
     from replication.engine.pipeline import Pipeline
-    from replication.engine.stages import STAGES as GRAPH
+    from replication.studies import STAGES as GRAPH
 
     config = Config.quick_config() if quick else small_config()
     pipeline = Pipeline(config, GRAPH, Cache(enabled=False), progress=False)

@@ -21,9 +21,12 @@ def tiny_config(seed: int = 0, **evaluation) -> Config:
 
 
 def refused(change: dict, name: str) -> str:
-    """The one-line message with which ``Config().replace(**change)`` refuses a value of ``name``."""
+    """The one-line message with which ``Config().replace(**change)``, or the simulator's check of its scene that
+    every build runs first (:func:`replication.sim.geometry.check_scene`), refuses a value of ``name``."""
+    from replication.sim.geometry import check_scene
+
     with pytest.raises(ValueError) as info:
-        Config().replace(**change)
+        check_scene(Config().replace(**change))
     message = str(info.value)
     assert message.startswith(f"{name}="), message
     assert "\n" not in message and "expected" in message, message

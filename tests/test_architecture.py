@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from replication.config import Config, config_hash
-from replication.engine.stages import STAGES, graph_markdown
+from replication.studies import STAGES, graph_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -26,18 +26,16 @@ def _module(path: Path) -> str:
 
 
 def _graph() -> dict[str, set[str]]:
-    """Every import between the package's modules and the figure scripts, lazy ones included, those under
-    ``if TYPE_CHECKING`` left out."""
+    """Every import between the package's modules and the figure scripts: lazy ones and those under
+    ``if TYPE_CHECKING`` included."""
     paths = {_module(p): p for p in [*(ROOT / "replication").rglob("*.py"), *(ROOT / "figures").glob("*.py")]}
     graph = {}
     for name, path in paths.items():
         tree = ast.parse(path.read_text())
-        typing_only = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If)
-                       and "TYPE_CHECKING" in ast.unparse(node.test) for n in ast.walk(node)}
         package = name if path.name == "__init__.py" else name.rpartition(".")[0]
         edges = set()
         for node in ast.walk(tree):
-            if id(node) in typing_only or not isinstance(node, ast.Import | ast.ImportFrom):
+            if not isinstance(node, ast.Import | ast.ImportFrom):
                 continue
             if isinstance(node, ast.Import):
                 candidates = [a.name for a in node.names]
@@ -48,7 +46,9 @@ def _graph() -> dict[str, set[str]]:
                 if name.startswith("replication.figures") and base == "style":
                     base = "replication.figures.style"
                 candidates = [base, *(f"{base}.{a.name}" for a in node.names)]
-            edges |= {c for c in candidates if c in paths and c != name}
+            # a submodule named in the import is the edge; its package only where nothing more precise is named
+            found = {c for c in candidates if c in paths and c != name}
+            edges |= {c for c in found if not any(o.startswith(c + ".") for o in found)}
         graph[name] = edges
     return graph
 
@@ -70,19 +70,91 @@ def test_the_import_graph_has_no_cycle():
     assert not any(visit(n, []) for n in sorted(graph) if n not in state), " -> ".join(cycle)
 
 
-def test_the_layers_import_downwards_only():
-    """The model knows nothing of experiments, the engine or the report; experiments nothing of the engine or the
-    report; the report nothing of the build; figure scripts nothing of the engine's stages or the build."""
-    forbidden = {"replication.model": ("replication.experiments", "replication.engine", "replication.report"),
-                 "replication.sim": ("replication.model", "replication.experiments", "replication.engine"),
-                 "replication.experiments": ("replication.engine", "replication.report"),
-                 "replication.report": ("replication.build", "replication.cli"),
-                 "replication.figures": ("replication.build", "replication.engine.stages", "replication.cli")}
-    for name, edges in _graph().items():
-        for layer, banned in forbidden.items():
-            if name.startswith(layer):
-                bad = sorted(e for e in edges if e.startswith(banned))
-                assert not bad, f"{name} imports {bad}"
+def _violations(graph: dict[str, set[str]]) -> list[str]:
+    """Every import that runs from a lower layer to a higher one, or that a layer of ``ONLY`` may not make."""
+    from replication.layers import LAYERS, ONLY, layer_of
+
+    names = [name for name, _, _ in LAYERS]
+    bad = []
+    for module, edges in sorted(graph.items()):
+        here = layer_of(module)
+        allowed = {names.index(n) for n in ONLY.get(names[here], names[:here])} | {here}
+        bad += [f"{module} ({names[here]}) imports {edge} ({names[layer_of(edge)]})" for edge in sorted(edges)
+                if layer_of(edge) not in allowed]
+    return bad
+
+
+def test_every_import_runs_downwards_in_the_declared_order_of_layers():
+    """Every module of the package and every figure script belongs to one layer of ``replication/layers.py``, and
+    each of its imports, lazy ones and those for types included, goes to its own layer or one below it (the
+    engine: only to the base and the configuration)."""
+    assert _violations(_graph()) == []
+
+
+def test_the_layer_check_catches_a_planted_upward_import():
+    """The check above can fail: an import of the report from the model, of the build from a figure script, of a
+    study from the engine, and of the simulator from the configuration are each named."""
+    graph = _graph()
+    planted = {"replication.model.view": "replication.report.page", "replication.figures.fig4_values":
+               "replication.build", "replication.engine.pipeline": "replication.studies.sweeps",
+               "replication.config": "replication.sim.geometry", "replication.engine.cache": "replication.experiments.runs"}
+    for module, edge in planted.items():
+        graph[module] = {*graph[module], edge}
+    bad = _violations(graph)
+    assert len(bad) == len(planted) and all(any(m in b and e in b for b in bad) for m, e in planted.items()), bad
+
+
+def test_the_documented_layers_are_the_declared_ones():
+    from replication.layers import layers_markdown
+
+    doc = (ROOT / "docs" / "architecture.md").read_text()
+    block = re.search(r"<!-- layers:begin -->\n(.*?)\n<!-- layers:end -->", doc, flags=re.S).group(1)
+    assert block == layers_markdown(), "regenerate the table in docs/architecture.md from layers_markdown()"
+
+
+def _tracked() -> set[str] | None:
+    """The files git tracks (None outside a checkout, where the test that needs it is skipped)."""
+    try:
+        out = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return None
+    return set(out.split())
+
+
+def test_the_documented_tree_is_the_tree_git_tracks():
+    """``docs/architecture.md`` lists every module with its layer, generated from the files
+    (:func:`replication.layers.tree_markdown`), and the files are the modules git tracks."""
+    from replication.layers import modules_of, tree_markdown
+
+    doc = (ROOT / "docs" / "architecture.md").read_text()
+    block = re.search(r"<!-- tree:begin -->\n(.*?)\n<!-- tree:end -->", doc, flags=re.S).group(1)
+    assert block == tree_markdown(), "regenerate the tree in docs/architecture.md from tree_markdown()"
+    tracked = _tracked()
+    if tracked is None:
+        pytest.skip("not a git checkout")
+    python = {f for f in tracked if f.endswith(".py") and f.startswith(("replication/", "figures/"))}
+    assert {p.as_posix() for p in modules_of(ROOT)} == python
+
+
+def test_the_readme_layout_names_every_part_and_only_what_exists():
+    """Every path the README's layout table names exists, and every file and folder at the top of the package
+    (and every folder of the repository the user meets) is named in it."""
+    readme = (ROOT / "README.md").read_text()
+    table = readme[readme.index("## Layout"):]
+    table = table[:table.index("\n\n", table.index("| ---"))]
+    named = set()
+    for row in table.splitlines()[2:]:
+        first, *_ = row.strip("|").split("|")
+        paths = re.findall(r"`([^`]+)`", first)
+        folder = Path(paths[0]).parent if paths and not paths[0].endswith("/") else Path(paths[0]) if paths else None
+        for path in paths:
+            full = path if "/" in path else (folder / path).as_posix()
+            assert (ROOT / full).exists(), f"the README's layout names {full}, which does not exist"
+            named.add(full.rstrip("/"))
+    parts = {f"replication/{p.name}" for p in (ROOT / "replication").iterdir() if p.name != "__pycache__"
+             and (p.suffix == ".py" or (p.is_dir() and (p / "__init__.py").exists()))}
+    parts |= {"figures", "results", "tests", "docs"}
+    assert parts - named == set(), f"the README's layout leaves out {sorted(parts - named)}"
 
 
 def test_the_documented_stage_graph_is_the_declared_one():
@@ -92,16 +164,73 @@ def test_the_documented_stage_graph_is_the_declared_one():
     assert all(f"- `{name}` (" in block for name in STAGES)
 
 
-def test_figure_scripts_only_draw():
-    """No sentence is written by a figure script: at most three f-strings of six or more words (the hook's count),
-    no call that adds text to the report, and no summary statistics computed in a script."""
-    sentences = 0
-    for path in (ROOT / "figures").glob("*.py"):
-        text = path.read_text()
-        sentences += len(re.findall(r'f"[^"]*( [a-z]+){6,}', text))
-        assert ".out.text(" not in text and "out.text(" not in text, path.name
-        assert not re.search(r"\bsummaries\.[a-z_]+\(", text), path.name
-    assert sentences <= 3
+#: Calls that aggregate (pandas, numpy, scipy): a figure script draws what the studies computed.
+AGGREGATIONS = {"groupby", "agg", "aggregate", "median", "mean", "quantile", "percentile", "nanmedian", "nanmean",
+                "nanpercentile", "nanquantile", "std", "var", "describe", "pivot_table", "value_counts", "cumsum",
+                "sum", "count", "nunique", "bootstrap", "binomtest", "resample", "rolling"}
+#: Calls that write a file: tables are written by the studies (``replication.engine.tables``), figures by
+#: ``out.figure`` alone.
+WRITES = {"to_csv", "to_json", "to_parquet", "write_text", "write_bytes", "savefig", "dump", "open"}
+#: Keyword arguments of ``out.figure`` that are templates of the report (or their inputs), where sentences belong.
+TEMPLATE_ARGUMENTS = {"caption", "alt", "seeds", "perception", "values"}
+
+
+def _words(text: str) -> int:
+    return len(re.findall(r"[A-Za-z][A-Za-z'-]*", text))
+
+
+def drawing_problems(source: str) -> list[str]:
+    """What a figure script does beyond drawing: an aggregation, a write, a table or text added to the report, or
+    a sentence (a string of six or more words) outside a template (a caption, an alt text, their inputs, a
+    constant named ``*_CAPTION`` or ``*_ALT``) and outside a docstring."""
+    tree, problems, allowed = ast.parse(source), [], set()
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(node, ast.Module | ast.FunctionDef | ast.ClassDef) and body and isinstance(body[0], ast.Expr):
+            allowed.add(id(body[0].value))
+        if isinstance(node, ast.Call):
+            allowed |= {id(sub) for kw in node.keywords if kw.arg in TEMPLATE_ARGUMENTS for sub in ast.walk(kw.value)}
+        if isinstance(node, ast.Assign) and any(isinstance(t, ast.Name) and t.id.endswith(("_CAPTION", "_ALT"))
+                                                for t in node.targets):
+            allowed |= {id(sub) for sub in ast.walk(node.value)}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            func = node.func
+            name = func.attr if isinstance(func, ast.Attribute) else getattr(func, "id", None)
+            receiver = ast.unparse(func.value) if isinstance(func, ast.Attribute) else ""
+            if name in AGGREGATIONS:
+                problems.append(f"line {node.lineno}: aggregates ({name})")
+            if name in WRITES or (name in ("table", "json", "text") and receiver.endswith("out")):
+                problems.append(f"line {node.lineno}: writes ({receiver + '.' if receiver else ''}{name})")
+        if id(node) in allowed:
+            continue
+        if isinstance(node, ast.Constant) and isinstance(node.value, str) and _words(node.value) >= 6:
+            problems.append(f"line {node.lineno}: a sentence ({node.value[:40]!r})")
+        if isinstance(node, ast.JoinedStr) and _words(" ".join(v.value for v in node.values
+                                                                if isinstance(v, ast.Constant))) >= 6:
+            problems.append(f"line {node.lineno}: a sentence (an f-string)")
+    return problems
+
+
+@pytest.mark.parametrize("path", sorted((ROOT / "figures").glob("*.py")), ids=lambda p: p.name)
+def test_figure_scripts_only_draw(path):
+    """A figure script calls no aggregation, writes no file or table, adds no text to the report and holds no
+    sentence outside its templates: the studies compute, summarise and state; the script draws."""
+    assert drawing_problems(path.read_text()) == []
+
+
+def test_the_drawing_check_catches_planted_violations():
+    """The check above can fail: each planted violation is named, and the same script without them passes."""
+    clean = 'def make(ctx):\n    """Draw."""\n    ctx.out.figure(fig, "f", caption="A caption of many words here, as a template.")\n'
+    assert drawing_problems(clean) == []
+    planted = {"aggregates (median)": "    x = table.groupby('a').j.median()\n",
+               "writes (ctx.out.table)": "    ctx.out.table(t, 'name', section='s', caption='c', script='s')\n",
+               "writes (path.write_text)": "    path.write_text('x')\n",
+               "a sentence": "    ax.set_title('this title is a sentence of words')\n",
+               "a sentence (an f-string)": "    ax.set_xlabel(f'{n} runs of the learned map at every seed')\n"}
+    for problem, line in planted.items():
+        found = drawing_problems(clean + line)
+        assert any(problem in f for f in found), (problem, found)
 
 
 @pytest.mark.parametrize("change", [

@@ -395,7 +395,7 @@ def test_the_archived_multiverse_is_of_the_current_defaults():
     from replication.archive import multiverse as archived
     from replication.experiments import multiverse
     from replication.experiments.sweeps import sweep_placements
-    from replication.report.claims import covered
+    from replication.studies.claims import covered
 
     found = archived.read_archived()
     assert found is not None, "no multiverse in results/multiverse: run nox -s multiverse"

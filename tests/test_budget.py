@@ -7,8 +7,8 @@ from helpers import tiny_config
 
 from replication.engine.cache import Cache
 from replication.engine.pipeline import Pipeline
-from replication.engine.stages import BUDGET_READINGS, STAGES
-from replication.report.summaries import BUDGET_PARTS, BUDGET_SEARCHES
+from replication.studies import STAGES
+from replication.studies.budget import BUDGET_PARTS, BUDGET_READINGS, BUDGET_SEARCHES
 
 
 @pytest.fixture(scope="module")

@@ -5,15 +5,10 @@ import pandas as pd
 import pytest
 
 from replication.config import Config
-from replication.report.claims import (
-    PARALLEL_LIMIT_M,
-    ROTATION_LIMIT_DEG,
-    claims,
-    paper_mark,
-    summary_sentences,
-    threshold_pattern,
-)
+from replication.report.prose import summary_sentences
 from replication.sim.geometry import FIG5, FIG6
+from replication.studies.claims import PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG, claims, paper_mark
+from replication.studies.thresholds import threshold_pattern
 
 PARALLEL = [0.15, 0.2, 0.3, 0.4]
 ANGLES = [0.0, 45.0, 105.0, 135.0]
@@ -140,7 +135,7 @@ def test_the_papers_marks(series, right, angle, mark):
 
 
 def _values_summary(peak=1.0, outside=0.0, steep=3.0, gentle=1.0):
-    from replication.report.summaries import ValuesSummary
+    from replication.studies.values import ValuesSummary
 
     table = pd.DataFrame({"object": ["red"], "reachable_cells": [2], "max_V": [peak], "gentlest_slope_per_cell": [gentle],
                           "steepest_slope_per_cell": [steep], "max_abs_diff_from_DP": [1e-7]})

@@ -15,9 +15,9 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from replication.engine.codec import Array, CodecError, array_spec, decode, encode
-from replication.engine.stages import STAGES
 from replication.experiments.results import RunSpec, TriangleScore
 from replication.sim.geometry import Placement
+from replication.studies import STAGES
 
 
 @dataclass(frozen=True)

@@ -15,8 +15,8 @@ from helpers import tiny_config
 from replication.engine.cache import Cache
 from replication.engine.executors import Executor, LocalExecutor, available_cores, make_executor, run_all
 from replication.engine.pipeline import Pipeline
-from replication.engine.stages import STAGES
 from replication.experiments.results import METHODS
+from replication.studies import STAGES
 
 ROOT = Path(__file__).resolve().parents[1]
 

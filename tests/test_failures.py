@@ -196,10 +196,10 @@ def test_validation_builds_the_scene_once_per_distinct_configuration():
     build, and only a new (scene, evaluation) pair builds scenes again."""
     from replication.sim import geometry
 
-    Config()
+    geometry.check_scene(Config())
     before = geometry._check_placements.cache_info()
     for _ in range(50):
-        Config()
+        geometry.check_scene(Config())
     after = geometry._check_placements.cache_info()
     assert after.misses == before.misses and after.hits == before.hits + 50
 
@@ -297,8 +297,7 @@ def test_a_damaged_archive_never_stops_a_build(tmp_path, shared_cache, case):
 
 def test_a_damaged_convergence_study_is_stated_not_raised(tmp_path):
     """Class: correct.  The study's table or manifest damaged: the report says which file and why."""
-    from replication.archive.convergence import read_archived
-    from replication.report.findings.budget import convergence_findings
+    from replication.studies.convergence import convergence_findings, convergence_summary, read_archived
 
     for name, damage in (("convergence.csv", lambda p: p.write_bytes(b"\x00\x01")),
                          ("MANIFEST.json", lambda p: p.write_text("{"))):
@@ -306,7 +305,7 @@ def test_a_damaged_convergence_study_is_stated_not_raised(tmp_path):
         shutil.copytree(ROOT / "results" / "convergence", folder)
         damage(folder / name)
         archived = read_archived(folder)
-        found = convergence_findings(archived)
+        found = convergence_findings(convergence_summary(archived))
         assert found.study is None and name in found.unreadable, found
 
 

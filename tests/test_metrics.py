@@ -12,8 +12,8 @@ from replication.experiments.metrics import goal_regions, procrustes_distance, s
 from replication.model.demonstrations import DemonstrationSet, triangle, triangle_vertices
 from replication.model.perception import perceive_frames
 from replication.model.value import learn_robot_values
-from replication.report.summaries import binomial_interval, with_rate
 from replication.sim.geometry import SELF
+from replication.studies.stats import binomial_interval, with_rate
 
 angles = st.floats(-np.pi, np.pi)
 scales = st.floats(0.2, 5.0)

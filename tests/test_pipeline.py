@@ -1,4 +1,4 @@
-"""The stage graph (replication.engine.pipeline, replication.engine.stages): exact keys, nothing recomputed that need not be."""
+"""The stage graph (replication.engine.pipeline, replication.studies): exact keys, nothing recomputed that need not be."""
 
 import shutil
 from pathlib import Path
@@ -14,11 +14,11 @@ from replication.engine.cache import Cache, CacheEntryWarning
 from replication.engine.codeversion import code_version, module_closure
 from replication.engine.configview import ConfigView, UndeclaredRead, field_value
 from replication.engine.pipeline import Call, Pipeline, Stage, execute
-from replication.engine.stages import STAGES
 from replication.experiments import sweeps
 from replication.experiments.results import RenderedCheckSpec, RunSpec
 from replication.report import summaries
 from replication.sim.geometry import FIG5
+from replication.studies import STAGES
 
 PACKAGE = Path(codeversion_module.__file__).parents[1]
 RENDERING = ("viewer-frames", "rendered-check", "view-run")
@@ -70,7 +70,7 @@ def test_code_dependencies_are_found_from_the_imports():
     for module in ("replication.model.view", "replication.model.fastview", "replication.model.perception", "replication.sim.tasks",
                    "replication.model.demonstrations", "replication.experiments.metrics", "replication.experiments.baselines"):
         assert module in runs
-    for module in ("replication.experiments.sweeps", "replication.report.summaries", "replication.engine.stages", "replication.config",
+    for module in ("replication.experiments.sweeps", "replication.studies.sweeps", "replication.studies", "replication.config",
                    "replication.engine.cache"):
         assert module not in runs
     assert "replication.model.perception" not in module_closure("replication.model.demonstrations")
@@ -87,8 +87,8 @@ def test_editing_any_file_under_sim_or_perception_invalidates_every_rendered_res
     assert all(a != b for a, b in zip(before, after, strict=True)), module
 
 
-@pytest.mark.parametrize("module", ["replication.experiments.sweeps", "replication.report.summaries", "replication.engine.stages",
-                                    "replication.report.claims", "replication.report.page"])
+@pytest.mark.parametrize("module", ["replication.experiments.sweeps", "replication.studies.sweeps", "replication.studies.runs",
+                                    "replication.studies.claims", "replication.report.page"])
 def test_editing_labels_summaries_or_the_report_keeps_every_run(edited, module):
     config = tiny_config()
     calls = [Call("view-run", config, RunSpec(FIG5, 0)), Call("demonstrations", config, 0), Call("values", config)]

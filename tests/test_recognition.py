@@ -8,7 +8,6 @@ from replication.archive.statistical import ATOL, RTOL
 from replication.config import Config
 from replication.engine.cache import Cache
 from replication.engine.pipeline import Call, Pipeline
-from replication.engine.stages import STAGES
 from replication.experiments import recognition
 from replication.experiments.recognition import FRACTIONS, RULES, named_objects, recognise
 from replication.experiments.results import RunSpec
@@ -16,6 +15,7 @@ from replication.experiments.runs import degrade, run_view_estimation
 from replication.model.perception import perceive_frames
 from replication.model.view import IDENTITY
 from replication.sim.geometry import FIG5, FIG6, SELF
+from replication.studies import STAGES
 
 
 @pytest.fixture(scope="module")
@@ -182,7 +182,7 @@ def test_the_shared_environment_gives_the_episodes_of_a_fresh_one(pipeline, gl):
 
 
 def test_imitation_runs_at_every_sweep_placement_with_exact_intervals(pipeline, gl):
-    from replication.report.summaries import binomial_interval
+    from replication.studies.stats import binomial_interval
 
     config = pipeline.config
     tables = pipeline.result("imitation-tables")

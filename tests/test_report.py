@@ -16,11 +16,11 @@ from replication.config import Config
 from replication.engine.cache import Cache
 from replication.engine.output import Output
 from replication.engine.pipeline import Call, Pipeline
-from replication.engine.stages import STAGES
 from replication.experiments.results import RunSpec
 from replication.experiments.sweeps import readings, sweep_placements
 from replication.report.page import FOLD_ROWS, render
 from replication.report.provenance import collect
+from replication.studies import STAGES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -278,7 +278,7 @@ def test_the_report_states_its_verification_and_both_citations(built):
 def test_the_first_screen_says_in_words_whether_each_claim_holds(built):
     """One sentence per claim of Figs. 5-8 before the claims table, whose verdicts are the table's; no verdict
     softens a claim that does not hold."""
-    from replication.report.claims import CLAIMS
+    from replication.studies.claims import CLAIMS
 
     index, _, out = built
     text = index.read_text()
@@ -330,7 +330,7 @@ def test_every_number_in_the_reports_prose_is_a_finding_a_table_or_the_configura
     for percentages)."""
     import numpy as np
 
-    from replication.report.claims import claims
+    from replication.studies.claims import claims
 
     _, cache, _ = built
     pipeline = make_pipeline(tiny_config(), tmp_path, cache)

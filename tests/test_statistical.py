@@ -201,13 +201,13 @@ def test_a_small_multiverse_equals_the_ordinary_runs_bit_for_bit(tmp_path):
     from replication.engine.cache import Cache
     from replication.engine.executors import make_executor
     from replication.engine.pipeline import Call, Pipeline
-    from replication.engine.stages import STAGES
     from replication.experiments import multiverse, recognition
     from replication.experiments.results import RunSpec
     from replication.experiments.runs import run_view_estimation
     from replication.model.demonstrations import demonstration_set
     from replication.model.value import learn_robot_values
     from replication.sim.geometry import FIG5
+    from replication.studies import STAGES
 
     config = tiny_config(multiverse_seeds=2)
     every = multiverse.specifications(config)
@@ -242,7 +242,7 @@ def test_the_multiverse_is_judged_and_archived_as_the_full_run_is(tmp_path):
     the imitation outcome most, and the archived study reads back into the same findings."""
     from replication.archive import multiverse as archived
     from replication.experiments.multiverse import specifications
-    from replication.report.findings.multiverse import multiverse_findings
+    from replication.studies.multiverse import multiverse_findings
 
     config = tiny_config()
     names = ["palm", "coordinates", "beta", "demonstrations", "granularity", "visibility"]

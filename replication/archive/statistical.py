@@ -48,7 +48,7 @@ KEYS = ("reading", "series", "back_m", "right_m", "angle_deg", "method", "map", 
         "kind", "noise_cells", "drop_fraction", "variant", "object", "seeds", "episodes", "runs")
 #: Statistics whose interval columns have a shorter prefix than their own name.
 PREFIX = {"success_rate": "success", "median_rms_cells": "median"}
-#: The table of the claims' answers (:func:`replication.report.claims.claims_table`).
+#: The table of the claims' answers (:func:`replication.studies.claims.claims_table`).
 CLAIMS_TABLE = "claims.csv"
 PLACES = ("inside", "within rounding", "overlapping", "outside")
 

@@ -144,6 +144,14 @@ class Verification:
     arithmetic: dict = field(default_factory=dict)  # what this build's libraries chose (replication.cpu.in_effect)
     packages: dict = field(default_factory=dict)  # this build's versions of ARITHMETIC_PACKAGES
 
+    @staticmethod
+    def rules() -> list[dict]:
+        """The verification's tolerances, as the report states them."""
+        return [{"columns": "any column that is not floating point", "rule": EXACT.describe(), "why": EXACT.reason},
+                {"columns": "floating-point columns", "rule": CLOSE.describe(), "why": CLOSE.reason},
+                *({"columns": f"<code>{name}</code>", "rule": rule.describe(), "why": rule.reason}
+                  for name, rule in RULES.items())]
+
     @property
     def same_cpu(self) -> bool:
         return bool(self.cpu) and self.cpu == self.manifest.get("cpu")

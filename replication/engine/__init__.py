@@ -1,2 +1,3 @@
-"""The engine that runs the experiments: the declared stage graph, its evaluation with exact keys and a pickle-free
-cache, the executors (this process, a local pool, Dask), the configuration views stages compute on, and seeding."""
+"""The engine: generic stage machinery that knows no study: the declared stage and its evaluation with exact keys
+(``pipeline``), the pickle-free cache and codec, the configuration views stages compute on, the executors (this
+process, a local pool, Dask), signals, the output writer, tables as data and study folders."""

@@ -4,7 +4,7 @@ At the placements where the paper claims success, under the default reading, T i
 ``evaluation.convergence_demos`` demonstrations (three times the sweep's) with each of
 ``evaluation.convergence_betas``, and the triangle error recorded every ``evaluation.convergence_every``.  It
 takes longer than the full build's time target allows, so it is its own command (``python -m replication
-convergence``, ``nox -s convergence``): :mod:`replication.archive.convergence` writes ``results/convergence/``,
+convergence``, ``nox -s convergence``): :mod:`replication.studies.convergence` writes ``results/convergence/``,
 and every report shows that archived table and says which command made it, and when.
 
 A run's plateau: the first checkpoint from which its placement's median error over the seeds stays within

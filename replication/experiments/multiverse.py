@@ -15,7 +15,7 @@ configuration change with its levels fixed before any specification was run):
 Each specification is learned with ``evaluation.multiverse_seeds`` seeds at every placement of Fig. 8 that a claim
 covers (the Figs. 5-6 placements among them), through the ordinary stages (a specification's run is the ordinary
 run of its configuration, and shares its cache entry).  The report layer judges it as it judges the full run
-(:mod:`replication.report.findings.multiverse`):
+(:mod:`replication.studies.multiverse`):
 
 * **geometric**: a placement succeeds when at least ``claims.SUCCESS_RATE`` of its seeds pass the triangle test;
 * **imitation**: when the lower end of the exact 95% interval of the learned T's imitation success, over

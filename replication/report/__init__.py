@@ -1,2 +1,2 @@
-"""The report: summaries of the results, the claims and their verdict rules, the findings that say in sentences
-what the tables show, provenance, the citation, and the HTML page."""
+"""The report: the HTML page that puts the paper's claims beside ours, its prose, templates, provenance and
+citation.  It receives the studies' results and the build's verification as values."""

@@ -26,17 +26,12 @@ import pandas as pd
 
 import replication.model.value as value_module
 import replication.model.view as view_module
-from replication.archive.verify import CLOSE, EXACT, RULES, Verification, verify
 from replication.config import REPLICATION_FIELDS, Config, describe
 from replication.engine.cache import atomic_write_text
 from replication.engine.output import Output
 from replication.engine.pipeline import StageContext
 from replication.report.citation import citations
-from replication.report.claims import (
-    Evidence,
-    claims,
-    claims_table,
-    criteria_text,
+from replication.report.prose import (
     discussion,
     imitation_check,
     pattern_sentences,
@@ -44,21 +39,10 @@ from replication.report.claims import (
     rules_text,
     summary_sentences,
 )
-
-#: The report's sections, in the paper's order, then what goes beyond it.
-SECTIONS = [
-    ("method", "The method as implemented (Sec. II)"),
-    ("simulator", "Humanoid simulator (Sec. III-A, Fig. 3)"),
-    ("values", "State values learned by TD (Sec. II-B, III-B, Fig. 4)"),
-    ("readings", "What the paper leaves open: two readings, and the rules that chose the default"),
-    ("view", "View estimation (Sec. II-C to II-E, III-B, Figs. 5-6)"),
-    ("sweeps", "Placements around the table (Figs. 7-8)"),
-    ("budget", "Beyond the paper: why the crosses fall where they fall: visibility (footnote 3) and an error budget"),
-    ("map", "Beyond the paper: success over a grid of placements"),
-    ("mechanism", "Beyond the paper: why TD view estimation falls short, and under which reading it works"),
-    ("purpose", "Beyond the paper: recognising and imitating the observed behaviour, and robustness to perception"),
-    ("multiverse", "Beyond the paper: the multiverse of silent choices"),
-]
+from replication.studies import SECTIONS, findings_sections, simulator
+from replication.studies.claims import SCRIPT as CLAIMS_SCRIPT
+from replication.studies.claims import SECTION as CLAIMS_SECTION
+from replication.studies.claims import Evidence, claims, claims_table, criteria_text
 
 #: The method as implemented: each equation of the paper and the function that computes it.
 EQUATIONS = [
@@ -83,10 +67,7 @@ def _equations(config: Config) -> list[dict]:
 
 #: Each findings stage, and the section whose text its template (``templates/sections/<name>.html.j2``, the stage's
 #: name less ``findings-``) gives, in the order the section states them.
-FINDINGS_SECTIONS = {f"findings-{name}": section for name, section in (
-    ("values", "values"), ("readings", "readings"), ("view", "view"), ("sweeps", "sweeps"), ("budget", "budget"),
-    ("convergence", "budget"), ("map", "map"), ("mechanism", "mechanism"), ("purpose", "purpose"),
-    ("multiverse", "multiverse"))}
+FINDINGS_SECTIONS = findings_sections()
 
 
 def environment() -> jinja2.Environment:
@@ -192,7 +173,7 @@ def section_tables(out: Output, key: str) -> list[str]:
     return [path.relative_to(out.out_dir).as_posix() for path in paths]
 
 
-def commits_line(verification: Verification, build_commit: str | None) -> str:
+def commits_line(verification, build_commit: str | None) -> str:
     """Which commit made the archive and which made this build, in one sentence (HTML): the two differ whenever
     commits since the archive changed code but no archived table."""
     build = f"this build is commit <code>{html.escape((build_commit or 'unknown')[:12])}</code>"
@@ -264,9 +245,10 @@ def decisions_html() -> str:
 
 
 def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict], paragraphs: list[str],
-           scripts: dict[str, str] | None = None, verification: Verification | None = None,
+           scripts: dict[str, str] | None = None, verification=None,
            patterns: list[str] | None = None, findings: dict | None = None) -> str:
-    """The page; ``findings`` are the findings this build computed, by stage."""
+    """The page; ``findings`` are the findings this build computed, by stage; ``verification`` is the build's
+    :class:`replication.archive.verify.Verification`, which the build (not the report) computes."""
     env, findings = environment(), findings or {}
 
     def caption(artifact) -> str:
@@ -304,20 +286,12 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
         plain=plain,
         sentences=summary_sentences(config, claim_rows), claim_rules=rules_text(config), criteria=criteria_text(config), patterns=patterns or [],
         discussion=paragraphs, deviations=deviations(config), equations=_equations(config), citation=citations(),
-        verification=verification, rules=_rules(), replication_fields=REPLICATION_FIELDS,
+        verification=verification, rules=verification.rules() if verification else [], replication_fields=REPLICATION_FIELDS,
         commits=commits_line(verification, provenance.get("git_commit")) if verification else "",
         config_json=config.to_json(), headline=top, decisions=decisions_html(), fold_rows=FOLD_ROWS,
         scripts=[{"name": name, "anchor": _script_anchor(name), "source": source}
                  for name, source in (scripts or {}).items()])
     return link_decisions(page)
-
-
-def _rules() -> list[dict]:
-    """The verification's tolerances, as the report states them."""
-    return [{"columns": "any column that is not floating point", "rule": EXACT.describe(), "why": EXACT.reason},
-            {"columns": "floating-point columns", "rule": CLOSE.describe(), "why": CLOSE.reason},
-            *({"columns": f"<code>{name}</code>", "rule": rule.describe(), "why": rule.reason}
-              for name, rule in RULES.items())]
 
 
 def _evidence(config: Config, sweep, imitation) -> Evidence | None:
@@ -330,12 +304,13 @@ def _evidence(config: Config, sweep, imitation) -> Evidence | None:
                     lambda *names: stage_rng(config, "bootstrap", *names))
 
 
-def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None = None, partial: bool = False) -> str:
+def write_report(ctx: StageContext, provenance, check, scripts: dict[str, str] | None = None) -> str:
     """The report stage: scene.json, provenance.json, verification.json and index.html from this build's results
-    and figures; the verification compares the tables this build wrote with the archive of its kind.  Last, the
-    build's files are swapped into the output folder (:meth:`Output.publish`)."""
+    and figures.  ``check(config_hash, tables, written, archived)`` is the verification the build hands in: it
+    compares the tables this build wrote with the archive of its kind and returns the typed verdict the page
+    shows.  Last, the build's files are swapped into the output folder (:meth:`Output.publish`)."""
     out = ctx.out
-    scene = out.json(ctx.result("scene"), "scene", section="simulator")
+    scene = out.json(ctx.result("scene"), "scene", section=simulator.SECTION)
     values, sweep, view = (ctx.available(name) for name in ("values-summary", "sweep-summary", "view-summary"))
     imitation, thresholds = ctx.available("imitation-tables"), ctx.available("threshold-tables")
     mechanism = ctx.available("mechanism-summaries")
@@ -345,13 +320,12 @@ def write_report(ctx: StageContext, provenance, scripts: dict[str, str] | None =
     claim_rows = claims(values, sweep, None if imitation is None else imitation.summary,
                         _evidence(ctx.config, ctx.available("sweep"), imitation), ctx.config.evaluation.imitation_bound)
     if sweep is not None:
-        out.table(claims_table(claim_rows), "claims", section="sweeps", script="replication/report/claims.py",
+        out.table(claims_table(claim_rows), "claims", section=CLAIMS_SECTION, script=CLAIMS_SCRIPT,
                   show=False, caption="Every claim's answer under every reading and question, with its margin and "
                                       "the share of seed resamples that give another answer (decision 26).")
     written = [a.path.name for a in out.artifacts if a.kind == "table"] + [scene.name]
     archived = [a.path.name for a in out.artifacts if a.kind == "table" and a.archived]
-    checked = verify(info["config_hash"], ctx.config.quick, out.out_dir / "tables", written, partial, config=ctx.config,
-                     archived=archived)
+    checked = check(info["config_hash"], out.out_dir / "tables", written, archived)
     atomic_write_text(out.out_dir / "verification.json", checked.to_json())
     index = out.out_dir / "index.html"
     patterns = [] if thresholds is None else pattern_sentences(ctx.config, thresholds.pattern)

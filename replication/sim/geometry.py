@@ -402,6 +402,16 @@ class Scene:
         }
 
 
+def check_scene(config) -> None:
+    """Refuse a configuration whose scene a robot cannot use (:func:`check_objects`) or whose placement lists leave
+    a study nothing to run (:func:`check_placements`), in one line naming the field.  The configuration checks its
+    own values; what only the simulator's geometry can tell is checked here, by every build and command before
+    anything runs (:func:`replication.build.make_pipeline`, the command line)."""
+    check_objects(config.scene)
+    check_placements(config.scene, config.evaluation)
+
+
+@functools.lru_cache(maxsize=64)
 def check_objects(scene: SceneConfig) -> None:
     """Refuse objects that a robot in the demonstrator's place cannot reach, or a triangle between them that leaves
     the demonstrator's reach (the evaluation of Sec. III-B walks it)."""

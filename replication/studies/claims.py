@@ -4,11 +4,8 @@ Two questions, kept apart, for every claim of Figs. 5-8 and every reading:
 
 1. *Does the paper's claim hold?*  Asked under two criteria of a placement's success:
 
-   - geometric (decisions 15 and 21): at least :data:`SUCCESS_RATE` of the seeds succeed, a seed succeeding when
-     its triangle's RMS error is under ``evaluation.success_rms_cells``, every corner lies in its goal region and
-     the area ratio lies in ``evaluation.area_ratio_range`` (a circle of Fig. 8);
-   - by imitation (decision 22): the lower end of the exact 95% interval of the learned T's imitation success is
-     at least ``evaluation.imitation_bound``.
+   geometric (decisions 15 and 21) and by imitation (decision 22), as :func:`criteria_text` states them, the one
+   statement of the criteria that every caption and section uses.
 
    A claim of success is *reproduced* when every placement it covers succeeds; a claim of failure (the crosses of
    Fig. 8) when every placement it covers fails.  Otherwise it is *not reproduced*, and a claim that no placement
@@ -34,36 +31,47 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from replication.report.summaries import (
-    PLACEMENT_KEYS,
-    THRESHOLD_MEASURES,
-    ValuesSummary,
-    figure_label,
-    threshold_curve,
-)
 from replication.sim.geometry import FIG5, FIG6, Placement
+from replication.studies.stats import PLACEMENT_KEYS, figure_label
+from replication.studies.values import ValuesSummary
 
 SUCCESS_RATE = 0.5
+
+
 SLOPE_RATIO = 1.5
+
+
 #: Decision 26: an answer that another answer replaces in more than this share of the resamples of its seeds is
 #: undecided.
 UNDECIDED_SHARE = 0.05
+
+
+#: The report section that shows the claims' table, and the module that computes it.
+SECTION = "sweeps"
+SCRIPT = "replication/studies/claims.py"
+
 #: Footnote 3 and Sec. III-B: success up to this right offset in the parallel series, failure beyond.
 PARALLEL_LIMIT_M = 0.2
-#: Sec. III-B, Figs. 7b and 8b: success up to this angle around the table, failure beyond.
-ROTATION_LIMIT_DEG = 105.0
-_EPS = 1e-9
+
+
+#: Sec. III-B, Figs. 7b and 8b: success up to this angle around the table, failure beyond; the paper's last success
+#: is Fig. 6's placement.
+ROTATION_LIMIT_DEG = FIG6.angle_deg
+
+
+EPS = 1e-9
 
 
 def paper_mark(series: str, right_m: float, angle_deg: float) -> str:
     """The paper's mark at a placement of the series of Fig. 8: ``success`` (a circle) or ``failure`` (a cross)."""
-    limit = right_m <= PARALLEL_LIMIT_M + _EPS if series == "parallel" else angle_deg <= ROTATION_LIMIT_DEG + _EPS
+    limit = right_m <= PARALLEL_LIMIT_M + EPS if series == "parallel" else angle_deg <= ROTATION_LIMIT_DEG + EPS
     return "success" if limit else "failure"
 
 
@@ -95,27 +103,29 @@ CLAIMS = (
           "success at the placements of Figs. 5 and 6"),
     Claim("parallel", f"Parallel translation: success up to {PARALLEL_LIMIT_M:g} m",
           f"estimated trajectories close to the demonstrator's view up to {PARALLEL_LIMIT_M:g} m (Figs. 7a, 8a)",
-          "success", lambda t: (t.series == "parallel") & (t.right_m <= PARALLEL_LIMIT_M + _EPS),
+          "success", lambda t: (t.series == "parallel") & (t.right_m <= PARALLEL_LIMIT_M + EPS),
           "Figs. 7a, 8a; sweep_summary.csv; imitation_summary.csv (offsets from the first at which the bodies clear)",
           f"success at parallel offsets up to {PARALLEL_LIMIT_M:g} m"),
     Claim("parallel-beyond", f"Parallel translation: failure beyond {PARALLEL_LIMIT_M:g} m",
           f"\"the furthest distance that the observer can watch the trajectory of the demonstrator is "
           f"{PARALLEL_LIMIT_M:g}m\" (footnote 3; crosses in Fig. 8a)", "failure",
-          lambda t: (t.series == "parallel") & (t.right_m > PARALLEL_LIMIT_M + _EPS),
+          lambda t: (t.series == "parallel") & (t.right_m > PARALLEL_LIMIT_M + EPS),
           "Figs. 7a, 8a; sweep_summary.csv; imitation_summary.csv",
           f"failure at parallel offsets beyond {PARALLEL_LIMIT_M:g} m", pair="parallel"),
     Claim("rotation", f"Rotation around the table: success up to {ROTATION_LIMIT_DEG:g} degrees",
           f"\"the observer can estimate the trajectories from the demonstrator until {ROTATION_LIMIT_DEG:g} degrees\" "
           "(Figs. 7b, 8b)", "success",
-          lambda t: (t.series == "rotation") & (t.angle_deg > _EPS) & (t.angle_deg <= ROTATION_LIMIT_DEG + _EPS),
+          lambda t: (t.series == "rotation") & (t.angle_deg > EPS) & (t.angle_deg <= ROTATION_LIMIT_DEG + EPS),
           "Figs. 7b, 8b; sweep_summary.csv; imitation_summary.csv (0 degrees, the self placement, is the control)",
           f"success around the table up to {ROTATION_LIMIT_DEG:g} degrees"),
     Claim("rotation-beyond", f"Rotation around the table: failure beyond {ROTATION_LIMIT_DEG:g} degrees",
           f"crosses beyond {ROTATION_LIMIT_DEG:g} degrees (Fig. 8b)", "failure",
-          lambda t: (t.series == "rotation") & (t.angle_deg > ROTATION_LIMIT_DEG + _EPS),
+          lambda t: (t.series == "rotation") & (t.angle_deg > ROTATION_LIMIT_DEG + EPS),
           "Figs. 7b, 8b; sweep_summary.csv; imitation_summary.csv",
           f"failure around the table beyond {ROTATION_LIMIT_DEG:g} degrees", pair="rotation"),
 )
+
+
 def covered(placed: list[tuple[str, Placement]], expects: tuple[str, ...] = ("success", "failure")) -> list[bool]:
     """For each (series, placement), whether a claim that expects one of ``expects`` covers it."""
     table = pd.DataFrame([{"series": series, "back_m": p.back, "right_m": p.right, "angle_deg": p.angle_deg}
@@ -129,6 +139,8 @@ def covered(placed: list[tuple[str, Placement]], expects: tuple[str, ...] = ("su
 
 #: The criteria of a placement's success, in the order the report shows them.
 CRITERIA = ("geometric", "imitation")
+
+
 VERDICTS = ("reproduced", "not reproduced", "not covered")
 
 
@@ -139,7 +151,7 @@ def _label(row) -> str:
     return f"{where} (Fig. {figure[-1]})" if figure else where
 
 
-def _paired(table: pd.DataFrame, method: str, key: str = "method") -> pd.DataFrame:
+def paired(table: pd.DataFrame, method: str, key: str = "method") -> pd.DataFrame:
     """Each placement's row of ``method`` beside the identity's (its columns suffixed ``_identity``)."""
     keys = [k for k in PLACEMENT_KEYS if k in table]
     return table[table[key] == method].merge(table[table[key] == "identity"], on=keys, suffixes=("", "_identity"))
@@ -230,12 +242,12 @@ def _draws(evidence: Evidence, n: int, *names) -> np.ndarray:
 
 
 def _geometric(claim: Claim, sweep: pd.DataFrame, evidence: Evidence | None, reading: str) -> Answer:
-    answer = _answer(claim, _paired(sweep, "td"), lambda rows: rows.success_rate >= SUCCESS_RATE,
+    answer = _answer(claim, paired(sweep, "td"), lambda rows: rows.success_rate >= SUCCESS_RATE,
                      lambda r: f"{_label(r)}: {r.successes:.0f} of {r.seeds:.0f} seeds ({r.success_lo:.0%}-"
                                f"{r.success_hi:.0%}), " + _median_text(r.median_rms_cells))
     if evidence is None or answer is NOT_COVERED:
         return answer
-    rows = _paired(sweep, "td")
+    rows = paired(sweep, "td")
     placed = rows[claim.covers(rows)]
     runs = evidence.runs[(evidence.runs.reading == reading) & (evidence.runs.method == "td")]
     seeds = np.sort(runs.seed.unique())
@@ -258,7 +270,7 @@ def _median_text(median: float) -> str:
 def _imitation_rule(bound: float) -> Callable[[int], int | None]:
     """The least successes of n episodes whose exact 95% lower bound reaches ``bound`` (decision 22; None: no
     count of n does), by n."""
-    from replication.report.summaries import binomial_interval
+    from replication.studies.stats import binomial_interval
 
     @functools.cache
     def least(n: int) -> int | None:
@@ -270,12 +282,12 @@ def _imitation_rule(bound: float) -> Callable[[int], int | None]:
 
 def _imitation(claim: Claim, imitation: pd.DataFrame, evidence: Evidence | None, reading: str,
                bound: float | None) -> Answer:
-    answer = _answer(claim, _paired(imitation, "learned", key="map"), lambda rows: rows.criterion_met,
+    answer = _answer(claim, paired(imitation, "learned", key="map"), lambda rows: rows.criterion_met,
                      lambda r: f"{_label(r)}: {r.success_rate:.0%} of {r.episodes:.0f} episodes "
                                f"({r.success_lo:.0%}-{r.success_hi:.0%})")
     if evidence is None or answer is NOT_COVERED or bound is None:
         return answer
-    rows = _paired(imitation, "learned", key="map")
+    rows = paired(imitation, "learned", key="map")
     placed = rows[claim.covers(rows)]
     episodes = evidence.episodes[(evidence.episodes.reading == reading) & (evidence.episodes["map"] == "learned")]
     per_seed = episodes.groupby([*PLACEMENT_KEYS, "seed"], sort=False).success.agg(["sum", "size"]).reset_index()
@@ -317,7 +329,7 @@ def _median_flips(errors: np.ndarray, threshold: float) -> int:
 def _beats(claim: Claim, sweep: pd.DataFrame, imitation: pd.DataFrame, evidence: Evidence | None = None,
            reading: str = "") -> Answer:
     """Learning beats no learning: error below the identity's and imitation above it, at every placement."""
-    geo, imi = _paired(sweep, "td"), _paired(imitation, "learned", key="map")
+    geo, imi = paired(sweep, "td"), paired(imitation, "learned", key="map")
     geo, imi = (t[claim.covers(t)] if len(t) else t for t in (geo, imi))
     if geo.empty and imi.empty:
         return NOT_COVERED
@@ -401,271 +413,6 @@ def claims(values: ValuesSummary | None, sweep: pd.DataFrame | None, imitation: 
     return out
 
 
-def criteria_text(config) -> str:
-    """The two criteria of a placement's success, in one sentence (HTML)."""
-    e = config.evaluation
-    low, high = e.area_ratio_range
-    return (f"A placement succeeds <em>geometrically</em> when at least {SUCCESS_RATE:.0%} of its seeds end with the "
-            f"triangle's RMS error under {e.success_rms_cells:g} cell, every corner in its goal region (the object's "
-            f"touching cells grown by <code>evaluation.goal_dilation</code> = {e.goal_dilation} cell"
-            f"{'s' if e.goal_dilation != 1 else ''}) and the area ratio within [{low:g}, {high:g}] (decisions 15, 21); it succeeds <em>by imitation</em> when the lower "
-            f"end of the exact 95% interval of the learned T's imitation success is at least {e.imitation_bound:g} "
-            "(decision 22). Both were fixed before the sweeps they judge ran.")
-
-
-def rules_text(config) -> str:
-    """The verdict rules, as the report states them (HTML)."""
-    return ("Each claim is asked two questions. <em>Does the paper's claim hold?</em> A claim of success is "
-            "<em>reproduced</em> when every placement it covers succeeds, a claim of failure when every placement it "
-            "covers fails, and otherwise <em>not reproduced</em>. <em>Does learning beat no learning?</em> "
-            "<em>yes</em> when, at every placement the claim covers, the learned T's median error is below the "
-            "identity's and its imitation success above the identity's; <em>no</em> when at none; otherwise "
-            "<em>partly</em>. Fig. 4 is reproduced when every value map peaks at 1, is 0 outside the reachable area "
-            f"and has slopes differing at least {SLOPE_RATIO:g} times. Success rates carry exact (Clopper-Pearson) "
-            "95% intervals, medians bootstrap ones (decision 16).")
-
-
-def summary_sentences(config, rows: list[dict]) -> list[dict]:
-    """One sentence per claim of Figs. 5-8, in plain words: what the paper claims, and under each criterion the
-    verdict and what we measured under each reading."""
-    out, by_key = [], {}
-    for row in rows:
-        if row["key"] != "values":
-            by_key.setdefault(row["key"], []).append(row)
-    for claim in CLAIMS:
-        here = by_key.get(claim.key, [])
-        if not here:
-            continue
-        went = "succeed" if claim.expects == "success" else "fail"
-        parts = []
-        for criterion, how in (("geometric", "geometrically"), ("imitation", "by imitation")):
-            answers = [(row["reading"], row["answers"][criterion]) for row in here]
-            counts = ", ".join(f"{a.passed} of {a.placements} {went} under the {reading} reading"
-                               + _within(rows, claim, reading, criterion) for reading, a in answers
-                               if a.verdict != "not covered")
-            verdicts = {a.verdict for _, a in answers}
-            n = len(answers)
-            every = {1: f"the {answers[0][0]} reading", 2: "both readings"}.get(n, f"all {n} readings")
-            anyone = {1: f"the {answers[0][0]} reading", 2: "either reading"}.get(n, f"any of the {n} readings")
-            if verdicts == {"not covered"}:
-                parts.append(f"{how}, no placement of this build covers it")
-                continue
-            if verdicts == {"reproduced"}:
-                verdict = f"<strong>reproduced</strong> under {every}"
-            elif "reproduced" not in verdicts:
-                verdict = f"<strong>not reproduced</strong> under {anyone}"
-            else:
-                reproduced = [reading for reading, a in answers if a.verdict == "reproduced"]
-                verdict = (f"<strong>reproduced</strong> under the {' and '.join(reproduced)} "
-                           f"reading{'s' if len(reproduced) > 1 else ''} only")
-            parts.append(f"{how} {verdict} ({counts})")
-        out.append({"key": claim.key, "verdicts": [row["answers"][c].verdict for row in here for c in CRITERIA],
-                    "html": f"<strong>{claim.title}.</strong> The paper claims {claim.claimed}: "
-                            + "; ".join(parts) + "."})
-    return out
-
-
-def _within(rows: list[dict], claim: Claim, reading: str, criterion: str) -> str:
-    """For a claim of failure: how the placements within its limit went, when they failed too."""
-    if not claim.pair:
-        return ""
-    pair = next((r for r in rows if r["key"] == claim.pair and r["reading"] == reading), None)
-    if pair is None or pair["answers"][criterion].verdict != "not reproduced":
-        return ""
-    a = pair["answers"][criterion]
-    return f", but so do {a.placements - a.passed} of the {a.placements} placements within the limit"
-
-
-def imitation_check(config, policies: pd.DataFrame, summary: pd.DataFrame, sweep: pd.DataFrame | None) -> str:
-    """How good the imitation test itself is (decision 23): imitation with the exact map at the control under each
-    policy, the oracle homography's success across the sweep, and what imitation says where the learned triangle
-    has lost its shape (HTML)."""
-    if policies.empty:
-        return ""
-    parts = [f"{r.successes} of {r.episodes} episodes ({r.success_lo:.0%}-{r.success_hi:.0%}) with the "
-             f"{r.policy} policy{' (the default)' if r.default else ''}"
-             for r in policies[policies["map"] == "identity"].itertuples()]
-    exact = summary[(summary["map"] == "oracle_homography") & (summary.series != "figure")] if len(summary) else summary
-    ranges = [f"{reading}: {rows.success_rate.min():.1%}-{rows.success_rate.max():.1%} of episodes, lower 95% "
-              f"bounds {rows.success_lo.min():.3f}-{rows.success_lo.max():.3f}"
-              for reading, rows in exact.groupby("reading", sort=False)] if len(exact) else []
-    spread = (" Across the sweep's placements, imitation with the oracle homography (exact up to rounding) succeeds "
-              "in, under each reading, " + "; ".join(ranges) + ".") if ranges else ""
-    return ("<p><strong>The imitation test itself (decision 23).</strong> With the exact map (the observer in the "
-            "demonstrator's place, the identity), imitation reaches the demonstrated object in "
-            + "; in ".join(parts) + "." + spread + _shapeless(config, summary, sweep) + "</p>")
-
-
-def _shapeless(config, summary: pd.DataFrame, sweep: pd.DataFrame | None) -> str:
-    """Where the learned triangle fails the shape guard, how often imitation still succeeds."""
-    if sweep is None or summary.empty:
-        return ""
-    low, high = config.evaluation.area_ratio_range
-    parts = []
-    for reading in sweep.reading.unique():
-        td = sweep[(sweep.reading == reading) & (sweep.method == "td")]
-        bad = td[~td.median_area_ratio.between(low, high)]
-        imi = _paired(summary[summary.reading == reading], "learned", key="map")
-        met = bad.merge(imi, on=PLACEMENT_KEYS, suffixes=("", "_imitation"))
-        if len(bad):
-            parts.append(f"under the {reading} reading, the median learned triangle's area ratio is outside "
-                         f"[{low:g}, {high:g}] (collapsed or flipped) at {len(bad)} placements, and imitation still "
-                         f"succeeds (decision 22) at {int(met.criterion_met.sum())} of them")
-    if not parts:
-        return ""
-    return (" The test is blind to shape: " + "; ".join(parts) + ". Imitation needs the mapped start and the named "
-            "object right, not the trajectory's shape, so the two criteria answer different questions.")
-
-
-@dataclass(frozen=True)
-class ThresholdTables:
-    """The threshold curve (``threshold_curve.csv``) and, at each threshold, how many placements get the paper's
-    mark (``threshold_pattern.csv``)."""
-
-    curve: pd.DataFrame
-    pattern: pd.DataFrame
-
-
-def threshold_tables(config, sweep_table: pd.DataFrame) -> ThresholdTables:
-    curve = threshold_curve(config, sweep_table)
-    return ThresholdTables(curve, threshold_pattern(curve))
-
-
-def threshold_pattern(curve: pd.DataFrame) -> pd.DataFrame:
-    """Per reading, measure, series (and both series together) and threshold: the placements of the paper's series
-    (the control left out), how many get the paper's mark, and whether all do."""
-    judged = curve[~((curve.series == "rotation") & (curve.angle_deg.abs() < _EPS))].copy()
-    if judged.empty:
-        return pd.DataFrame(columns=["reading", "measure", "series", "threshold", "placements", "matching",
-                                     "reproduces"])
-    judged["mark"] = np.where(judged.success_rate >= SUCCESS_RATE, "success", "failure")
-    judged["paper"] = [paper_mark(s, r, a) for s, r, a in zip(judged.series, judged.right_m, judged.angle_deg,
-                                                              strict=True)]
-    judged["match"] = judged.mark == judged.paper
-    rows = []
-    for series, part in [*judged.groupby("series", sort=False), ("both", judged)]:
-        for (reading, measure, threshold), group in part.groupby(["reading", "measure", "threshold"], sort=False):
-            rows.append({"reading": reading, "measure": measure, "series": series, "threshold": threshold,
-                         "placements": len(group), "matching": int(group.match.sum()),
-                         "reproduces": bool(group.match.all())})
-    return pd.DataFrame(rows)
-
-
-MEASURE_TEXT = {"rms_cells": ("RMS threshold", "cells"), "relative_corner_rms": ("relative threshold", "")}
-
-
-def pattern_sentences(config, pattern: pd.DataFrame) -> list[str]:
-    """Whether any threshold reproduces the paper's circles and crosses, per reading and measure (HTML)."""
-    out = ["<p class='note'>The paper states no threshold. At each threshold of the <a href='#fig8_thresholds'>"
-           f"threshold curve</a>, a placement is a circle when at least {SUCCESS_RATE:.0%} of its seeds succeed (every "
-           "corner in its goal and the shape guard held), and the threshold reproduces the paper's pattern when every "
-           f"placement's mark is the paper's: success up to {PARALLEL_LIMIT_M:g} m and {ROTATION_LIMIT_DEG:g} degrees, "
-           "failure beyond (the control left out).</p>"]
-    for (reading, measure), part in pattern.groupby(["reading", "measure"], sort=False):
-        name, unit = MEASURE_TEXT[measure]
-        low, high, _ = getattr(config.evaluation, THRESHOLD_MEASURES[measure])
-        span = f"{name}s from {low:g} to {high:g}{' ' + unit if unit else ''}"
-        bits = []
-        for series in ("both", "parallel", "rotation"):
-            rows = part[part.series == series]
-            if rows.empty:
-                continue
-            good = rows[rows.reproduces]
-            where = {"both": "both series", "parallel": "the parallel series", "rotation": "the rotation series"}[series]
-            if len(good):
-                bits.append(f"for {where}, thresholds {_ranges(good.threshold.to_numpy(), unit)} reproduce it")
-            else:
-                best = rows.matching.max()
-                at = rows[rows.matching == best].threshold.to_numpy()
-                bits.append(f"for {where}, none does, and the closest ({_ranges(at, unit)}) gives the paper's mark "
-                            f"at {best} of {rows.placements.iloc[0]} placements")
-        out.append(f"<p><strong>{reading.capitalize()} reading, {name}s.</strong> Over {span}: "
-                   + "; ".join(bits) + ".</p>")
-    return out
-
-
-def _ranges(values: np.ndarray, unit: str) -> str:
-    """Sorted thresholds as runs of neighbours on the grid: "1.25-1.4 cells, 2 cells"."""
-    values = np.sort(values)
-    if len(values) == 0:
-        return "none"
-    step = np.min(np.diff(values)) if len(values) > 1 else 0.0
-    runs, start = [], values[0]
-    for a, b in zip(values[:-1], values[1:], strict=True):
-        if b - a > step * 1.5 + _EPS:
-            runs.append((start, a))
-            start = b
-    runs.append((start, values[-1]))
-    suffix = f" {unit}" if unit else ""
-    return ", ".join(f"{a:g}{suffix}" if a == b else f"{a:g}-{b:g}{suffix}" for a, b in runs)
-
-
-def discussion(sweep: pd.DataFrame | None, view: pd.DataFrame | None, minima: pd.DataFrame | None = None,
-               terms: pd.DataFrame | None = None) -> list[str]:
-    """What the results say about why the claims hold or fail, every number from this build's tables (HTML).
-
-    ``minima`` and ``terms`` are :func:`replication.report.summaries.minimiser_summary` and ``terms_summary`` of the
-    mechanism section; without them, only the measurements of the sweep and of Figs. 5-6 are stated.
-    """
-    out = []
-    if sweep is not None:
-        control = sweep[(sweep.series == "rotation") & (sweep.angle_deg == 0)]
-        rows = []
-        for reading in control.reading.unique():
-            td = control[(control.reading == reading) & (control.method == "td")]
-            ident = control[(control.reading == reading) & (control.method == "identity")]
-            if not td.empty and not ident.empty:
-                td, ident = td.iloc[0], ident.iloc[0]
-                rows.append(f"{reading} reading: learning ends {td.median_rms_cells:.2f} cells "
-                            f"[{td.median_lo:.2f}, {td.median_hi:.2f}] from the truth (success {td.success_rate:.0%}), "
-                            f"the identity {ident.median_rms_cells:.2f}")
-        if rows:
-            out.append("<p><strong>The control.</strong> With the observer in the demonstrator's own place "
-                       "(rotation 0 degrees) the identity is right; " + "; ".join(rows) + ".</p>")
-    if minima is not None and terms is not None:
-        parts = []
-        for reading in minima.reading.unique():
-            m = minima[minima.reading == reading].set_index("configuration")
-            t = terms[(terms.reading == reading) & (terms.configuration == "control") & (terms["at"] == "truth")]
-            parts.append(
-                f"{reading}: J's minimiser lies {m.loc['control', 'minimiser_rms_cells']:.2f}, "
-                f"{m.loc['fig5', 'minimiser_rms_cells']:.2f} and {m.loc['fig6', 'minimiser_rms_cells']:.2f} cells "
-                f"from the truth at the control, Fig. 5 and Fig. 6; at the truth the touch steps make "
-                f"{t.touch_share.iloc[0]:.0%} of J (mean V at the observed touch {t.v_touch_mean.iloc[0]:.3f})")
-        out.append("<p><strong>The objective (measured in the mechanism section).</strong> Medians over the "
-                   "selection sets; " + "; ".join(parts) + ".</p>")
-    if view is not None:
-        for row in view.itertuples():
-            out.append(
-                f"<p><strong>{'Fig. 5' if row.configuration == 'fig5' else 'Fig. 6'} (seed {row.seed}, default "
-                f"reading).</strong> TD {row.td_rms_cells:.2f} cells after {row.demos} demonstrations "
-                f"({row.td_steps} TD steps); identity {row.identity_rms_cells:.2f}; the best affine on the triangle "
-                f"{row.oracle_affine_rms_cells:.2f}; the best affine over the whole demonstrated region "
-                f"{row.region_affine_rms_cells:.2f}; the homography {row.oracle_homography_rms_cells:.1e}; the "
-                f"three-touch affine {row.three_touch_rms_cells:.2f}; the true triangle collapsed onto its principal "
-                f"axis {row.collapsed_rms_cells:.2f}.</p>")
-    return out
-
-
-def plain_summary(rows: list[dict], reading: str = "default") -> dict | None:
-    """The counts the report's summary in plain words states, for one reading: over the placements where the paper
-    claims success, how many succeed geometrically and by imitation, and at how many learning beats doing nothing;
-    over those where it claims failure, how many fail by imitation."""
-    mine = [r for r in rows if r.get("reading") == reading and r["key"] != "figures"]
-    success = [r for r in mine if r["expects"] == "success"]
-    failure = [r for r in mine if r["expects"] == "failure"]
-    if not success:
-        return None
-
-    def total(group, question):
-        answers = [r["answers"][question] for r in group]
-        return sum(a.passed for a in answers), sum(a.placements for a in answers)
-
-    return {"reading": reading, "geometric": total(success, "geometric"), "imitation": total(success, "imitation"),
-            "beats": (sum(r["answers"]["beats"].verdict == "yes" for r in success), len(success)),
-            "failing": total(failure, "imitation"), "limits": (PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG)}
-
-
 #: The questions asked of each claim, as ``claims.csv`` names them.
 QUESTIONS = ("geometric", "imitation", "beats")
 
@@ -683,3 +430,17 @@ def claims_table(rows: list[dict]) -> pd.DataFrame:
     table = pd.DataFrame(out, columns=["key", "reading", "question", "verdict", "passed", "placements", "margin",
                                        "margin_unit", "other_share", "decided"])
     return table.astype({"margin": "Int64"})
+
+
+def criteria_text(config, html: bool = True) -> str:
+    """The two criteria of a placement's success, in one sentence: HTML, or plain text (for a caption) where
+    ``html`` is false.  The one statement of the criteria; every caption and section that names them uses it."""
+    e = config.evaluation
+    low, high = e.area_ratio_range
+    text = (f"A placement succeeds <em>geometrically</em> when at least {SUCCESS_RATE:.0%} of its seeds end with the "
+            f"triangle's RMS error under {e.success_rms_cells:g} cell, every corner in its goal region (the object's "
+            f"touching cells grown by <code>evaluation.goal_dilation</code> = {e.goal_dilation} cell"
+            f"{'s' if e.goal_dilation != 1 else ''}) and the area ratio within [{low:g}, {high:g}] (decisions 15, 21); it succeeds <em>by imitation</em> when the lower "
+            f"end of the exact 95% interval of the learned T's imitation success is at least {e.imitation_bound:g} "
+            "(decision 22). Both were fixed before the sweeps they judge ran.")
+    return text if html else re.sub(r"<[^>]+>", "", text)

@@ -1,27 +1,34 @@
-"""The multiverse judged (:mod:`replication.experiments.multiverse`), and its findings from the archived study: how
-many specifications reproduce each claim under each criterion, where the default and the paper-literal
-specifications fall on the curve, and which choice moves the outcome most.
-
-The judgement is the full run's (:mod:`replication.report.claims`): at a placement, **geometric** success is at
-least ``SUCCESS_RATE`` of the seeds passing the triangle test, and success by **imitation** is the lower end of
-the exact 95% interval of the learned T's imitation success at least ``evaluation.imitation_bound``; a claim is
-reproduced when every placement it covers went the way the paper says.  The outcome of a specification is the share
-of the claimed placements that went the way the paper says; the choice that moves it most is the one with the
-largest spread between the mean outcomes at its levels (:func:`main_effects`).  These rules were written before the
-multiverse ran.
+"""The multiverse of silent choices (:mod:`replication.experiments.multiverse`): its stage, which ``python -m
+replication multiverse`` (``nox -s multiverse``) runs apart from the full build and archives in
+``results/multiverse/``; the judgement of its runs by the full run's criteria (:func:`replication.studies.claims.
+criteria_text`), and the archived study's tables and findings: how many specifications reproduce each claim, where
+the default and the paper-literal specifications fall, and which choice moves the outcome most (its largest spread
+between the mean outcomes at its levels, :func:`main_effects`).  These rules were written before the multiverse
+ran.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from replication.report.claims import CLAIMS, CRITERIA, SUCCESS_RATE, _answer, paper_mark
-from replication.report.summaries import binomial_interval
+from replication.engine import folders
+from replication.engine.pipeline import Stage, StageContext
+from replication.engine.tables import Table, tables_stage
+from replication.experiments import (
+    multiverse,
+    sweeps,
+)
+from replication.paths import ARCHIVE_ROOT
+from replication.studies.claims import CLAIMS, CRITERIA, SUCCESS_RATE, _answer, covered, paper_mark
+from replication.studies.stats import binomial_interval
 
 COMMAND = "python -m replication multiverse (nox -s multiverse)"
+
+
 PLACEMENT_COLUMNS = ["series", "back_m", "right_m", "angle_deg"]
 
 
@@ -171,3 +178,83 @@ def multiverse_findings(archived) -> MultiverseFindings:
         str(manifest.get("git_commit"))[:12], str(manifest.get("generated_utc")),
         float(manifest.get("seconds", float("nan"))), str(manifest.get("executor", "")), n_specs,
         int(table.placements.max()), seeds, tuple(names), counts, best, effects, moves, tuple(marked)))
+
+
+DIRECTORY = ARCHIVE_ROOT / "multiverse"
+
+
+#: Columns each archived table must have.
+COLUMNS = {"multiverse": ["specification", "criterion", "share_reproduced"],
+           "multiverse_placements": ["specification", *PLACEMENT_COLUMNS, *CRITERIA],
+           "multiverse_runs": ["specification", *PLACEMENT_COLUMNS, "seed", "td_rms_cells"]}
+
+
+def _check(name: str):
+    def check(table: pd.DataFrame) -> None:
+        missing = [c for c in COLUMNS[name] if c not in table]
+        if missing or table.empty:
+            raise ValueError(f"no column {', '.join(missing)}" if missing else "no rows")
+    return check
+
+
+def write(runs: pd.DataFrame, names: list[str], provenance: dict, seconds: float, executor: str,
+          directory: Path = DIRECTORY, marked: dict[str, str] | None = None) -> Path:
+    """The multiverse's runs, judged (:mod:`replication.studies.multiverse`), and its manifest (``marked``:
+    the specifications the report marks, by label)."""
+    e = provenance["config"]["evaluation"]
+    config = {k: v for k, v in e.items() if k.startswith("multiverse_") or k in ("first_seed", "imitation_bound",
+                                                                                 "imitation_demos")}
+    placements = placement_table(runs, names, e["imitation_bound"])
+    return folders.write(directory, {"multiverse": verdicts(placements, names), "multiverse_placements": placements,
+                                     "multiverse_runs": runs}, provenance, seconds, COMMAND, config, choices=names,
+                         executor=executor, marked=marked or {})
+
+
+def read_archived(directory: Path = DIRECTORY):
+    """``(tables, manifest)``, None where the multiverse has not been run, or ``(None, {"unreadable": ...})``."""
+    return folders.read(directory, {name: _check(name) for name in COLUMNS})
+
+
+def _multiverse(ctx: StageContext) -> pd.DataFrame:
+    """The multiverse of silent choices (:mod:`replication.experiments.multiverse`): per specification, placement of
+    Fig. 8 that a claim covers, and seed (``evaluation.multiverse_seeds``), the triangle test and the imitation."""
+    placed = sweeps.sweep_placements(ctx.config)
+    claimed = [p for p, keep in zip(placed, covered(placed), strict=True) if keep]
+    return multiverse.run(ctx.compute, ctx.config, claimed)
+
+
+#: The report section this study fills.
+SECTION = "multiverse"
+def _archived(name: str):
+    """A table of the archived multiverse, or None where it has not been run or is damaged (the findings say
+    which); ``multiverse_effects`` is computed from the archived verdicts."""
+    def get(archived):
+        if archived is None or archived[0] is None:
+            return None
+        tables, manifest = archived
+        if name == "multiverse_effects":
+            return main_effects(tables["multiverse"], [str(n) for n in manifest.get("choices", [])])
+        return tables[name]
+    return get
+
+
+SCRIPT = "replication/studies/multiverse.py"
+TABLES = (
+    Table("multiverse", "archived-multiverse", _archived("multiverse"), show=False, archived=True,
+          caption="The archived multiverse: per specification and criterion, the Fig. 8 verdict of every claim and "
+                  "the share of claimed placements reproduced."),
+    Table("multiverse_effects", "archived-multiverse", _archived("multiverse_effects"), archived=True,
+          caption="How much each choice moves the outcome: the mean share of claimed placements reproduced at each "
+                  "level, over every other choice, and the spread between them."),
+)
+STAGES = (
+    Stage("archived-multiverse", lambda ctx: read_archived()),
+    Stage("multiverse", _multiverse, reads=("evaluation.first_seed", "evaluation.multiverse_seeds",
+                                            "evaluation.multiverse_demos", "evaluation.multiverse_betas",
+                                            "evaluation.multiverse_coords", "evaluation.imitation_bound",
+                                            "evaluation.parallel_right", "evaluation.parallel_back",
+                                            "evaluation.angles"), needs=("view-run", "imitation")),
+    Stage("findings-multiverse", lambda ctx: multiverse_findings(ctx.result("archived-multiverse")),
+          needs=("archived-multiverse",)),
+    tables_stage("write-multiverse", SECTION, SCRIPT, TABLES),
+)

@@ -1,6 +1,6 @@
-"""Findings of the section beyond the paper on what the learned view is for: recognition (Sec. II-C, step 4),
-imitation at the Figs. 5-6 placements (Sec. II-A, process 3), robustness to perception, and the cost of learning
-from rendered images."""
+"""What the learned view is for, beyond the paper: recognition of the observed behaviour (Sec. II-C, step 4),
+robustness of learning to noisy and lost observations, their tables and findings.
+"""
 
 from __future__ import annotations
 
@@ -9,21 +9,109 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from replication.engine.pipeline import Stage, StageContext
+from replication.engine.tables import Table, tables_stage
+from replication.experiments import (
+    recognition,
+    sweeps,
+)
 from replication.experiments.recognition import RULES
-from replication.report.summaries import IMITATION_OUTCOMES
+from replication.experiments.results import RunResult, RunSpec
+from replication.seeding import stage_rng
 from replication.sim.geometry import FIGURE_PLACEMENTS
+from replication.studies.imitation import IMITATION_OUTCOMES
+from replication.studies.runs import judged_placements, values_and_heldout
+from replication.studies.stats import binomial_interval, bootstrap_ci, mean_ci, seeds_text
+
+
+@dataclass(frozen=True)
+class PurposeTables:
+    """Beyond the paper: recognition and robustness (``recognition.csv.gz``, ``robustness.csv``), per run, and
+    summarised over the seeds with bootstrap 95% intervals (success rates: exact intervals)."""
+
+    recognition: pd.DataFrame  # reading, series, placement, seed, rule, map, fraction, accuracy (+ earliness rows)
+    recognition_summary: pd.DataFrame
+    robustness: pd.DataFrame  # reading, kind, noise, drop, configuration, seed, rms_cells, identity, accuracies
+    robustness_summary: pd.DataFrame
+
+
+def purpose_tables(config, recognition: dict, robustness: dict) -> PurposeTables:
+    from replication.experiments.recognition import FRACTIONS, RULES
+
+    rng = stage_rng(config, "bootstrap", "purpose")
+    rows = []
+    for (reading, series, placement, seed), result in recognition.items():
+        where = {"reading": reading, "series": series, "back_m": placement.back, "right_m": placement.right,
+                 "angle_deg": placement.angle_deg, "seed": seed}
+        for (rule, name), accuracy in result.accuracy.items():
+            rows += [{**where, "rule": rule, "map": name, "fraction": f, "accuracy": a}
+                     for f, a in zip(FRACTIONS, accuracy, strict=True)]
+            rows.append({**where, "rule": rule, "map": name, "fraction": float("nan"),
+                         "accuracy": result.recognised[rule, name], "earliness": result.earliness[rule, name]})
+    rec = pd.DataFrame(rows)
+    keys = ["reading", "series", "back_m", "right_m", "angle_deg", "rule", "map", "fraction"]
+    summary = []
+    for key, group in rec[rec.fraction.notna()].groupby(keys, sort=False):
+        mean, lo, hi = mean_ci(group.accuracy, config, rng)
+        summary.append({**dict(zip(keys, key, strict=True)), "seeds": len(group), "accuracy": mean,
+                        "accuracy_lo": lo, "accuracy_hi": hi})
+    for key, group in rec[rec.fraction.isna()].groupby(keys[:-1], sort=False):
+        mean, lo, hi = mean_ci(group.earliness, config, rng)
+        summary.append({**dict(zip(keys[:-1], key, strict=True)), "fraction": "earliness", "seeds": len(group),
+                        "accuracy": mean, "accuracy_lo": lo, "accuracy_hi": hi})
+    rows = []
+    half = FRACTIONS.index(0.5)
+    for (reading, kind, noise, drop, label, seed), (run, result) in robustness.items():
+        row = {"reading": reading, "kind": kind, "noise_cells": noise, "drop_fraction": drop,
+               "configuration": label, "seed": seed, "rms_cells": run.scores["td"].rms_cells,
+               "identity_rms_cells": run.scores["identity"].rms_cells, "success": run.scores["td"].success}
+        for rule in RULES:
+            row[f"accuracy_half_{rule}"] = result.accuracy[rule, "learned"][half]
+            row[f"identity_accuracy_half_{rule}"] = result.accuracy[rule, "identity"][half]
+        rows.append(row)
+    rob = pd.DataFrame(rows)
+    rob_summary = []
+    for key, group in rob.groupby(["reading", "kind", "noise_cells", "drop_fraction", "configuration"], sort=False):
+        errors = group.rms_cells.fillna(np.inf).to_numpy(float)
+        e_lo, e_hi = bootstrap_ci(errors, np.median, config.evaluation.bootstrap, rng)
+        row = {"reading": key[0], "kind": key[1], "noise_cells": key[2], "drop_fraction": key[3],
+               "configuration": key[4], "seeds": len(group), "median_rms_cells": float(np.median(errors)),
+               "median_lo": e_lo, "median_hi": e_hi, "identity_rms_cells": float(group.identity_rms_cells.median()),
+               "beats_identity": bool(np.median(errors) < group.identity_rms_cells.median()),
+               "successes": int(group.success.sum()), "success_rate": float(group.success.mean())}
+        row["success_lo"], row["success_hi"] = binomial_interval(row["successes"], len(group))
+        for rule in RULES:
+            mean, lo, hi = mean_ci(group[f"accuracy_half_{rule}"], config, rng)
+            row.update({f"accuracy_half_{rule}": mean, f"accuracy_half_{rule}_lo": lo,
+                        f"accuracy_half_{rule}_hi": hi,
+                        f"identity_accuracy_half_{rule}": float(group[f"identity_accuracy_half_{rule}"].mean())})
+        rob_summary.append(row)
+    return PurposeTables(rec, pd.DataFrame(summary), rob, pd.DataFrame(rob_summary))
+
 
 #: The readings the section reports, and their names in sentences (the footnote-3 view is the budget's).
 READINGS = {"default": "default reading", "paper-literal": "paper-literal reading"}
+
+
 PLACEMENTS = {"fig5": "Fig. 5 placement", "fig6": "Fig. 6 placement"}
+
+
 RULE_TEXT = {"highest": "highest value now", "rising": "value rising most often"}
+
+
 MAP_TITLES = {"learned": "learned T", "identity": "identity", "oracle_affine": "oracle affine"}
+
+
 IMITATION_TITLES = {**MAP_TITLES, "oracle_homography": "oracle homography"}
+
+
 FAILURE_TEXT = {"never seen": "the observer saw no frame of the demonstration",
                 "nothing named": "the rule named no object",
                 "unreachable start": "the start the map gives lies outside the observer's own reach, so no episode runs",
                 "wrong object": "it touched another object", "out of steps": "it ran out of steps without a touch",
                 "other": "any other end"}
+
+
 HALF = 0.5
 
 
@@ -322,3 +410,76 @@ def purpose_findings(config, tables, imitation: pd.DataFrame, views: dict) -> Pu
         _recognition(summary, readings), tuple(_sweep(summary, r) for r in readings),
         _imitation(config, imitation, readings), rows, verdicts, _widest(rob, tables.robustness), frames,
         _adds(summary, imitation, rob, readings[0]))
+
+
+def _recognise_sweep(ctx: StageContext) -> dict[tuple, recognition.Recognition]:
+    """Every sweep run's learned T (and the identity and the oracle affine) on its seed's held-out set, and at
+    the Figs. 5-6 placements too where the sweep leaves them out (series ``figure``)."""
+    sweep, out, seeds = ctx.result("sweep"), {}, ctx.config.evaluation.seed_range
+    _, extra = judged_placements(sweep)
+    for name, config in sweeps.readings(ctx.config).items():
+        values, heldout = values_and_heldout(ctx, config)
+        placed = list(zip(sweep.placements, sweep.runs[name], strict=True))
+        if extra:
+            runs_extra = ctx.compute("view-run", [(config, RunSpec(p, s)) for p in extra for s in seeds],
+                                     "Figs. 5-6 placements")
+            placed += [(("figure", p), runs_extra[i * len(seeds):(i + 1) * len(seeds)]) for i, p in enumerate(extra)]
+        for (series, placement), runs_here in placed:
+            for run in runs_here:
+                out[name, series, placement, run.spec.seed] = recognition.recognise(config, values,
+                                                                                    heldout[run.spec.seed], run)
+    return out
+
+
+def _robustness_runs(ctx: StageContext) -> dict[tuple, tuple[RunResult, recognition.Recognition]]:
+    """Learning with noisy or lost observations at the Figs. 5-6 placements, and what it then recognises."""
+    e, out = ctx.config.evaluation, {}
+    conditions = [("noise", 0.0, 0.0)] + [("noise", x, 0.0) for x in e.noise_levels] + [("drop", 0.0, x)
+                                                                                       for x in e.drop_levels]
+    for name, base in sweeps.readings(ctx.config, views=False).items():
+        values, heldout = values_and_heldout(ctx, base)
+        keys, calls = [], []
+        for kind, noise, drop in conditions:
+            config = base.replace(perception={"noise_cells": noise, "drop_fraction": drop})
+            for label, placement in FIGURE_PLACEMENTS:
+                for seed in e.seed_range:
+                    keys.append((name, kind, noise, drop, label, seed))
+                    calls.append((config, RunSpec(placement, seed)))
+        for key, run in zip(keys, ctx.compute("view-run", calls, f"robustness ({name})"), strict=True):
+            out[key] = (run, recognition.recognise(base, values, heldout[run.spec.seed], run))
+    return out
+
+
+#: The report section this study fills.
+SECTION = "purpose"
+def seeds_line(config) -> str:
+    """The seeds the purpose figures draw, as their made-by line states them."""
+    return seeds_text(config.evaluation.seed_range, "each on its own held-out set")
+
+
+SCRIPT = "replication/studies/purpose.py"
+TABLES = (
+    Table("recognition", "purpose-tables", lambda tables: tables.recognition, show=False, compressed=True,
+          caption="Recognition per reading, placement, seed, rule and map: accuracy after each fraction observed; rows "
+                  "with no fraction give the accuracy at the end and the earliness."),
+    Table("recognition_summary", "purpose-tables", lambda tables: tables.recognition_summary, show=False,
+          caption="Recognition accuracy (and earliness) over the seeds: mean and bootstrap 95% interval."),
+    Table("robustness", "purpose-tables", lambda tables: tables.robustness, show=False,
+          caption="Learning with noisy or lost observations, per reading, condition, placement and seed: triangle "
+                  "error and recognition at half the trajectory."),
+    Table("robustness_summary", "purpose-tables", lambda tables: tables.robustness_summary, show=False,
+          caption="Robustness over the seeds: median triangle error (bootstrap 95% interval) against the identity's, "
+                  "and recognition at half the trajectory."),
+)
+STAGES = (
+    Stage("recognition", _recognise_sweep, reads=("evaluation.seeds", "evaluation.first_seed",), needs=("sweep", "values", "held-out", "view-run")),
+    Stage("robustness", _robustness_runs, reads=("evaluation.seeds", "evaluation.first_seed", "evaluation.noise_levels", "evaluation.drop_levels"),
+          needs=("view-run", "values", "held-out")),
+    Stage("purpose-tables", lambda ctx: purpose_tables(
+        ctx.config, ctx.result("recognition"), ctx.result("robustness")),
+          reads=("evaluation.bootstrap", "seed"), needs=("recognition", "robustness")),
+    Stage("findings-purpose", lambda ctx: purpose_findings(
+        ctx.config, ctx.result("purpose-tables"), ctx.result("imitation-tables").summary, ctx.result("view-runs")),
+          needs=("purpose-tables", "imitation-tables", "view-runs")),
+    tables_stage("write-purpose", SECTION, SCRIPT, TABLES),
+)

@@ -1,9 +1,6 @@
-"""Studies archived apart from the full build (the convergence study, the multiverse): each a folder of
-``results/`` with its tables and a manifest that names the command, commit and time that made it.
-
-They take longer than the full build's time target allows, so each is its own command; every build reads the
-archived folder and its report shows it with the command that made it and when.  Written atomically; read so that
-a damaged study never stops a build.
+"""Folders of tables with a manifest, written and read by the engine for studies archived apart from the full build
+(the convergence study, the multiverse): each a folder with its tables and a manifest that names the command,
+commit and time that made it.  Written atomically; read so that a damaged folder never stops a build.
 """
 
 from __future__ import annotations
