@@ -21,29 +21,41 @@ Timing assertions never go into the tests; this is where speed is measured.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import multiprocessing
+import os
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import mujoco
 import numpy as np
+from dm_control import composer
 
+from replication import cpu
 from replication.config import Config
 from replication.engine.cache import Cache, atomic_write_text, unwritable
 from replication.engine.executors import available_cores
+from replication.engine.pipeline import Call, Pipeline
+from replication.experiments import multiverse
+from replication.experiments.runs import learner_coordinates, self_view_of_set
+from replication.model.demonstrations import demonstration_set
+from replication.model.perception import perceive_frames, render_palms
+from replication.model.value import learn_robot_values
+from replication.model.view import ValueLandscape, learn
+from replication.report.provenance import cpu_name
 from replication.sim.geometry import FIG5
+from replication.sim.tasks import ObservationTask
+from replication.studies import STAGES
 
 
 def td_engines(config: Config) -> dict:
     """Both engines of eq. (7) on the default run's demonstrations at the Fig. 5 placement."""
-    from replication.experiments.runs import learner_coordinates
-    from replication.model.demonstrations import demonstration_set
-    from replication.model.perception import perceive_frames
-    from replication.model.value import learn_robot_values
-    from replication.model.view import ValueLandscape, learn
 
     start = time.perf_counter()
     values = learn_robot_values(config)
@@ -80,8 +92,6 @@ def renders(config: Config, frames: int = 1000) -> dict:
     The perception path's rate is its steady one, (frames - 200) / (t(frames) - t(200)): building the scene
     and its GL contexts (``setup_s``) happens once per call, e.g. once per rendered check.
     """
-    from replication.model.perception import render_palms
-    from replication.sim.tasks import ObservationTask
 
     rng = np.random.default_rng(0)
     task = ObservationTask(config.scene, FIG5)
@@ -103,10 +113,7 @@ def renders(config: Config, frames: int = 1000) -> dict:
 
 def _raw_rate(config: Config, q: np.ndarray) -> float:
     """Frames/s of a bare ``mujoco.Renderer`` drawing and reading the observer's view, one arm pose a frame."""
-    import mujoco
-    from dm_control import composer
 
-    from replication.sim.tasks import ObservationTask
 
     task = ObservationTask(config.scene, FIG5)
     env = composer.Environment(task, random_state=0)
@@ -127,10 +134,7 @@ def _raw_rate(config: Config, q: np.ndarray) -> float:
 def build_from_nothing(quick: bool, pinned: bool = True) -> dict:
     """A whole build (``python -m replication figures``) from an empty cache and an empty numba cache, in a fresh
     process, with or without the arithmetic pins: its wall time and every stage's, from its provenance."""
-    import os
-    import subprocess
 
-    from replication import cpu
 
     with tempfile.TemporaryDirectory(prefix="benchmark-") as scratch:
         env = {k: v for k, v in os.environ.items() if k not in cpu.PINS and k != cpu.UNPINNED}
@@ -159,15 +163,7 @@ def demonstration_sets(config: Config, repeats: int = 3) -> dict:
     """The cost of the multiverse's demonstration sets, and how much sharing saves (:mod:`replication.experiments.
     multiverse`): sets it makes (one per distinct cache key of the ``demonstrations`` stage) one per specification
     and seed, with exact keys only, and with the demonstrator-side stages keyed in the demonstrator's place."""
-    import dataclasses
-    import statistics
 
-    from replication.engine.pipeline import Call, Pipeline
-    from replication.experiments import multiverse
-    from replication.experiments.runs import self_view_of_set
-    from replication.model.demonstrations import demonstration_set
-    from replication.model.value import learn_robot_values
-    from replication.studies import STAGES
 
     values = learn_robot_values(config)
     times = []
@@ -201,8 +197,6 @@ def main(out: Path, quick: bool = False) -> int:
         print(f"python -m replication benchmark: error: --out={str(out)!r} is not allowed: "
               f"{reason or 'it is a directory'}", file=sys.stderr)
         return 2
-    from replication import cpu
-    from replication.report.provenance import cpu_name
 
     results = {"cpu": cpu_name(), "cpu_level": cpu.isa_level(), "cores": available_cores(),
                "arithmetic": cpu.in_effect(), **td_engines(Config()), "renders": renders(Config()),

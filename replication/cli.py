@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 from replication.config import Config
-from replication.engine.cache import DEFAULT_DIR, Cache, install_one_line_warnings
+from replication.engine.cache import DEFAULT_DIR, Cache, atomic_write_text, install_one_line_warnings
 from replication.engine.executors import MAX_OVERSUBSCRIPTION, available_cores, make_executor
 from replication.engine.signals import Stopped, handle_signals, ignore_signals, raise_if_stopped, stopped
 
@@ -112,6 +112,8 @@ def _parser() -> argparse.ArgumentParser:
         command.add_argument("--allow-dirty", action="store_true",
                              help="archive from a working tree with uncommitted changes or untracked files (the "
                                   "manifest and results/history.csv then record git_dirty = true)")
+    sub.add_parser("architecture", help="rewrite the generated lists of docs/architecture.md (the layers, the tree, "
+                                        "the stage graph) from the code")
     sub.add_parser("env", help="print the arithmetic pins as shell exports, for starting Python (or a Dask worker) "
                               "with them: eval \"$(python -m replication env)\"")
     emulate = sub.add_parser("emulate", help="every table-making stage under the choices other CPUs' libraries "
@@ -138,9 +140,34 @@ def console() -> None:
     raise SystemExit(main())
 
 
+def _architecture_blocks() -> dict:
+    """The generated blocks of ``docs/architecture.md``: marker name -> the function that makes it."""
+    from replication.layers import layers_markdown, tree_markdown
+    from replication.studies import graph_markdown
+
+    return {"layers": layers_markdown, "tree": tree_markdown, "stages": graph_markdown}
+
+
+def write_architecture(path: Path | None = None) -> str:
+    """Rewrite each generated block of ``docs/architecture.md`` (between ``<!-- name:begin -->`` and
+    ``<!-- name:end -->``) from the code; returns the path written."""
+    from replication.paths import REPO_ROOT
+
+    path = path or REPO_ROOT / "docs" / "architecture.md"
+    text = path.read_text()
+    for name, make in _architecture_blocks().items():
+        text = re.sub(rf"(<!-- {name}:begin -->\n).*?(\n<!-- {name}:end -->)",
+                      lambda m, make=make: m.group(1) + make() + m.group(2), text, flags=re.S)
+    atomic_write_text(path, text)
+    return str(path)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    if args.command == "architecture":
+        print(write_architecture())
+        return 0
     if args.command == "env":
         from replication import cpu
 
@@ -328,7 +355,7 @@ def _study(parser: argparse.ArgumentParser, args, name: str):
 
 def _convergence(parser: argparse.ArgumentParser, args) -> int:
     """The convergence study (decision 12), into ``results/convergence/``."""
-    from replication.archive import convergence
+    from replication.studies import convergence
 
     _, table, provenance, seconds, where = _study(parser, args, "convergence")
     directory = convergence.DIRECTORY.parent / ("convergence-quick" if args.quick else "convergence")
@@ -339,8 +366,8 @@ def _convergence(parser: argparse.ArgumentParser, args) -> int:
 
 def _multiverse(parser: argparse.ArgumentParser, args) -> int:
     """The multiverse of silent choices, into ``results/multiverse/``."""
-    from replication.archive import multiverse as archived
     from replication.experiments import multiverse
+    from replication.studies import multiverse as archived
 
     config, table, provenance, seconds, where = _study(parser, args, "multiverse")
     names = [choice.name for choice in multiverse.choices(config)]

@@ -276,7 +276,43 @@ class MechanismConfig(Section):
 
 @dataclass(frozen=True)
 class Config(Section):
-    """The whole experiment: scene, perception, value learning, view estimation, evaluation."""
+    """The whole experiment: scene, perception, value learning, view estimation, evaluation.
+
+    A frozen dataclass of sections, each a :class:`~replication.params.Section` that coerces and checks its own
+    fields when it is made; :meth:`Config.validate` then checks the fields against each other and the scene's
+    geometry.
+
+    Parameters
+    ----------
+    scene : SceneConfig
+        Geometry of the table scene of Sec. III-A and Fig. 3.
+    perception : PerceptionConfig
+        Simple colour image processing (Sec. III-A) or its analytic twin.
+    value : ValueConfig
+        State-value learning by TD, eqs. (1)-(4), Sec. III-B.
+    view : ViewConfig
+        View estimation by the TD error, eqs. (5)-(9), Sec. II-C to II-E.
+    evaluation : EvalConfig
+        Evaluation of Sec. III-B and Figs. 7-8.
+    mechanism : MechanismConfig
+        The objective J that eq. (7) descends, and the rules that choose the default reading (decisions 17 and 18).
+    seed : int
+        Base seed, in [0, 2**32 - 1]; every Generator is derived from it and a stage name.
+    quick : bool
+        A smaller run for CI and previews; the report shows a banner.
+
+    Raises
+    ------
+    ValueError
+        If a field is not allowed, in one line naming the field, the value and what is allowed.
+
+    Notes
+    -----
+    ``Config.quick_config()`` is the same experiment with smaller counts (``--quick``), never different code.
+    ``Config.replace(**sections)`` copies with some fields replaced; nested sections take dicts, e.g.
+    ``view={"beta": 0.003}``.  ``Config.to_json()`` / ``Config.to_dict()`` serialise the configuration and
+    ``Config.from_dict(data)`` reads it back, rejecting unknown keys.
+    """
 
     scene: SceneConfig = field(default_factory=SceneConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)

@@ -280,3 +280,25 @@ def test_an_installed_wheel_builds_a_report_from_anywhere(tmp_path):
     assert str(env_dir) in located
     page = (elsewhere / "out" / "index.html").read_text()
     assert 'id="fig4_values"' in page and 'id="decisions"' in page and "@inproceedings{takahashi2009" in page
+
+
+def test_the_public_api_has_numpydoc_docstrings():
+    """The public API the README shows has numpydoc docstrings: a Parameters section, and for functions Returns."""
+    import inspect
+
+    from replication.archive.verify import verify
+    from replication.engine.pipeline import Pipeline
+    from replication.experiments.runs import run_view_estimation
+    from replication.model.demonstrations import demonstration_set
+    from replication.model.value import learn_robot_values
+    from replication.sim.tasks import ObservationTask, ReachTask
+
+    parameters = re.compile(r"\n\s*Parameters\n\s*-{10}")
+    returns = re.compile(r"\n\s*Returns\n\s*-{7}")
+    classes = (Config, ReachTask, ObservationTask, Pipeline)
+    functions = (run_view_estimation, learn_robot_values, demonstration_set, verify)
+    for obj in (*classes, *functions):
+        doc = inspect.getdoc(obj) or ""
+        assert parameters.search(doc), f"{obj.__qualname__}: no numpydoc Parameters section"
+    for fn in functions:
+        assert returns.search(inspect.getdoc(fn) or ""), f"{fn.__qualname__}: no numpydoc Returns section"

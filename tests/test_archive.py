@@ -376,7 +376,7 @@ def test_the_threshold_curve_at_the_chosen_threshold_is_the_sweep_summarys_succe
 
 def test_the_archived_convergence_study_is_of_the_current_defaults():
     """``nox -s convergence`` made results/convergence/ from a clean tree with today's defaults."""
-    from replication.archive import convergence
+    from replication.studies import convergence
 
     archived = convergence.read_archived()
     assert archived is not None, "no convergence study in results/convergence: run nox -s convergence"
@@ -392,9 +392,9 @@ def test_the_archived_convergence_study_is_of_the_current_defaults():
 def test_the_archived_multiverse_is_of_the_current_defaults():
     """``nox -s multiverse`` made results/multiverse/ from a clean tree with today's defaults: every specification
     at every claimed placement with every seed, judged under both criteria."""
-    from replication.archive import multiverse as archived
     from replication.experiments import multiverse
     from replication.experiments.sweeps import sweep_placements
+    from replication.studies import multiverse as archived
     from replication.studies.claims import covered
 
     found = archived.read_archived()

@@ -16,9 +16,9 @@ from replication.engine.configview import ConfigView, UndeclaredRead, field_valu
 from replication.engine.pipeline import Call, Pipeline, Stage, execute
 from replication.experiments import sweeps
 from replication.experiments.results import RenderedCheckSpec, RunSpec
-from replication.report import summaries
 from replication.sim.geometry import FIG5
 from replication.studies import STAGES
+from replication.studies import sweeps as summaries
 
 PACKAGE = Path(codeversion_module.__file__).parents[1]
 RENDERING = ("viewer-frames", "rendered-check", "view-run")

@@ -240,8 +240,8 @@ def test_a_small_multiverse_equals_the_ordinary_runs_bit_for_bit(tmp_path):
 def test_the_multiverse_is_judged_and_archived_as_the_full_run_is(tmp_path):
     """Made-up runs in which the palm alone decides imitation: the verdicts follow the claims' rule, the palm moves
     the imitation outcome most, and the archived study reads back into the same findings."""
-    from replication.archive import multiverse as archived
     from replication.experiments.multiverse import specifications
+    from replication.studies import multiverse as archived
     from replication.studies.multiverse import multiverse_findings
 
     config = tiny_config()

@@ -402,15 +402,43 @@ def _replication_of(config, manifest: dict) -> list[str] | None:
 
 def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | None = None, partial: bool = False,
            archive_root: Path | None = None, config=None, archived: list[str] | tuple[str, ...] = ()) -> Verification:
-    """The build's tables (``run_tables``; ``names``, the files it wrote, by default all there) against the
-    archive of its kind, at both levels: bitwise (this module) and statistical
-    (:mod:`replication.archive.statistical`). An archived table the build did not write fails the verification
-    unless the build is ``partial`` (``--only``).  A build is compared when its configuration hash is the
-    archive's, or when its ``config`` differs from the archived one only in the fields that choose the draws
-    (:data:`replication.config.REPLICATION_FIELDS`: a replication).  The archive is checked first against its
-    manifest (:func:`archive_problems`); a damaged one gives the status "archive unreadable", naming the file and
-    why, and never an exception.  ``archived`` are the tables the build copied from studies archived apart: they
-    are named "archived, not recomputed" and never counted as matches."""
+    """The build's tables against the archive of its kind, at both levels: bitwise and statistical.
+
+    The bitwise level is this module's, the statistical one :mod:`replication.archive.statistical`'s. An archived
+    table the build did not write fails the verification unless the build is ``partial`` (``--only``).  A build
+    is compared when its configuration hash is the archive's, or when its ``config`` differs from the archived one
+    only in the fields that choose the draws (:data:`replication.config.REPLICATION_FIELDS`: a replication).  The
+    archive is checked first against its manifest (:func:`archive_problems`); a damaged one gives the status
+    "archive unreadable", naming the file and why, and never an exception.
+
+    Parameters
+    ----------
+    config_hash : str
+        The build's configuration hash (:func:`replication.config.config_hash`).
+    quick : bool
+        Whether the build is a quick one: it is compared with the quick archive, else with the full one.
+    run_tables : Path
+        The folder of the build's tables.
+    names : list of str, optional
+        The files the build wrote; by default all there.
+    partial : bool, optional
+        Whether the build is partial (``--only``): then an archived table it did not write does not fail it.
+    archive_root : Path, optional
+        The archives' root folder; by default :data:`replication.archive.store.ARCHIVE_ROOT`.
+    config : Config, optional
+        The build's configuration, to recognise a replication of the archived experiment; without it, only an
+        equal configuration hash is comparable.
+    archived : list or tuple of str, optional
+        The tables the build copied from studies archived apart: they are named "archived, not recomputed" and
+        never counted as matches.
+
+    Returns
+    -------
+    Verification
+        The build's tables against the archive: its status ("verified", "differs", "not comparable", "no archive"
+        or "archive unreadable"), the reason, the per-table verdicts and the statistical level, and this
+        machine's CPU, arithmetic and package versions.
+    """
     import importlib.metadata
 
     from replication import cpu as arithmetic

@@ -140,7 +140,26 @@ LOCK_BATCH = 256
 
 
 class Pipeline:
-    """Evaluates the stages a target needs, each once, through the cache and the executor."""
+    """Evaluates the stages a target needs, each once, through the cache and the executor.
+
+    :meth:`Pipeline.result` computes exactly the stages a target needs; :meth:`Pipeline.compute` gives the results
+    of calls of cached stages, from memory, from the cache, or computed (inputs first).
+
+    Parameters
+    ----------
+    config : Config
+        The configuration of the build; every call of a stage is made with it unless it names another.
+    stages : dict of str to Stage
+        The graph: every stage, by name.
+    cache : Cache, optional
+        Where cached stages' results are stored and looked up; by default ``Cache()``, in its default directory.
+    executor : Executor, optional
+        What runs batches of calls of cached stages; by default ``Executor()``, in this process.
+    out : Output, optional
+        Where the stages computed here write their figures and tables; None if the build writes nothing.
+    progress : bool, optional
+        Whether to show a progress bar for each batch; None (the default) shows one only on a terminal.
+    """
 
     def __init__(self, config: Config, stages: dict[str, Stage], cache: Cache | None = None,
                  executor: Executor | None = None, out: Output | None = None, progress: bool | None = None):

@@ -96,7 +96,35 @@ def run_view_estimation(config: Config, values: Values, demos: DemonstrationSet,
                         truth: SelfViewOfSet | None = None, engine: str = "fast") -> RunResult:
     """One view-estimation run: perception, learning of T, the triangle test and the baselines.
 
-    ``truth`` (the set's :class:`SelfViewOfSet`) is computed here when not given.
+    The observer at ``spec.placement`` perceives the demonstrations (degraded by ``perception.noise_cells`` and
+    ``perception.drop_fraction`` where set), learns T by eq. (7) from the identity in ``view.coords``, and the
+    final T, the learning curve and the baselines are scored on the evaluation triangle.
+
+    Parameters
+    ----------
+    config : Config
+        The configuration of the run.
+    values : Values
+        The learned state values of the demonstrator and the observer.
+    demos : DemonstrationSet
+        The demonstration set the observer watches, in order.
+    spec : RunSpec
+        Where the observer stands, which demonstration set (seed), and whether to keep the estimated triangle at
+        every learning-curve point.
+    truth : SelfViewOfSet, optional
+        The set's :class:`SelfViewOfSet`; computed here when not given.
+    engine : str, optional
+        The engine that learns T, ``"fast"`` (the compiled engine, the default) or ``"reference"``.
+
+    Returns
+    -------
+    RunResult
+        The learned T, the triangle test for the TD method and the baselines, and how learning went.
+
+    Raises
+    ------
+    ValueError
+        If ``engine`` is not one of the engines of :func:`replication.model.view.learn`.
     """
     start = time.perf_counter()
     obs_mdp, obs_values = values.observer.mdp, values.observer.learned

@@ -198,7 +198,36 @@ def like_me_demonstrations(config: Config, values: Values, n: int,
 
 
 def demonstration_set(config: Config, values: Values, seed: int) -> DemonstrationSet:
-    """Seed ``seed``'s ``view.demos`` demonstrations (``view.demonstrations``), drawn from their own Generator."""
+    """Seed ``seed``'s ``view.demos`` demonstrations (``view.demonstrations``), drawn from their own Generator.
+
+    With ``view.demonstrations == "own"`` the demonstrator reaches with the greedy policy of its own values from
+    starts in ``view.start_region``; with ``"like_me"`` its palm follows the observer's own greedy paths, a
+    control.  The Generator is derived from ``config.seed``, the stage name and ``seed``.
+
+    Parameters
+    ----------
+    config : Config
+        The configuration; ``view.demos``, ``view.demonstrations``, ``view.start_region`` and
+        ``view.speed_ratio`` choose the demonstrations.
+    values : Values
+        Both robots' learned values: the demonstrator's drive its greedy reaches, the observer's give its own
+        steps (and, for ``"like_me"``, its paths).
+    seed : int
+        The demonstration set's seed.
+
+    Returns
+    -------
+    DemonstrationSet
+        The demonstrator's joint angles (rad) over the set, each demonstration ending in the touch of its object.
+
+    Raises
+    ------
+    ValueError
+        If an object cannot be reached from any start (``"own"``) or has no like-me start the demonstrator can
+        follow (``"like_me"``).
+    RuntimeError
+        If a greedy path stalls because the values have not converged.
+    """
     rng = stage_rng(config, "demonstrations", seed)
     if config.view.demonstrations == "like_me":
         paths, objects = like_me_demonstrations(config, values, config.view.demos, rng)

@@ -271,7 +271,21 @@ class Values:
 
 
 def learn_robot_values(config) -> Values:
-    """Sec. III-B: each robot learns one value function per object by TD, from every reachable start."""
+    """Sec. III-B: each robot learns one value function per object by TD, from every reachable start.
+
+    The observer (scale ``scene.observer_scale``) and the demonstrator (scale 1) each learn in their own view from
+    the demonstrator's place, with a Generator derived from ``config.seed`` and the robot's name.
+
+    Parameters
+    ----------
+    config : Config
+        The configuration; its ``scene`` and ``value`` sections give each robot's cell MDP and the TD learning.
+
+    Returns
+    -------
+    Values
+        Both robots' discretised dynamics and learned value functions, as ``observer`` and ``demonstrator``.
+    """
     robots = {}
     for who, scale in (("observer", config.scene.observer_scale), ("demonstrator", 1.0)):
         mdp = build_mdp(config.scene, config.value, scale)

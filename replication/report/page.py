@@ -116,7 +116,8 @@ def _entries(out: Output, key: str, caption, alt, numbers: dict[str, str]) -> li
             items.append({"kind": "table", "name": artifact.name, "caption": caption(artifact), "csv": csv,
                           "rows": len(artifact.data), "folded": len(artifact.data) > FOLD_ROWS,
                           "html": _table_html(artifact.data), "script": artifact.script})
-    return items
+    # the figures first, each table after them: a study writes its tables before the figures that draw them
+    return sorted(items, key=lambda item: item["kind"] != "figure")
 
 
 def _made_by(out: Output, artifact) -> dict:

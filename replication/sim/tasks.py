@@ -86,6 +86,27 @@ class ReachTask(_TableTask):
 
     Action: joint increments (-1, 0 or +1 per joint, in units of ``step_rad``).
     Reward 1 when the palm touches the target, 0 otherwise; the episode ends on touch.
+    Each episode starts at uniformly drawn joint angles within the limits at which the palm does not touch the
+    target.
+
+    Parameters
+    ----------
+    scene_config : SceneConfig
+        Geometry of the table scene.
+    target : str
+        The object to reach, one of ``scene_config.object_names``.
+    scale : float
+        The robot's body scale (1 = demonstrator), > 0.
+    step_rad : float
+        The joint increment of one action step (rad).
+    image_size : tuple of int, optional
+        The camera image's (width, height) in px; by default ``scene_config.image_width`` and
+        ``scene_config.image_height``.
+
+    Raises
+    ------
+    ValueError
+        If ``target`` is not one of the scene's objects or ``scale`` is not > 0.
     """
 
     def __init__(self, scene_config: SceneConfig, target: str, scale: float, step_rad: float,
@@ -135,6 +156,24 @@ class ObservationTask(_TableTask):
     The observer's own arm rests out of its view.  Observables include the
     observer's camera image; the reward is the demonstrator's touch, which the
     observer sees (footnote 2).
+
+    Parameters
+    ----------
+    scene_config : SceneConfig
+        Geometry of the table scene.
+    placement : Placement
+        Where the observer stands, relative to the demonstrator.
+    image_size : tuple of int, optional
+        The camera image's (width, height) in px; by default ``scene_config.image_width`` and
+        ``scene_config.image_height``.
+    include_self_view : bool, optional
+        Also attach the observer standing in the demonstrator's place (its self view); default False.
+
+    Raises
+    ------
+    ValueError
+        If ``placement`` is not allowed: not finite, or the observer would stand inside the table or the
+        demonstrator, or not see the table.
     """
 
     def __init__(self, scene_config: SceneConfig, placement: Placement,
