@@ -18,7 +18,8 @@ from replication.report.page import write_report
 from replication.report.provenance import collect
 from replication.sim import check_gl
 from replication.sim.geometry import check_scene
-from replication.studies import STAGES, figure_stage
+from replication.studies import STAGES, STUDIES, figure_stage
+from replication.studies import claims as claims_module
 
 #: The engine's time target for the full run from an empty cache on a 2-core machine, seconds (what a study that
 #: wants to be part of ``nox -s figures`` must fit in).
@@ -69,6 +70,9 @@ def make_pipeline(config: Config, out_dir: Path | str = "reports", cache: Cache 
     stages = {**STAGES, **{f.name: f for f in figures}}
     pipeline = Pipeline(config, stages, cache, executor, Output(out_dir, config), progress)
     scripts = {f"figures/{path.name}": path.read_text() for path in [*paths, FIGURES_DIR / "style.py"]}
+    # the studies that write the tables, and the claims' module (claims.csv), as the tables name them
+    scripts |= {module.SCRIPT: Path(module.__file__).read_text() for module in (*STUDIES, claims_module)
+                if hasattr(module, "SCRIPT")}
     partial = set(paths) != set(figure_scripts())
     findings = [name for module in modules for name in getattr(module, "FINDINGS", ())]
 
