@@ -108,6 +108,9 @@ def _parser() -> argparse.ArgumentParser:
     multiverse = sub.add_parser("multiverse", help="every combination of the silent choices at the claimed "
                                                    "placements, as a specification curve, into results/multiverse/")
     _build_arguments(multiverse, out=False)
+    multiverse.add_argument("--rejudge", action="store_true",
+                            help="judge the archived multiverse again by today's rules from its archived placements, "
+                                 "without repeating a run (rewrites multiverse.csv and records the commit)")
     for command in (archive, convergence, multiverse):
         command.add_argument("--allow-dirty", action="store_true",
                              help="archive from a working tree with uncommitted changes or untracked files (the "
@@ -369,6 +372,17 @@ def _multiverse(parser: argparse.ArgumentParser, args) -> int:
     from replication.experiments import multiverse
     from replication.studies import multiverse as archived
 
+    if args.rejudge:
+        from replication.paths import REPO_ROOT
+        from replication.report.provenance import _git
+
+        directory = archived.DIRECTORY.parent / ("multiverse-quick" if args.quick else "multiverse")
+        try:
+            archived.rejudge(directory, _git("rev-parse", "HEAD", cwd=REPO_ROOT))
+        except ValueError as error:
+            parser.error(str(error))
+        print(f"multiverse: {directory} judged again by today's rules")
+        return 0
     config, table, provenance, seconds, where = _study(parser, args, "multiverse")
     names = [choice.name for choice in multiverse.choices(config)]
     directory = archived.DIRECTORY.parent / ("multiverse-quick" if args.quick else "multiverse")

@@ -411,3 +411,16 @@ def test_the_archived_multiverse_is_of_the_current_defaults():
     assert len(runs) == len(specs) * claimed * config.evaluation.multiverse_seeds
     assert len(verdicts) == 2 * len(specs) and set(verdicts.criterion) == {"geometric", "imitation"}
     assert manifest["marked"] == multiverse.marked(config, specs)
+
+
+def test_the_archived_multiverse_is_judged_by_todays_rules():
+    """Its verdicts are today's rules applied to its archived placements (``multiverse --rejudge`` after a rule
+    changes; decision 27 came after the multiverse ran)."""
+    from replication.studies import multiverse as archived
+
+    found = archived.read_archived()
+    assert found is not None and found[0] is not None, found
+    tables, manifest = found
+    judged = archived.verdicts(tables["multiverse_placements"], [str(n) for n in manifest["choices"]])
+    pd.testing.assert_frame_equal(judged.reset_index(drop=True), tables["multiverse"].reset_index(drop=True),
+                                  check_dtype=False)

@@ -7,7 +7,15 @@ import pytest
 from replication.config import Config
 from replication.report.prose import summary_sentences
 from replication.sim.geometry import FIG5, FIG6
-from replication.studies.claims import PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG, claims, paper_mark
+from replication.studies.claims import (
+    FAILS_EVERYWHERE,
+    PARALLEL_LIMIT_M,
+    ROTATION_LIMIT_DEG,
+    SUCCEEDS_EVERYWHERE,
+    boundary_verdicts,
+    claims,
+    paper_mark,
+)
 from replication.studies.thresholds import threshold_pattern
 
 PARALLEL = [0.15, 0.2, 0.3, 0.4]
@@ -51,9 +59,10 @@ def _verdicts(rows, question):
     return {(r["key"], r["reading"]): r["answers"][question].verdict for r in rows if r["key"] != "values"}
 
 
-def test_the_papers_pattern_reproduces_every_claim_and_a_failure_everywhere_only_the_crosses():
+def test_the_papers_pattern_reproduces_every_claim_and_a_failure_everywhere_reproduces_none():
     """Marks exactly as footnote 3 and Fig. 8 state reproduce every claim of Figs. 7-8, and not the Fig. 5 claim:
-    the paper calls Fig. 5 (0.3 m right) a success and everything beyond 0.2 m a failure."""
+    the paper calls Fig. 5 (0.3 m right) a success and everything beyond 0.2 m a failure.  A failure everywhere
+    reproduces no claim: the crosses fail everywhere, with no boundary shown (decision 27)."""
     rows = claims(None, _sweep(lambda *p: 1.0 if _paper(*p) else 0.0), _imitation(_paper))
     for question in ("geometric", "imitation"):
         verdicts = _verdicts(rows, question)
@@ -65,20 +74,55 @@ def test_the_papers_pattern_reproduces_every_claim_and_a_failure_everywhere_only
     geometric = _verdicts(failing, "geometric")
     assert geometric["parallel", "default"] == geometric["rotation", "default"] == "not reproduced"
     assert geometric["figures", "default"] == "not reproduced"
-    assert geometric["parallel-beyond", "default"] == geometric["rotation-beyond", "default"] == "reproduced"
+    assert geometric["parallel-beyond", "default"] == geometric["rotation-beyond", "default"] == FAILS_EVERYWHERE
     sentences = {s["key"]: s["html"] for s in summary_sentences(Config(), failing)}
     assert "but so do 2 of the 2 placements within the limit" in sentences["parallel-beyond"]
     assert "<strong>not reproduced</strong>" in sentences["parallel"]
 
 
 def test_success_needs_half_the_seeds_and_every_placement_of_the_claim():
-    just = claims(None, _sweep(lambda *p: 0.5), _imitation(lambda *p: True))
+    just = claims(None, _sweep(lambda *p: 0.5 if _paper(*p) else 0.0), _imitation(_paper))
     assert _verdicts(just, "geometric")["parallel", "default"] == "reproduced"
-    below = claims(None, _sweep(lambda s, r, a: 0.4 if r == 0.2 else 1.0), _imitation(lambda *p: True))
+    below = claims(None, _sweep(lambda s, r, a: 0.4 if r == 0.2 else float(_paper(s, r, a))), _imitation(_paper))
     answer = next(r for r in below if r["key"] == "parallel")["answers"]["geometric"]
     assert answer.verdict == "not reproduced" and (answer.passed, answer.placements) == (1, 2)
     figures = next(r for r in below if r["key"] == "figures")["answers"]["geometric"]
     assert figures.placements == 2 and "Fig. 5" in figures.detail and "Fig. 6" in figures.detail
+
+
+def test_a_series_must_show_its_boundary_to_reproduce_a_claim():
+    """Decision 27 as a pure function: the boundary shown (both sides as the paper says) keeps both reproduced; a
+    series that fails on both sides makes its failure claim fail everywhere; one that succeeds on both sides makes
+    its success claim succeed everywhere; a side not covered, or a claim without a pair, keeps its verdict."""
+    shown = {"parallel": ("reproduced", 2, 2), "parallel-beyond": ("reproduced", 2, 2), "figures": ("reproduced", 2, 2)}
+    assert boundary_verdicts(shown) == {key: "reproduced" for key in shown}
+    failing = {"parallel": ("not reproduced", 0, 2), "parallel-beyond": ("reproduced", 2, 2)}
+    assert boundary_verdicts(failing) == {"parallel": "not reproduced", "parallel-beyond": FAILS_EVERYWHERE}
+    partly = {"rotation": ("not reproduced", 1, 6), "rotation-beyond": ("reproduced", 5, 5)}
+    assert boundary_verdicts(partly)["rotation-beyond"] == FAILS_EVERYWHERE
+    succeeding = {"rotation": ("reproduced", 6, 6), "rotation-beyond": ("not reproduced", 0, 5)}
+    assert boundary_verdicts(succeeding) == {"rotation": SUCCEEDS_EVERYWHERE, "rotation-beyond": "not reproduced"}
+    some_beyond = {"rotation": ("reproduced", 6, 6), "rotation-beyond": ("not reproduced", 1, 5)}
+    assert boundary_verdicts(some_beyond) == {"rotation": "reproduced", "rotation-beyond": "not reproduced"}
+    uncovered = {"rotation": ("not covered", 0, 0), "rotation-beyond": ("reproduced", 5, 5)}
+    assert boundary_verdicts(uncovered) == {"rotation": "not covered", "rotation-beyond": "reproduced"}
+
+
+def test_claims_and_the_multiverse_judge_a_boundaryless_series_alike():
+    """The rule reaches the claims' answers (with noise no smaller than either side's) and the multiverse's
+    verdicts, from the same hand-made outcomes: everything succeeding."""
+    from replication.studies.multiverse import verdicts
+
+    rows = claims(None, _sweep(lambda *p: 1.0), _imitation(lambda *p: True))
+    geometric = _verdicts(rows, "geometric")
+    assert geometric["parallel", "default"] == geometric["rotation", "default"] == SUCCEEDS_EVERYWHERE
+    assert geometric["figures", "default"] == "reproduced"
+    placements = pd.DataFrame([{"specification": "s", "choice": "a", "series": series, "back_m": back,
+                                "right_m": right, "angle_deg": angle, "geometric": True, "imitation": True}
+                               for series, back, right, angle in _placements()])
+    judged = verdicts(placements, ["choice"]).set_index("criterion")
+    assert (judged["parallel"] == SUCCEEDS_EVERYWHERE).all() and (judged["rotation"] == SUCCEEDS_EVERYWHERE).all()
+    assert (judged["parallel-beyond"] == "not reproduced").all()
 
 
 def test_learning_beats_no_learning_is_asked_apart_from_the_claim():

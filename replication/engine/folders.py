@@ -29,6 +29,14 @@ def write(directory: Path, tables: dict[str, pd.DataFrame], provenance: dict, se
     return directory
 
 
+def rewrite(directory: Path, tables: dict[str, pd.DataFrame], manifest: dict) -> Path:
+    """Replace some tables of a folder and its manifest, each written atomically (the other tables stay)."""
+    for name, table in tables.items():
+        atomic_write_text(directory / f"{name}.csv", table.to_csv(index=False))
+    atomic_write_text(directory / "MANIFEST.json", json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    return directory
+
+
 def read(directory: Path, checks: dict[str, Callable[[pd.DataFrame], object]]
          ) -> tuple[dict[str, pd.DataFrame] | None, dict] | None:
     """The archived study (its tables by name, and its manifest), or None where it has not been run.  Each table

@@ -30,7 +30,10 @@ def rules_text(config) -> str:
             "covers fails, and otherwise <em>not reproduced</em>. <em>Does learning beat no learning?</em> "
             "<em>yes</em> when, at every placement the claim covers, the learned T's median error is below the "
             "identity's and its imitation success above the identity's; <em>no</em> when at none; otherwise "
-            "<em>partly</em>. Fig. 4 is reproduced when every value map peaks at 1, is 0 outside the reachable area "
+            "<em>partly</em>. A series must show the paper's boundary (decision 27): a claim of failure whose "
+            "series does not succeed where the paper claims success <em>fails everywhere: no boundary shown</em>, "
+            "and a claim of success whose series succeeds beyond its limit too <em>succeeds everywhere: no boundary "
+            "shown</em>; neither is a reproduction. Fig. 4 is reproduced when every value map peaks at 1, is 0 outside the reachable area "
             f"and has slopes differing at least {SLOPE_RATIO:g} times. Success rates carry exact (Clopper-Pearson) "
             "95% intervals, medians bootstrap ones (decision 16).")
 
@@ -60,14 +63,16 @@ def summary_sentences(config, rows: list[dict]) -> list[dict]:
             if verdicts == {"not covered"}:
                 parts.append(f"{how}, no placement of this build covers it")
                 continue
-            if verdicts == {"reproduced"}:
+            named = verdicts - {"not covered"}
+            if named == {"reproduced"}:
                 verdict = f"<strong>reproduced</strong> under {every}"
-            elif "reproduced" not in verdicts:
+            elif named == {"not reproduced"}:
                 verdict = f"<strong>not reproduced</strong> under {anyone}"
+            elif len(named) == 1:
+                verdict = f"<strong>{next(iter(named))}</strong> under {every}"
             else:
-                reproduced = [reading for reading, a in answers if a.verdict == "reproduced"]
-                verdict = (f"<strong>reproduced</strong> under the {' and '.join(reproduced)} "
-                           f"reading{'s' if len(reproduced) > 1 else ''} only")
+                verdict = ", ".join(f"<strong>{a.verdict}</strong> under the {reading} reading"
+                                    for reading, a in answers if a.verdict != "not covered")
             parts.append(f"{how} {verdict} ({counts})")
         out.append({"key": claim.key, "verdicts": [row["answers"][c].verdict for row in here for c in CRITERIA],
                     "html": f"<strong>{claim.title}.</strong> The paper claims {claim.claimed}: "

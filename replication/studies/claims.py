@@ -141,7 +141,60 @@ def covered(placed: list[tuple[str, Placement]], expects: tuple[str, ...] = ("su
 CRITERIA = ("geometric", "imitation")
 
 
-VERDICTS = ("reproduced", "not reproduced", "not covered")
+#: Decision 27: a claim of failure whose series shows no success where the paper claims one, and a claim of success
+#: whose series succeeds beyond its limit too, show no boundary, and are not reproduced by it.
+FAILS_EVERYWHERE = "fails everywhere: no boundary shown"
+SUCCEEDS_EVERYWHERE = "succeeds everywhere: no boundary shown"
+VERDICTS = ("reproduced", "not reproduced", FAILS_EVERYWHERE, SUCCEEDS_EVERYWHERE, "not covered")
+
+
+def boundary_verdicts(answers: dict[str, tuple[str, int, int]]) -> dict[str, str]:
+    """Decision 27, on one reading and criterion: each claim's verdict once its series must show the boundary.
+
+    ``answers`` maps a claim's key to (verdict, placements that went the claim's way, placements covered), as
+    :func:`_answer` gives them before this rule.  A claim of failure (one with a ``pair``) stays *reproduced* only
+    where its paired claim of success is reproduced too; otherwise it *fails everywhere: no boundary shown*.  A
+    claim of success stays *reproduced* unless the claim of failure that pairs it covers placements and every one of
+    them succeeded as well: then it *succeeds everywhere: no boundary shown*.  A pair one side of which is not
+    covered keeps its verdicts (no boundary can be looked for).  Claims without a pair are left as they are."""
+    out = {key: verdict for key, (verdict, _, _) in answers.items()}
+    for claim in CLAIMS:
+        if not claim.pair or claim.key not in answers or claim.pair not in answers:
+            continue
+        failure, success = answers[claim.key], answers[claim.pair]
+        if "not covered" in (failure[0], success[0]):
+            continue
+        if failure[0] == "reproduced" and success[0] != "reproduced":
+            out[claim.key] = FAILS_EVERYWHERE
+        if success[0] == "reproduced" and failure[1] == 0:
+            out[claim.pair] = SUCCEEDS_EVERYWHERE
+    return out
+
+
+def _with_boundaries(rows: list[dict]) -> list[dict]:
+    """The claims' rows with decision 27 applied to the geometric and the imitation answers of each reading; an
+    answer the rule changes takes, as its noise, the smaller margin of the pair and the sum of the two shares of
+    seed resamples that give another answer (an upper bound of the share that changes either)."""
+    by_reading: dict[str, dict[str, dict]] = {}
+    for row in rows:
+        if row["key"] != "values":
+            by_reading.setdefault(row["reading"], {})[row["key"]] = row
+    pairs = {claim.key: claim.pair for claim in CLAIMS if claim.pair}
+    partner = {**pairs, **{success: failure for failure, success in pairs.items()}}
+    for here in by_reading.values():
+        for criterion in CRITERIA:
+            answers = {key: row["answers"][criterion] for key, row in here.items()}
+            judged = boundary_verdicts({key: (a.verdict, a.passed, a.placements) for key, a in answers.items()})
+            for key, verdict in judged.items():
+                a = answers[key]
+                if verdict == a.verdict:
+                    continue
+                other = answers[partner[key]]
+                margins = [m for m in (a.margin, other.margin) if m is not None]
+                here[key]["answers"][criterion] = dataclasses.replace(
+                    a, verdict=verdict, margin=min(margins) if margins else None,
+                    other_share=min(1.0, a.other_share + other.other_share))
+    return rows
 
 
 def _label(row) -> str:
@@ -410,7 +463,7 @@ def claims(values: ValuesSummary | None, sweep: pd.DataFrame | None, imitation: 
                                     "imitation": _imitation(claim, i, evidence, reading, bound),
                                     "beats": _beats(claim, s, i, evidence, reading)},
                         "evidence": claim.evidence})
-    return out
+    return _with_boundaries(out)
 
 
 #: The questions asked of each claim, as ``claims.csv`` names them.

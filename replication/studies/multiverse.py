@@ -23,7 +23,7 @@ from replication.experiments import (
     sweeps,
 )
 from replication.paths import ARCHIVE_ROOT
-from replication.studies.claims import CLAIMS, CRITERIA, SUCCESS_RATE, _answer, covered, paper_mark
+from replication.studies.claims import CLAIMS, CRITERIA, SUCCESS_RATE, _answer, boundary_verdicts, covered, paper_mark
 from replication.studies.stats import binomial_interval
 
 COMMAND = "python -m replication multiverse (nox -s multiverse)"
@@ -62,8 +62,9 @@ def verdicts(placements: pd.DataFrame, names: list[str]) -> pd.DataFrame:
             row = {"specification": name, **{c: group[c].iloc[0] for c in names}, "criterion": criterion,
                    "placements": len(group), "reproduced": int((went == marks).sum()),
                    "share_reproduced": float((went == marks).mean())}
-            for claim in CLAIMS:
-                row[claim.key] = _answer(claim, group, lambda rows, c=criterion: rows[c], lambda r: "").verdict
+            answers = {claim.key: _answer(claim, group, lambda rows, c=criterion: rows[c], lambda r: "")
+                       for claim in CLAIMS}
+            row |= boundary_verdicts({key: (a.verdict, a.passed, a.placements) for key, a in answers.items()})
             rows.append(row)
     return pd.DataFrame(rows)
 
@@ -208,6 +209,19 @@ def write(runs: pd.DataFrame, names: list[str], provenance: dict, seconds: float
     return folders.write(directory, {"multiverse": verdicts(placements, names), "multiverse_placements": placements,
                                      "multiverse_runs": runs}, provenance, seconds, COMMAND, config, choices=names,
                          executor=executor, marked=marked or {})
+
+
+def rejudge(directory: Path = DIRECTORY, commit: str | None = None) -> Path:
+    """The archived multiverse judged again by today's rules from its archived placements, without repeating a
+    run: ``multiverse.csv`` rewritten, and the manifest records the commit that judged it (``judged_at``)."""
+    archived = read_archived(directory)
+    if archived is None or archived[0] is None:
+        raise ValueError(f"directory={str(directory)!r} is not allowed: expected an archived, readable multiverse "
+                         f"({'not run' if archived is None else archived[1].get('unreadable')})")
+    tables, manifest = archived
+    judged = verdicts(tables["multiverse_placements"], [str(n) for n in manifest.get("choices", [])])
+    folders.rewrite(directory, {"multiverse": judged}, {**manifest, "judged_at": commit})
+    return directory
 
 
 def read_archived(directory: Path = DIRECTORY):
