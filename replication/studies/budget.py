@@ -300,16 +300,53 @@ def budget_findings(tables: BudgetTables, trap_reading: str = "default") -> Budg
 
 
 @dataclass(frozen=True)
+class InView:
+    """A placement where the footnote-3 view watches the whole triangle in every seed and learning still ends
+    worse than no learning: what the budget says instead."""
+
+    where: str
+    learned_rms: float  # the learned T's median triangle error [cells]
+    identity_rms: float  # the identity's [cells]
+    cause: str  # the budget's largest step there, in words (PART_WORDS), or "" where it has none
+    trapped: int  # seeds whose learned T sits in a worse local minimum of J
+    seeds: int
+
+
+@dataclass(frozen=True)
 class WhyFindings:
-    """The section's findings on visibility (None without the footnote-3 view) and the budget."""
+    """The section's findings on visibility (None without the footnote-3 view), the budget, and the placements where
+    the footnote-3 view sees everything and learning fails regardless (``in_view``)."""
 
     visibility: VisibilityFindings | None
     budget: BudgetFindings
+    in_view: tuple[InView, ...] = ()
 
 
-def why_findings(table: pd.DataFrame, visible: pd.DataFrame, budget: BudgetTables) -> WhyFindings:
+def in_view_failures(visible: pd.DataFrame, sweep: pd.DataFrame, budget: pd.DataFrame,
+                     reading: str = FOOTNOTE) -> tuple[InView, ...]:
+    """Where, under ``reading``, the triangle is whole in view in every seed (``visibility_summary.csv``) and the
+    learned T's median error is above the identity's (``sweep_summary.csv``): there visibility is not the cause,
+    and the budget's largest step (``error_budget_summary.csv``) names what is."""
+    keys = ["series", "back_m", "right_m", "angle_deg"]
+    seen = visible[(visible.reading == reading) & (visible.triangle_whole == visible.seeds)]
+    here = sweep[sweep.reading == reading]
+    td = here[here.method == "td"][[*keys, "median_rms_cells"]]
+    identity = here[here.method == "identity"][[*keys, "median_rms_cells"]].rename(
+        columns={"median_rms_cells": "identity_rms_cells"})
+    parts = budget[budget.reading == reading][[*keys, "dominant", "trapped_seeds", "seeds"]]
+    rows = seen[keys].merge(td, on=keys).merge(identity, on=keys).merge(parts, on=keys, how="left")
+    worse = rows[rows.median_rms_cells > rows.identity_rms_cells]
+    return tuple(InView(where(r), float(r.median_rms_cells), float(r.identity_rms_cells),
+                        PART_WORDS.get(r.dominant, "") if isinstance(r.dominant, str) else "",
+                        int(r.trapped_seeds) if r.trapped_seeds == r.trapped_seeds else 0,
+                        int(r.seeds) if r.seeds == r.seeds else 0) for r in worse.itertuples())
+
+
+def why_findings(table: pd.DataFrame, visible: pd.DataFrame, budget: BudgetTables,
+                 sweep: pd.DataFrame | None = None) -> WhyFindings:
     seen = visibility_findings(table, visible) if FOOTNOTE in set(visible.reading) else None
-    return WhyFindings(seen, budget_findings(budget))
+    in_view = () if seen is None or sweep is None else in_view_failures(visible, sweep, budget.summary)
+    return WhyFindings(seen, budget_findings(budget), in_view)
 
 
 #: The readings of the error budget (decision 20): the default under both views (decision 19).
@@ -360,7 +397,7 @@ STAGES = (
     Stage("budgets", _budgets, needs=("sweep", "budget")),
     Stage("budget-tables", lambda ctx: budget_tables(ctx.result("budgets")), needs=("budgets",)),
     Stage("findings-budget", lambda ctx: why_findings(
-        ctx.result("visibility"), ctx.result("visibility-summary"), ctx.result("budget-tables")),
-          needs=("visibility", "visibility-summary", "budget-tables")),
+        ctx.result("visibility"), ctx.result("visibility-summary"), ctx.result("budget-tables"),
+        ctx.result("sweep-summary")), needs=("visibility", "visibility-summary", "budget-tables", "sweep-summary")),
     tables_stage("write-budget", SECTION, SCRIPT, TABLES),
 )
