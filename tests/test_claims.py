@@ -1,4 +1,4 @@
-"""The verdict rules of the claims, on small hand-made tables (replication.report.claims)."""
+"""The verdict rules of the claims, on small hand-made tables (replication.studies.claims)."""
 
 import numpy as np
 import pandas as pd
