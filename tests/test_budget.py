@@ -68,17 +68,20 @@ def test_the_convergence_study_ends_where_its_runs_end(pipeline):
 def test_a_cross_seen_in_full_is_not_put_down_to_visibility():
     """Where the footnote-3 view watches the whole triangle in every seed and learning ends worse than the
     identity, the findings name the budget's largest step there, not visibility; a placement not watched whole,
-    or one where learning beats the identity, is not listed (hand-made tables)."""
+    one where learning beats the identity, or one where the TD method succeeds (here a control-like placement
+    whose identity is exact) is not listed (hand-made tables)."""
     from replication.studies.budget import in_view_failures
 
     keys = {"series": "parallel", "back_m": 0.1, "angle_deg": 0.0}
     visible = pd.DataFrame([{"reading": "footnote-3 view", **keys, "right_m": r, "seeds": 10, "triangle_whole": w}
-                            for r, w in ((0.25, 10), (0.3, 10), (0.4, 7))])
-    sweep = pd.DataFrame([{"reading": "footnote-3 view", **keys, "right_m": r, "method": m, "median_rms_cells": e}
-                          for r, td, ident in ((0.25, 10.8, 9.0), (0.3, 2.0, 9.5), (0.4, 14.6, 10.0))
+                            for r, w in ((0.2, 10), (0.25, 10), (0.3, 10), (0.4, 7))])
+    sweep = pd.DataFrame([{"reading": "footnote-3 view", **keys, "right_m": r, "method": m, "median_rms_cells": e,
+                           "success_rate": rate if m == "td" else 0.0}
+                          for r, td, ident, rate in ((0.2, 0.3, 0.0, 1.0), (0.25, 10.8, 9.0, 0.0), (0.3, 2.0, 9.5, 0.0),
+                                                     (0.4, 14.6, 10.0, 0.0))
                           for m, e in (("td", td), ("identity", ident))])
     budget = pd.DataFrame([{"reading": "footnote-3 view", **keys, "right_m": r, "dominant": "learned",
-                            "trapped_seeds": 6, "seeds": 10} for r in (0.25, 0.3, 0.4)])
+                            "trapped_seeds": 6, "seeds": 10} for r in (0.2, 0.25, 0.3, 0.4)])
     found = in_view_failures(visible, sweep, budget)
     assert [(p.where, p.learned_rms, p.identity_rms, p.cause, p.trapped) for p in found] == [
         ("0.25 m", 10.8, 9.0, "the learning's gap", 6)]

@@ -21,6 +21,7 @@ from replication.experiments.results import RunResult
 from replication.experiments.sweeps import FOOTNOTE
 from replication.experiments.visibility import LIMIT_M
 from replication.sim.geometry import FIG6
+from replication.studies.claims import SUCCESS_RATE
 from replication.studies.stats import PLACEMENT_KEYS
 
 #: The error budget's parts (decision 20), from the model class's best to the learned T: each column's name, and
@@ -324,13 +325,14 @@ class WhyFindings:
 
 def in_view_failures(visible: pd.DataFrame, sweep: pd.DataFrame, budget: pd.DataFrame,
                      reading: str = FOOTNOTE) -> tuple[InView, ...]:
-    """Where, under ``reading``, the triangle is whole in view in every seed (``visibility_summary.csv``) and the
-    learned T's median error is above the identity's (``sweep_summary.csv``): there visibility is not the cause,
-    and the budget's largest step (``error_budget_summary.csv``) names what is."""
+    """Where, under ``reading``, the triangle is whole in view in every seed (``visibility_summary.csv``), the TD
+    method fails (a cross: under half its seeds succeed) and the learned T's median error is above the identity's
+    (``sweep_summary.csv``): there visibility is not the cause, and the budget's largest step
+    (``error_budget_summary.csv``) names what is."""
     keys = ["series", "back_m", "right_m", "angle_deg"]
     seen = visible[(visible.reading == reading) & (visible.triangle_whole == visible.seeds)]
     here = sweep[sweep.reading == reading]
-    td = here[here.method == "td"][[*keys, "median_rms_cells"]]
+    td = here[(here.method == "td") & (here.success_rate < SUCCESS_RATE)][[*keys, "median_rms_cells"]]  # crosses
     identity = here[here.method == "identity"][[*keys, "median_rms_cells"]].rename(
         columns={"median_rms_cells": "identity_rms_cells"})
     parts = budget[budget.reading == reading][[*keys, "dominant", "trapped_seeds", "seeds"]]
