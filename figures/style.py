@@ -7,6 +7,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.backends import backend_agg  # noqa: E402, F401  loaded with the scripts, not inside a stage a signal can stop
 
 OBSERVATION = "#d62728"
 ESTIMATION = "#2ca02c"

@@ -265,11 +265,15 @@ def test_the_multiverse_is_judged_and_archived_as_the_full_run_is(tmp_path):
     found = multiverse_findings(archived.read_archived(folder)).study
     assert found.specifications == 64 and found.placements == 3 and found.seeds == 2
     by = {(c.claim, c.criterion): c.reproduced for c in found.counts}
-    # imitation: equal palms succeed at 0.15 m only, scaled palms nowhere (outcomes 3/3 and 2/3 of the placements)
-    assert by["parallel", "imitation"] == 32 and by["parallel-beyond", "imitation"] == 64
-    assert by["rotation-beyond", "imitation"] == 64 and by["rotation", "imitation"] == 0  # no placement: not covered
-    # geometric: one seed of two passes, 50% >= SUCCESS_RATE, so every placement succeeds
-    assert by["parallel", "geometric"] == 64 and by["rotation-beyond", "geometric"] == 0
+    # imitation: equal palms succeed at 0.15 m only (the boundary shown), scaled palms nowhere (outcomes 3/3 and 2/3
+    # of the placements); a series that fails on both sides of its limit reproduces no failure claim (decision 27)
+    assert by["parallel", "imitation"] == 32 and by["parallel-beyond", "imitation"] == 32
+    # the rotation series has no placement within its limit here: its pair is not covered, so its verdicts stand
+    assert by["rotation-beyond", "imitation"] == 64 and by["rotation", "imitation"] == 0
+    # geometric: one seed of two passes, 50% >= SUCCESS_RATE, so every placement succeeds: the parallel series
+    # succeeds on both sides of its limit, which reproduces neither of its claims (decision 27)
+    assert by["parallel", "geometric"] == 0 and by["parallel-beyond", "geometric"] == 0
+    assert by["rotation-beyond", "geometric"] == 0
     (top,) = found.moves_most["imitation"]
     assert top.choice == "palm" and top.best_level == "equal" and top.effect == pytest.approx(1.0 / 3)
     assert {m.name for m in found.marked} == {"default", "paper-literal"}

@@ -41,6 +41,7 @@ from replication.engine.codeversion import code_version
 from replication.engine.configview import ConfigView, field_value
 from replication.engine.executors import Executor
 from replication.engine.output import Output
+from replication.engine.signals import raise_if_stopped
 
 
 @dataclass(frozen=True)
@@ -314,7 +315,13 @@ class Pipeline:
                 if not (self.stages[need].cached and self.stages[need].params is not None):
                     self.result(need)
             start = time.perf_counter()
-            self.products[name] = stage.fn(StageContext(self, stage))
+            try:
+                self.products[name] = stage.fn(StageContext(self, stage))
+            except Exception:
+                # a signal that arrived while the stage ran stops the build, whatever the stage raised then (a C
+                # extension whose import a signal interrupts raises ImportError, with the stop as its cause)
+                raise_if_stopped()
+                raise
             self.stats[name].seconds += time.perf_counter() - start
         return self.products[name]
 
