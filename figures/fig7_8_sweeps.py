@@ -28,7 +28,7 @@ from style import (
 )
 
 from replication.experiments.results import METHODS
-from replication.studies.claims import PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG, SUCCESS_RATE, criteria_text, paper_mark
+from replication.studies.claims import SUCCESS_RATE, criteria_text, limits_text, paper_limits
 from replication.studies.stats import median_run, seeds_text
 from replication.studies.sweeps import placement_label
 
@@ -99,13 +99,11 @@ def make(ctx):
     ctx.out.figure(fig, "fig8_success", section=SECTION, script=SCRIPT,
                    tables=("sweep_summary", "sweep_summary_td", "imitation_summary"),
                    seeds=seeds_text(seeds, "per placement"),
-                   values={"readings": readings, "episodes": episodes, "parallel": PARALLEL_LIMIT_M,
-                           "rotation": ROTATION_LIMIT_DEG, "criteria": criteria_text(config, html=False), "floor": LOG_FLOOR,
+                   values={"readings": readings, "episodes": episodes, "limits": limits_text(paper_limits(config)), "criteria": criteria_text(config, html=False), "floor": LOG_FLOOR,
                            "styles": [(reading, LINE_WORDS[READING_STYLE[reading]]) for reading in readings]},
                    caption="Fig. 8 regenerated, under both criteria and for the {{ readings | join(' and the ') }} "
                            "reading{{ 's' if readings | length > 1 }}. (a, b) A circle where a placement succeeds, a "
-                           "cross where it fails; the top row is the paper's claim (success up to {{ parallel | "
-                           "fmt('g') }} m and {{ rotation | fmt('g') }} degrees). {{ criteria }} Each mark is "
+                           "cross where it fails; the top row is the paper's claim: {{ limits }} {{ criteria }} Each mark is "
                            "annotated with its success rate, over the seeds or, by imitation, over {{ episodes }} "
                            "episodes. (c, d) "
                            "Median RMS error over the seeds, with bootstrap 95% bands, of the TD method ({% for r, w in "
@@ -132,11 +130,11 @@ IMITATION_STYLE = {"learned": ("learned T", "td"), "identity": ("identity", "ide
                    "oracle_homography": ("oracle homography", "oracle_homography")}
 
 
-def _marks(ax, levels, sub, imi, placements, xname) -> None:
+def _marks(ax, levels, sub, imi, placements, xname, limits) -> None:
     """(a, b): a circle or a cross per placement and row, its success rate just above it."""
     for level, (_, reading, criterion) in enumerate(levels):
         if reading is None:
-            marks = [(row[xname], paper_mark(row.series, row.right_m, row.angle_deg) == "success", "")
+            marks = [(row[xname], limits.mark(row.series, row.right_m, row.angle_deg) == "success", "")
                      for _, row in placements.iterrows()]
         elif criterion == "geometric":
             rows = sub[(sub.method == "td") & (sub.reading == reading)]
@@ -215,7 +213,7 @@ def _fig8(config, summary, imitation, readings):
         xlabel = xlabel + (f" ({back})" if series == "parallel" else "")
         sub, imi = summary[summary.series == series], imitation[imitation.series == series]
         placements = sub[(sub.method == "td") & (sub.reading == readings[0])]
-        _marks(axes[0, column], levels, sub, imi, placements, xname)
+        _marks(axes[0, column], levels, sub, imi, placements, xname, paper_limits(config))
         _errors(axes[1, column], config, sub, readings, xname)
         _imitation(axes[2, column], config, imi, readings, xname)
         for row, title in enumerate(("success (circle) or failure (cross)", "triangle error", "imitation")):

@@ -11,7 +11,7 @@ import numpy as np
 import pandas as pd
 from style import METHOD_COLOURS, WIDTH, plt, standalone
 
-from replication.studies.claims import paper_mark
+from replication.studies.claims import paper_limits
 from replication.studies.stats import PLACEMENT_KEYS, seeds_text
 from replication.studies.thresholds import MEASURE_TEXT
 
@@ -23,9 +23,9 @@ FLOORS = {"td": ("o", "white", "TD median"), "oracle_affine": ("|", METHOD_COLOU
 MEDIAN = {"rms_cells": "median_rms_cells", "relative_corner_rms": "median_relative_corner_rms"}
 
 
-def _row_label(row) -> str:
+def _row_label(row, limits) -> str:
     where = f"{row.right_m:g} m" if row.series == "parallel" else f"{row.angle_deg:g} deg"
-    mark = "o" if paper_mark(row.series, row.right_m, row.angle_deg) == "success" else "x"
+    mark = "o" if limits.mark(row.series, row.right_m, row.angle_deg) == "success" else "x"
     return f"{row.series[:3]}. {where} [{mark}]"
 
 
@@ -63,7 +63,7 @@ def make(ctx):
                                   shading="nearest", edgecolors="none", rasterized=True)
             if measure == "rms_cells":
                 ax.axvline(config.evaluation.success_rms_cells, color="black", lw=1, ls="--", label="chosen threshold")
-            ax.set_yticks(np.arange(len(placements)), [_row_label(p) for p in placements.itertuples()], fontsize=5.5)
+            ax.set_yticks(np.arange(len(placements)), [_row_label(p, paper_limits(config)) for p in placements.itertuples()], fontsize=5.5)
             ax.set_ylim(len(placements) - 0.5, -0.5)
             name, unit = MEASURE_TEXT[measure]
             ax.set_xlabel(f"{name}" + (f" [{unit}]" if unit else " [corner RMS / triangle radius]"), fontsize=7)

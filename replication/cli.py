@@ -370,6 +370,7 @@ def _convergence(parser: argparse.ArgumentParser, args) -> int:
 def _multiverse(parser: argparse.ArgumentParser, args) -> int:
     """The multiverse of silent choices, into ``results/multiverse/``."""
     from replication.experiments import multiverse
+    from replication.experiments.visibility import paper_limits
     from replication.studies import multiverse as archived
 
     if args.rejudge:
@@ -386,7 +387,7 @@ def _multiverse(parser: argparse.ArgumentParser, args) -> int:
     config, table, provenance, seconds, where = _study(parser, args, "multiverse")
     names = [choice.name for choice in multiverse.choices(config)]
     directory = archived.DIRECTORY.parent / ("multiverse-quick" if args.quick else "multiverse")
-    archived.write(table, names, provenance, seconds, where, directory,
+    archived.write(table, names, provenance, seconds, where, paper_limits(config), directory,
                    multiverse.marked(config, multiverse.specifications(config)))
     specs, seeds = table.specification.nunique(), table.seed.nunique()
     print(f"multiverse: {specs} specifications at {len(table) // (specs * seeds)} placements with {seeds} seeds in "

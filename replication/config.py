@@ -189,8 +189,8 @@ class EvalConfig(Section):
     seeds: int = param(10, "seeds", "independent runs per placement (decision 16)", "decision 16", within=between(1, 1000))
     first_seed: int = param(0, "seed", "the first of the consecutive seeds of the sweep, the ablation, the imitation, the studies and the Figs. 5-6 runs; another block (e.g. 10, for seeds 10-19) replicates the experiment on draws disjoint from the archive's, for statistical verification", within=SEEDS)
     parallel_right: tuple[float, ...] = param(
-        (0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40), "m",
-        "parallel series (Figs. 7a, 8a) in 0.05 m steps; offsets where the bodies overlap are dropped, so it starts at the first that clears", within=OFFSET, distinct=True)
+        (0.05, 0.10, 0.15, 0.20, 0.25, 0.30, 0.35, 0.40, 0.45, 0.50, 0.60), "m",
+        "parallel series (Figs. 7a, 8a) in 0.05 m steps, then 0.6 m, so that at least three placements lie beyond footnote 3's limit under decision 19's reading (0.353 m right at the default bodies); offsets where the bodies overlap are dropped, so it starts at the first that clears", "decision 19", within=OFFSET, distinct=True)
     parallel_back: float = param(0.1, "m", "the parallel series keeps the Fig. 5 back offset", "paper", within=OFFSET)
     angles: tuple[float, ...] = param(
         tuple(float(a) for a in range(0, 181, 15)), "deg", "rotation series around the table (Figs. 7b, 8b)", within=ANGLES, distinct=360)
@@ -208,6 +208,7 @@ class EvalConfig(Section):
     heldout_seed: int = param(999, "seed", "beyond the paper: the held-out sets' seed; the T of learning seed s is tested on the set drawn from (heldout_seed, s), disjoint from every set that learning used", within=SEEDS)
     heldout_demos: int = param(300, "demonstrations", "beyond the paper: demonstrations in each held-out set (one per learning seed)", within=between(1, 10**5))
     imitation_demos: int = param(20, "demonstrations", "held-out demonstrations the observer imitates in composer episodes, per placement, seed and map: with 10 seeds, 200 episodes (decision 22)", within=between(1, 10**4))
+    functional_oracle_share: float = param(0.95, "-", "decision 25: the path bound d of the functional criterion is the smallest at which the oracle homography succeeds in at least this share of the episodes at every placement where the triangle is seen whole; calibrated on that baseline only, in every build", "decision 25", within=between(0, 1, low_open=True))
     imitation_policy: str = param("interpolated", "-", "how the imitating observer values a move: 'interpolated', by eq. (8) at the next palm position, moves beyond the joint limits excluded; 'cells', by the next position's cell (0.2.0's policy, which stalls in two-cell cycles from some starts). Chosen by a rule that never looks at the claims: the policy with which imitation through the exact map succeeds most often (decision 23)", "decision 23", choices=("interpolated", "cells"), evidence="imitation_policies.csv")
     imitation_steps: int = param(60, "steps", "beyond the paper: step limit of an imitation episode (greedy paths are at most about 25 steps)", within=between(1, 10**4))
     convergence_demos: int = param(30000, "demonstrations", "the convergence study (nox -s convergence, decision 12): demonstrations per run, three times the sweep's", "decision 12", within=between(1, 10**6))

@@ -9,16 +9,18 @@ from replication.report.prose import summary_sentences
 from replication.sim.geometry import FIG5, FIG6
 from replication.studies.claims import (
     FAILS_EVERYWHERE,
-    PARALLEL_LIMIT_M,
+    NOT_JUDGEABLE,
     ROTATION_LIMIT_DEG,
     SUCCEEDS_EVERYWHERE,
     boundary_verdicts,
     claims,
-    paper_mark,
+    limits_text,
+    paper_limits,
 )
 from replication.studies.thresholds import threshold_pattern
 
-PARALLEL = [0.15, 0.2, 0.3, 0.4]
+PARALLEL = [0.15, 0.2, 0.3, 0.4, 0.5]
+LIMITS = paper_limits(Config())
 ANGLES = [0.0, 45.0, 105.0, 135.0]
 
 
@@ -52,7 +54,7 @@ def _imitation(learned_met, learned_rate=0.9, identity_rate=0.5, reading="defaul
 
 
 def _paper(series, right, angle):
-    return paper_mark(series, right, angle) == "success"
+    return LIMITS.mark(series, right, angle) == "success"
 
 
 def _verdicts(rows, question):
@@ -60,23 +62,21 @@ def _verdicts(rows, question):
 
 
 def test_the_papers_pattern_reproduces_every_claim_and_a_failure_everywhere_reproduces_none():
-    """Marks exactly as footnote 3 and Fig. 8 state reproduce every claim of Figs. 7-8, and not the Fig. 5 claim:
-    the paper calls Fig. 5 (0.3 m right) a success and everything beyond 0.2 m a failure.  A failure everywhere
+    """Marks exactly as footnote 3 and Fig. 8 state, under decision 19's one reading of "0.2 m away", reproduce every
+    claim of Figs. 5-8, Fig. 5 (0.3 m right, within the gap's limit of 0.353 m) among them.  A failure everywhere
     reproduces no claim: the crosses fail everywhere, with no boundary shown (decision 27)."""
     rows = claims(None, _sweep(lambda *p: 1.0 if _paper(*p) else 0.0), _imitation(_paper))
     for question in ("geometric", "imitation"):
-        verdicts = _verdicts(rows, question)
-        assert verdicts.pop(("figures", "default")) == "not reproduced"
-        assert set(verdicts.values()) == {"reproduced"}
+        assert set(_verdicts(rows, question).values()) == {"reproduced"}
     figures = next(r for r in rows if r["key"] == "figures")["answers"]["geometric"]
-    assert (figures.passed, figures.placements) == (1, 2)
+    assert (figures.passed, figures.placements) == (2, 2)
     failing = claims(None, _sweep(lambda *p: 0.0), _imitation(lambda *p: False))
     geometric = _verdicts(failing, "geometric")
     assert geometric["parallel", "default"] == geometric["rotation", "default"] == "not reproduced"
     assert geometric["figures", "default"] == "not reproduced"
     assert geometric["parallel-beyond", "default"] == geometric["rotation-beyond", "default"] == FAILS_EVERYWHERE
     sentences = {s["key"]: s["html"] for s in summary_sentences(Config(), failing)}
-    assert "but so do 2 of the 2 placements within the limit" in sentences["parallel-beyond"]
+    assert "but so do 3 of the 3 placements within the limit" in sentences["parallel-beyond"]
     assert "<strong>not reproduced</strong>" in sentences["parallel"]
 
 
@@ -85,7 +85,7 @@ def test_success_needs_half_the_seeds_and_every_placement_of_the_claim():
     assert _verdicts(just, "geometric")["parallel", "default"] == "reproduced"
     below = claims(None, _sweep(lambda s, r, a: 0.4 if r == 0.2 else float(_paper(s, r, a))), _imitation(_paper))
     answer = next(r for r in below if r["key"] == "parallel")["answers"]["geometric"]
-    assert answer.verdict == "not reproduced" and (answer.passed, answer.placements) == (1, 2)
+    assert answer.verdict == "not reproduced" and (answer.passed, answer.placements) == (2, 3)
     figures = next(r for r in below if r["key"] == "figures")["answers"]["geometric"]
     assert figures.placements == 2 and "Fig. 5" in figures.detail and "Fig. 6" in figures.detail
 
@@ -120,7 +120,7 @@ def test_claims_and_the_multiverse_judge_a_boundaryless_series_alike():
     placements = pd.DataFrame([{"specification": "s", "choice": "a", "series": series, "back_m": back,
                                 "right_m": right, "angle_deg": angle, "geometric": True, "imitation": True}
                                for series, back, right, angle in _placements()])
-    judged = verdicts(placements, ["choice"]).set_index("criterion")
+    judged = verdicts(placements, ["choice"], LIMITS).set_index("criterion")
     assert (judged["parallel"] == SUCCEEDS_EVERYWHERE).all() and (judged["rotation"] == SUCCEEDS_EVERYWHERE).all()
     assert (judged["parallel-beyond"] == "not reproduced").all()
 
@@ -162,7 +162,7 @@ def _curve(rate_at):
 def test_a_threshold_reproduces_the_pattern_only_where_every_mark_is_the_papers():
     # success below a threshold of 1.5 only where the paper claims it
     curve = _curve(lambda s, r, a, t: float(t >= 1.5 and _paper(s, r, a) or t >= 2.5))
-    pattern = threshold_pattern(curve)
+    pattern = threshold_pattern(curve, LIMITS)
     both = pattern[pattern.series == "both"].set_index("threshold")
     assert both.reproduces[[1.5, 1.75, 2.0, 2.25]].all()
     assert not both.reproduces[[1.25, 2.5, 3.0]].any()
@@ -171,11 +171,55 @@ def test_a_threshold_reproduces_the_pattern_only_where_every_mark_is_the_papers(
 
 
 @pytest.mark.parametrize("series, right, angle, mark", [
-    ("parallel", PARALLEL_LIMIT_M, 0.0, "success"), ("parallel", PARALLEL_LIMIT_M + 0.05, 0.0, "failure"),
+    ("parallel", LIMITS.parallel_right_m, 0.0, "success"), ("parallel", LIMITS.parallel_right_m + 0.01, 0.0, "failure"),
+    ("parallel", FIG5.right, 0.0, "success"), ("parallel", 0.4, 0.0, "failure"),
     ("rotation", 0.0, ROTATION_LIMIT_DEG, "success"), ("rotation", 0.0, ROTATION_LIMIT_DEG + 15, "failure"),
     ("rotation", FIG5.right, FIG6.angle_deg, "success")])
 def test_the_papers_marks(series, right, angle, mark):
-    assert paper_mark(series, right, angle) == mark
+    assert LIMITS.mark(series, right, angle) == mark
+
+
+def test_one_reading_of_the_papers_distance_is_used_and_the_right_offset_contradiction_is_stated():
+    """Decision 19's reading (the gap between the bodies) puts the limit at 0.353 m right with the default bodies;
+    the claims' words say that the right-offset reading would put Fig. 5 beyond it."""
+    assert LIMITS.reading == "gap between the bodies" and LIMITS.consistent
+    assert LIMITS.parallel_right_m == pytest.approx(0.3536, abs=1e-3) and LIMITS.literal_right_m == 0.2
+    text = limits_text(LIMITS)
+    assert "0.353 m right" in text and "would contradict itself" in text and "Fig. 5" in text
+
+
+def _validity(judge, criteria=("geometric", "imitation", "functional")):
+    """A validity table in which ``judge(criterion, series, right, angle)`` gives whether a placement is judgeable."""
+    rows = []
+    for criterion in criteria:
+        for series, back, right, angle in _placements():
+            ok = judge(criterion, series, right, angle)
+            rows.append({"criterion": criterion, "reading": "default", "series": series, "back_m": back,
+                         "right_m": right, "angle_deg": angle, "judgeable": ok,
+                         "reason": "" if ok else "the oracle affine fails it"})
+    return pd.DataFrame(rows)
+
+
+def test_a_criterion_judges_only_the_placements_its_oracle_passes():
+    """Decision 24 in the claims: placements a criterion cannot judge are left out of the claim and named; a claim
+    with none left is not judgeable by that criterion, and no boundary is looked for across it."""
+    sweep, imitation = _sweep(lambda *p: 1.0 if _paper(*p) else 0.0), _imitation(_paper)
+    oracle_fails_beyond = _validity(lambda c, s, r, a: _paper(s, r, a) or c != "geometric")
+    rows = claims(None, sweep, imitation, validity=oracle_fails_beyond)
+    geometric, imitated = _verdicts(rows, "geometric"), _verdicts(rows, "imitation")
+    assert geometric["parallel-beyond", "default"] == geometric["rotation-beyond", "default"] == NOT_JUDGEABLE
+    assert geometric["parallel", "default"] == "reproduced"  # its pair not judgeable: no boundary looked for
+    assert set(imitated.values()) == {"reproduced"}
+    detail = next(r for r in rows if r["key"] == "rotation-beyond")["answers"]["geometric"].detail
+    assert "135 deg: the oracle affine fails it" in detail
+    partly = _validity(lambda c, s, r, a: not (s == "parallel" and r == 0.2))
+    answer = next(r for r in claims(None, sweep, imitation, validity=partly)
+                  if r["key"] == "parallel")["answers"]["geometric"]
+    assert (answer.verdict, answer.passed, answer.placements) == ("reproduced", 2, 2)
+    assert "not judgeable by this criterion at 0.2 m" in answer.detail
+    nothing = claims(None, sweep, imitation, validity=_validity(lambda *p: False))
+    for question in ("geometric", "imitation"):
+        assert set(_verdicts(nothing, question).values()) == {NOT_JUDGEABLE}
 
 
 def _values_summary(peak=1.0, outside=0.0, steep=3.0, gentle=1.0):

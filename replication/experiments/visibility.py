@@ -26,13 +26,14 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
+from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
 from replication.config import Config, SceneConfig
 from replication.model.demonstrations import triangle
-from replication.sim.geometry import FIG5, Placement, Robot, Scene
+from replication.sim.geometry import FIG5, FIG6, Placement, Robot, Scene
 
 #: Footnote 3: the furthest distance from which the observer can watch [m].
 LIMIT_M = 0.2
@@ -69,6 +70,36 @@ def limit_offset(scene: SceneConfig, back: float, reading: str) -> float:
     if reading == "gap between the bodies":
         return math.sqrt((LIMIT_M + _radii(scene)) ** 2 - back**2)
     return clearing_offset(scene, back) + LIMIT_M
+
+
+@dataclass(frozen=True)
+class PaperLimits:
+    """The paper's limits of success in the series of Fig. 8, under decision 19's reading of footnote 3: the one
+    definition that the claims, Fig. 8, the threshold pattern, the multiverse, the footnote-3 view and the prose use.
+
+    ``parallel_right_m`` is the right offset of the parallel series (at ``evaluation.parallel_back``) up to which the
+    paper claims success, "0.2 m away" read as ``reading``; ``rotation_deg`` is the last angle around the table at
+    which it claims success (Fig. 6's); ``consistent`` is False where no reading puts Fig. 5 within the limit."""
+
+    parallel_right_m: float
+    rotation_deg: float
+    reading: str
+    consistent: bool
+    literal_right_m: float  # the limit under the footnote's own words, the right offset itself
+
+    def mark(self, series: str, right_m: float, angle_deg: float) -> str:
+        """The paper's mark at a placement of the series of Fig. 8: ``success`` (a circle) or ``failure`` (a cross)."""
+        within = (right_m <= self.parallel_right_m + 1e-9 if series == "parallel"
+                  else angle_deg <= self.rotation_deg + 1e-9)
+        return "success" if within else "failure"
+
+
+def paper_limits(config: Config) -> PaperLimits:
+    """The paper's limits (:class:`PaperLimits`) for ``config``'s bodies and parallel series, by rule 1."""
+    reading, consistent = chosen_distance(config)
+    back = config.evaluation.parallel_back
+    return PaperLimits(limit_offset(config.scene, back, reading), FIG6.angle_deg, reading, consistent,
+                       limit_offset(config.scene, back, DISTANCES[0]))
 
 
 def chosen_distance(config: Config) -> tuple[str, bool]:

@@ -42,7 +42,7 @@ from replication.report.prose import (
 from replication.studies import SECTIONS, findings_sections, simulator
 from replication.studies.claims import SCRIPT as CLAIMS_SCRIPT
 from replication.studies.claims import SECTION as CLAIMS_SECTION
-from replication.studies.claims import Evidence, claims, claims_table, criteria_text
+from replication.studies.claims import Evidence, claims, claims_table, criteria_text, paper_limits
 
 #: The method as implemented: each equation of the paper and the function that computes it.
 EQUATIONS = [
@@ -256,7 +256,7 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
         """A caption is a template of what is drawn, its numbers from the configuration and the script's values."""
         return env.from_string(artifact.caption).render(config=config, **artifact.values)
 
-    plain = plain_summary(claim_rows)
+    plain = plain_summary(claim_rows, paper_limits(config))
     short = {stage.removeprefix("findings-"): value for stage, value in findings.items() if value is not None}
 
     def alt(artifact) -> str:
@@ -295,14 +295,15 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
     return link_decisions(page)
 
 
-def _evidence(config: Config, sweep, imitation) -> Evidence | None:
+def _evidence(config: Config, sweep, imitation, validity=None) -> Evidence | None:
     """The per-seed results the claims' noise is computed from (decision 26), where this build made them."""
     if sweep is None or imitation is None:
         return None
     from replication.seeding import stage_rng
 
+    functional = None if validity is None else validity.episodes.assign(success=validity.episodes.functional)
     return Evidence(sweep.table(), imitation.episodes, config.evaluation.bootstrap,
-                    lambda *names: stage_rng(config, "bootstrap", *names))
+                    lambda *names: stage_rng(config, "bootstrap", *names), functional)
 
 
 def write_report(ctx: StageContext, provenance, check, scripts: dict[str, str] | None = None) -> str:
@@ -318,8 +319,11 @@ def write_report(ctx: StageContext, provenance, check, scripts: dict[str, str] |
     minima, terms = (None, None) if mechanism is None else (mechanism.minima, mechanism.terms)
     info = provenance()
     atomic_write_text(out.out_dir / "provenance.json", json.dumps(info, indent=2, sort_keys=True))
+    validity = ctx.available("validity-tables")
     claim_rows = claims(values, sweep, None if imitation is None else imitation.summary,
-                        _evidence(ctx.config, ctx.available("sweep"), imitation), ctx.config.evaluation.imitation_bound)
+                        _evidence(ctx.config, ctx.available("sweep"), imitation, validity),
+                        ctx.config.evaluation.imitation_bound, paper_limits(ctx.config),
+                        None if validity is None else validity.validity, None if validity is None else validity.summary)
     if sweep is not None:
         out.table(claims_table(claim_rows), "claims", section=CLAIMS_SECTION, script=CLAIMS_SCRIPT,
                   show=False, caption="Every claim's answer under every reading and question, with its margin and "

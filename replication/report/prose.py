@@ -10,14 +10,14 @@ import pandas as pd
 
 from replication.studies.claims import (
     CLAIMS,
-    CRITERIA,
     EPS,
-    PARALLEL_LIMIT_M,
-    ROTATION_LIMIT_DEG,
+    JUDGED,
+    NOT_JUDGEABLE,
     SLOPE_RATIO,
     SUCCESS_RATE,
     Claim,
     paired,
+    paper_limits,
 )
 from replication.studies.stats import PLACEMENT_KEYS
 from replication.studies.thresholds import MEASURE_TEXT, THRESHOLD_MEASURES
@@ -33,7 +33,9 @@ def rules_text(config) -> str:
             "<em>partly</em>. A series must show the paper's boundary (decision 27): a claim of failure whose "
             "series does not succeed where the paper claims success <em>fails everywhere: no boundary shown</em>, "
             "and a claim of success whose series succeeds beyond its limit too <em>succeeds everywhere: no boundary "
-            "shown</em>; neither is a reproduction. Fig. 4 is reproduced when every value map peaks at 1, is 0 outside the reachable area "
+            "shown</em>; neither is a reproduction. A criterion judges a placement only where it passes the oracle "
+            "affine and fails the collapsed triangle and the identity (decision 24); where it cannot, the claim is "
+            f"judged on the placements it can, and <em>{NOT_JUDGEABLE}</em> where none is left. Fig. 4 is reproduced when every value map peaks at 1, is 0 outside the reachable area "
             f"and has slopes differing at least {SLOPE_RATIO:g} times. Success rates carry exact (Clopper-Pearson) "
             "95% intervals, medians bootstrap ones (decision 16).")
 
@@ -51,8 +53,11 @@ def summary_sentences(config, rows: list[dict]) -> list[dict]:
             continue
         went = "succeed" if claim.expects == "success" else "fail"
         parts = []
-        for criterion, how in (("geometric", "geometrically"), ("imitation", "by imitation")):
-            answers = [(row["reading"], row["answers"][criterion]) for row in here]
+        for criterion, how in (("geometric", "geometrically"), ("imitation", "by imitation (decision 22)"),
+                               ("functional", "by the functional criterion (decision 25)")):
+            answers = [(row["reading"], row["answers"][criterion]) for row in here if criterion in row["answers"]]
+            if not answers:
+                continue
             counts = ", ".join(f"{a.passed} of {a.placements} {went} under the {reading} reading"
                                + _within(rows, claim, reading, criterion) for reading, a in answers
                                if a.verdict != "not covered")
@@ -74,7 +79,8 @@ def summary_sentences(config, rows: list[dict]) -> list[dict]:
                 verdict = ", ".join(f"<strong>{a.verdict}</strong> under the {reading} reading"
                                     for reading, a in answers if a.verdict != "not covered")
             parts.append(f"{how} {verdict} ({counts})")
-        out.append({"key": claim.key, "verdicts": [row["answers"][c].verdict for row in here for c in CRITERIA],
+        out.append({"key": claim.key, "verdicts": [row["answers"][c].verdict for row in here for c in JUDGED
+                                                   if c in row["answers"]],
                     "html": f"<strong>{claim.title}.</strong> The paper claims {claim.claimed}: "
                             + "; ".join(parts) + "."})
     return out
@@ -134,11 +140,12 @@ def _shapeless(config, summary: pd.DataFrame, sweep: pd.DataFrame | None) -> str
 
 def pattern_sentences(config, pattern: pd.DataFrame) -> list[str]:
     """Whether any threshold reproduces the paper's circles and crosses, per reading and measure (HTML)."""
+    limits = paper_limits(config)
     out = ["<p class='note'>The paper states no threshold. At each threshold of the <a href='#fig8_thresholds'>"
            f"threshold curve</a>, a placement is a circle when at least {SUCCESS_RATE:.0%} of its seeds succeed (every "
            "corner in its goal and the shape guard held), and the threshold reproduces the paper's pattern when every "
-           f"placement's mark is the paper's: success up to {PARALLEL_LIMIT_M:g} m and {ROTATION_LIMIT_DEG:g} degrees, "
-           "failure beyond (the control left out).</p>"]
+           f"placement's mark is the paper's: success up to {limits.parallel_right_m:.3f} m right and "
+           f"{limits.rotation_deg:g} degrees, failure beyond (the control left out; decision 19).</p>"]
     for (reading, measure), part in pattern.groupby(["reading", "measure"], sort=False):
         name, unit = MEASURE_TEXT[measure]
         low, high, _ = getattr(config.evaluation, THRESHOLD_MEASURES[measure])
@@ -225,7 +232,7 @@ def discussion(sweep: pd.DataFrame | None, view: pd.DataFrame | None, minima: pd
     return out
 
 
-def plain_summary(rows: list[dict], reading: str = "default") -> dict | None:
+def plain_summary(rows: list[dict], limits, reading: str = "default") -> dict | None:
     """The counts the report's summary in plain words states, for one reading: over the placements where the paper
     claims success, how many succeed geometrically and by imitation, and at how many learning beats doing nothing;
     over those where it claims failure, how many fail by imitation."""
@@ -241,4 +248,4 @@ def plain_summary(rows: list[dict], reading: str = "default") -> dict | None:
 
     return {"reading": reading, "geometric": total(success, "geometric"), "imitation": total(success, "imitation"),
             "beats": (sum(r["answers"]["beats"].verdict == "yes" for r in success), len(success)),
-            "failing": total(failure, "imitation"), "limits": (PARALLEL_LIMIT_M, ROTATION_LIMIT_DEG)}
+            "failing": total(failure, "imitation"), "limits": (limits.parallel_right_m, limits.rotation_deg)}

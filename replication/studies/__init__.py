@@ -31,6 +31,7 @@ SECTIONS = (
     ("readings", "What the paper leaves open: the readings, and the rules that chose the default"),
     ("view", "View estimation (Sec. II-C to II-E, III-B, Figs. 5-6)"),
     ("sweeps", "Placements around the table (Figs. 7-8)"),
+    ("validity", "Beyond the paper: criteria checked on the baselines, and imitation that sees the view"),
     ("budget", "Beyond the paper: what the footnote-3 view watches, and an error budget of the crosses"),
     ("map", "Beyond the paper: success over a grid of placements"),
     ("mechanism", "Beyond the paper: why TD view estimation falls short, and under which reading it works"),

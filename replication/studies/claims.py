@@ -2,14 +2,18 @@
 
 Two questions, kept apart, for every claim of Figs. 5-8 and every reading:
 
-1. *Does the paper's claim hold?*  Asked under two criteria of a placement's success:
+1. *Does the paper's claim hold?*  Asked under three criteria of a placement's success:
 
-   geometric (decisions 15 and 21) and by imitation (decision 22), as :func:`criteria_text` states them, the one
-   statement of the criteria that every caption and section uses.
+   geometric (decisions 15 and 21), by imitation (decision 22), as :func:`criteria_text` states them, the one
+   statement of the criteria that every caption and section uses, and by the functional criterion (decision 25,
+   :mod:`replication.studies.validity`).  Which placements a claim covers follows the paper's limits under
+   decision 19's one reading of footnote 3 (:func:`paper_limits`).
 
    A claim of success is *reproduced* when every placement it covers succeeds; a claim of failure (the crosses of
    Fig. 8) when every placement it covers fails.  Otherwise it is *not reproduced*, and a claim that no placement
-   of the build covers is *not covered*.
+   of the build covers is *not covered*.  A criterion judges only the placements that pass its validity check
+   (decision 24, :func:`judged_rows`); a claim none of whose placements it can judge is *not judgeable by this
+   criterion*.
 2. *Does learning beat no learning?*  At every placement the claim covers, the learned T's median error is below
    the identity's, and its imitation success rate above the identity's.
 
@@ -24,7 +28,7 @@ differ by at least :data:`SLOPE_RATIO`.
 
 The threshold pattern: at each threshold of the threshold curve, a placement is a circle when at least
 :data:`SUCCESS_RATE` of its seeds succeed; the threshold *reproduces* the paper's pattern when every placement's
-mark is the paper's (:func:`paper_mark`).
+mark is the paper's (:meth:`~replication.experiments.visibility.PaperLimits.mark`).
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from replication.experiments.visibility import LIMIT_M, PaperLimits, paper_limits
 from replication.sim.geometry import FIG5, FIG6, Placement
 from replication.studies.stats import PLACEMENT_KEYS, figure_label
 from replication.studies.values import ValuesSummary
@@ -57,8 +62,9 @@ UNDECIDED_SHARE = 0.05
 SECTION = "sweeps"
 SCRIPT = "replication/studies/claims.py"
 
-#: Footnote 3 and Sec. III-B: success up to this right offset in the parallel series, failure beyond.
-PARALLEL_LIMIT_M = 0.2
+#: Footnote 3: "the furthest distance that the observer can watch the trajectory of the demonstrator" [m], the
+#: paper's words; where it falls in the parallel series is decision 19's reading (:func:`paper_limits`).
+PAPER_DISTANCE_M = LIMIT_M
 
 
 #: Sec. III-B, Figs. 7b and 8b: success up to this angle around the table, failure beyond; the paper's last success
@@ -69,12 +75,6 @@ ROTATION_LIMIT_DEG = FIG6.angle_deg
 EPS = 1e-9
 
 
-def paper_mark(series: str, right_m: float, angle_deg: float) -> str:
-    """The paper's mark at a placement of the series of Fig. 8: ``success`` (a circle) or ``failure`` (a cross)."""
-    limit = right_m <= PARALLEL_LIMIT_M + EPS if series == "parallel" else angle_deg <= ROTATION_LIMIT_DEG + EPS
-    return "success" if limit else "failure"
-
-
 def _at(placement: Placement) -> Callable[[pd.DataFrame], pd.Series]:
     return lambda t: (np.isclose(t.angle_deg, placement.angle_deg) & np.isclose(t.back_m, placement.back)
                       & np.isclose(t.right_m, placement.right))
@@ -83,57 +83,82 @@ def _at(placement: Placement) -> Callable[[pd.DataFrame], pd.Series]:
 @dataclass(frozen=True)
 class Claim:
     """One claim of Figs. 5-8: what the paper says, whether it claims success or failure, and which placements of a
-    table (rows with ``series``, ``back_m``, ``right_m``, ``angle_deg``) it covers."""
+    table (rows with ``series``, ``back_m``, ``right_m``, ``angle_deg``) it covers under the paper's limits
+    (:class:`~replication.experiments.visibility.PaperLimits`)."""
 
     key: str
     title: str
     paper: str
     expects: str  # "success" or "failure"
-    covers: Callable[[pd.DataFrame], pd.Series]
+    where: Callable[[pd.DataFrame, PaperLimits], pd.Series]
     evidence: str
     claimed: str  # what is claimed, in words
     pair: str = ""  # a claim of failure: the claim of success on the other side of its limit
+
+    def covers(self, table: pd.DataFrame, limits: PaperLimits) -> pd.Series:
+        """Which rows of ``table`` the claim covers."""
+        return self.where(table, limits)
+
+
+def _parallel(t: pd.DataFrame, limits: PaperLimits, within: bool) -> pd.Series:
+    near = t.right_m <= limits.parallel_right_m + EPS
+    return (t.series == "parallel") & (near if within else ~near)
 
 
 CLAIMS = (
     Claim("figures", "Figs. 5-6: the estimated view correct enough",
           "\"the parameters of the view estimation matrix become correct enough to estimate the trajectory in the "
           "view of self during the imitation\" at both placements (Sec. III-B)", "success",
-          lambda t: _at(FIG5)(t) | _at(FIG6)(t), "Figs. 5, 6, 8; sweep_summary.csv; imitation_summary.csv",
+          lambda t, limits: _at(FIG5)(t) | _at(FIG6)(t), "Figs. 5, 6, 8; sweep_summary.csv; imitation_summary.csv",
           "success at the placements of Figs. 5 and 6"),
-    Claim("parallel", f"Parallel translation: success up to {PARALLEL_LIMIT_M:g} m",
-          f"estimated trajectories close to the demonstrator's view up to {PARALLEL_LIMIT_M:g} m (Figs. 7a, 8a)",
-          "success", lambda t: (t.series == "parallel") & (t.right_m <= PARALLEL_LIMIT_M + EPS),
+    Claim("parallel", f"Parallel translation: success up to {PAPER_DISTANCE_M:g} m away",
+          f"estimated trajectories close to the demonstrator's view within the {PAPER_DISTANCE_M:g} m of footnote 3 "
+          "(Figs. 7a, 8a)", "success", lambda t, limits: _parallel(t, limits, True),
           "Figs. 7a, 8a; sweep_summary.csv; imitation_summary.csv (offsets from the first at which the bodies clear)",
-          f"success at parallel offsets up to {PARALLEL_LIMIT_M:g} m"),
-    Claim("parallel-beyond", f"Parallel translation: failure beyond {PARALLEL_LIMIT_M:g} m",
+          f"success at parallel placements up to {PAPER_DISTANCE_M:g} m away"),
+    Claim("parallel-beyond", f"Parallel translation: failure beyond {PAPER_DISTANCE_M:g} m away",
           f"\"the furthest distance that the observer can watch the trajectory of the demonstrator is "
-          f"{PARALLEL_LIMIT_M:g}m\" (footnote 3; crosses in Fig. 8a)", "failure",
-          lambda t: (t.series == "parallel") & (t.right_m > PARALLEL_LIMIT_M + EPS),
-          "Figs. 7a, 8a; sweep_summary.csv; imitation_summary.csv",
-          f"failure at parallel offsets beyond {PARALLEL_LIMIT_M:g} m", pair="parallel"),
+          f"{PAPER_DISTANCE_M:g}m\" (footnote 3; crosses in Fig. 8a)", "failure",
+          lambda t, limits: _parallel(t, limits, False), "Figs. 7a, 8a; sweep_summary.csv; imitation_summary.csv",
+          f"failure at parallel placements beyond {PAPER_DISTANCE_M:g} m away", pair="parallel"),
     Claim("rotation", f"Rotation around the table: success up to {ROTATION_LIMIT_DEG:g} degrees",
           f"\"the observer can estimate the trajectories from the demonstrator until {ROTATION_LIMIT_DEG:g} degrees\" "
           "(Figs. 7b, 8b)", "success",
-          lambda t: (t.series == "rotation") & (t.angle_deg > EPS) & (t.angle_deg <= ROTATION_LIMIT_DEG + EPS),
+          lambda t, limits: (t.series == "rotation") & (t.angle_deg > EPS) & (t.angle_deg <= limits.rotation_deg + EPS),
           "Figs. 7b, 8b; sweep_summary.csv; imitation_summary.csv (0 degrees, the self placement, is the control)",
           f"success around the table up to {ROTATION_LIMIT_DEG:g} degrees"),
     Claim("rotation-beyond", f"Rotation around the table: failure beyond {ROTATION_LIMIT_DEG:g} degrees",
           f"crosses beyond {ROTATION_LIMIT_DEG:g} degrees (Fig. 8b)", "failure",
-          lambda t: (t.series == "rotation") & (t.angle_deg > ROTATION_LIMIT_DEG + EPS),
+          lambda t, limits: (t.series == "rotation") & (t.angle_deg > limits.rotation_deg + EPS),
           "Figs. 7b, 8b; sweep_summary.csv; imitation_summary.csv",
           f"failure around the table beyond {ROTATION_LIMIT_DEG:g} degrees", pair="rotation"),
 )
 
 
-def covered(placed: list[tuple[str, Placement]], expects: tuple[str, ...] = ("success", "failure")) -> list[bool]:
+def limits_text(limits: PaperLimits) -> str:
+    """Where the paper's limits fall in the sweep, in words: the one sentence the claims table, Fig. 8 and the prose
+    use (decision 19)."""
+    text = (f"\"{PAPER_DISTANCE_M:g} m away\" (footnote 3) is read as the {limits.reading}, so the parallel series "
+            f"succeeds up to {limits.parallel_right_m:.3f} m right and fails beyond; the rotation series up to "
+            f"{limits.rotation_deg:g} degrees (Fig. 6)")
+    if limits.consistent and limits.reading != "right offset":
+        text += (f". Read as the right offset, the paper would contradict itself: Fig. 5's placement, "
+                 f"{FIG5.right:g} m right and shown succeeding, would lie beyond the limit of "
+                 f"{limits.literal_right_m:g} m right")
+    elif not limits.consistent:
+        text += ". Under no reading is Fig. 5's placement within the limit: the paper's statements contradict each other"
+    return text + " (decision 19)."
+
+
+def covered(placed: list[tuple[str, Placement]], limits: PaperLimits,
+            expects: tuple[str, ...] = ("success", "failure")) -> list[bool]:
     """For each (series, placement), whether a claim that expects one of ``expects`` covers it."""
     table = pd.DataFrame([{"series": series, "back_m": p.back, "right_m": p.right, "angle_deg": p.angle_deg}
                           for series, p in placed])
     out = np.zeros(len(table), bool)
     for claim in CLAIMS:
         if claim.expects in expects and len(table):
-            out |= np.asarray(claim.covers(table), bool)
+            out |= np.asarray(claim.covers(table, limits), bool)
     return out.tolist()
 
 
@@ -145,7 +170,12 @@ CRITERIA = ("geometric", "imitation")
 #: whose series succeeds beyond its limit too, show no boundary, and are not reproduced by it.
 FAILS_EVERYWHERE = "fails everywhere: no boundary shown"
 SUCCEEDS_EVERYWHERE = "succeeds everywhere: no boundary shown"
-VERDICTS = ("reproduced", "not reproduced", FAILS_EVERYWHERE, SUCCEEDS_EVERYWHERE, "not covered")
+#: Decision 24: a claim none of whose placements a criterion can judge (the oracle affine fails it there, or the
+#: collapsed triangle or the identity passes it).
+NOT_JUDGEABLE = "not judgeable by this criterion"
+VERDICTS = ("reproduced", "not reproduced", FAILS_EVERYWHERE, SUCCEEDS_EVERYWHERE, NOT_JUDGEABLE, "not covered")
+#: The criteria the claims are judged by: the two of :data:`CRITERIA` and decision 25's functional criterion.
+JUDGED = (*CRITERIA, "functional")
 
 
 def boundary_verdicts(answers: dict[str, tuple[str, int, int]]) -> dict[str, str]:
@@ -162,7 +192,7 @@ def boundary_verdicts(answers: dict[str, tuple[str, int, int]]) -> dict[str, str
         if not claim.pair or claim.key not in answers or claim.pair not in answers:
             continue
         failure, success = answers[claim.key], answers[claim.pair]
-        if "not covered" in (failure[0], success[0]):
+        if {"not covered", NOT_JUDGEABLE} & {failure[0], success[0]}:
             continue
         if failure[0] == "reproduced" and success[0] != "reproduced":
             out[claim.key] = FAILS_EVERYWHERE
@@ -182,7 +212,7 @@ def _with_boundaries(rows: list[dict]) -> list[dict]:
     pairs = {claim.key: claim.pair for claim in CLAIMS if claim.pair}
     partner = {**pairs, **{success: failure for failure, success in pairs.items()}}
     for here in by_reading.values():
-        for criterion in CRITERIA:
+        for criterion in (c for c in JUDGED if all(c in row["answers"] for row in here.values())):
             answers = {key: row["answers"][criterion] for key, row in here.items()}
             judged = boundary_verdicts({key: (a.verdict, a.passed, a.placements) for key, a in answers.items()})
             for key, verdict in judged.items():
@@ -249,16 +279,37 @@ class Evidence:
     episodes: pd.DataFrame
     resamples: int
     rng: Callable[..., np.random.Generator]
+    functional: pd.DataFrame | None = None  # decision 25's episodes (``functional.csv.gz``), ``success`` its outcome
 
 
-def _answer(claim: Claim, rows: pd.DataFrame, succeeded: Callable[[pd.DataFrame], pd.Series], describe) -> Answer:
-    rows = rows[claim.covers(rows)] if len(rows) else rows
-    if rows.empty:
+def judged_rows(claim: Claim, rows: pd.DataFrame, limits: PaperLimits,
+                judge: pd.DataFrame | None = None) -> tuple[pd.DataFrame, list[str]]:
+    """The rows of ``rows`` that ``claim`` covers and its criterion can judge (decision 24: ``judge``, the
+    criterion's rows of ``criteria_validity.csv``; None: every covered row), and the reasons of those left out."""
+    rows = rows[claim.covers(rows, limits)] if len(rows) else rows
+    if judge is None or rows.empty:
+        return rows, []
+    keys = [k for k in PLACEMENT_KEYS if k in rows and k in judge]
+    found = rows[keys].merge(judge[[*keys, "judgeable", "reason"]], on=keys, how="left")
+    ok = found.judgeable.fillna(False).to_numpy(bool)
+    reasons = [f"{_label(r)}: {r.reason if isinstance(r.reason, str) and r.reason else 'no validity check'}"
+               for (_, r), keep in zip(found.iterrows(), ok, strict=True) if not keep]
+    return rows[ok], reasons
+
+
+def _answer(claim: Claim, rows: pd.DataFrame, limits: PaperLimits, succeeded: Callable[[pd.DataFrame], pd.Series],
+            describe, judge: pd.DataFrame | None = None) -> Answer:
+    covered_rows = rows[claim.covers(rows, limits)] if len(rows) else rows
+    if covered_rows.empty:
         return NOT_COVERED
+    rows, left_out = judged_rows(claim, rows, limits, judge)
+    unjudged = f"not judgeable by this criterion at {'; '.join(left_out)}" if left_out else ""
+    if rows.empty:
+        return Answer(NOT_JUDGEABLE, 0, 0, unjudged)
     went = succeeded(rows).astype(bool)
     went = went if claim.expects == "success" else ~went
     return Answer("reproduced" if bool(went.all()) else "not reproduced", int(went.sum()), len(rows),
-                  "; ".join(describe(r) for _, r in rows.iterrows()))
+                  "; ".join([*(describe(r) for _, r in rows.iterrows()), *([unjudged] if unjudged else [])]))
 
 
 def _verdict_of(expects: str, succeeded: np.ndarray) -> np.ndarray:
@@ -294,14 +345,14 @@ def _draws(evidence: Evidence, n: int, *names) -> np.ndarray:
     return evidence.rng(*names).integers(0, n, size=(evidence.resamples, n))
 
 
-def _geometric(claim: Claim, sweep: pd.DataFrame, evidence: Evidence | None, reading: str) -> Answer:
-    answer = _answer(claim, paired(sweep, "td"), lambda rows: rows.success_rate >= SUCCESS_RATE,
+def _geometric(claim: Claim, sweep: pd.DataFrame, evidence: Evidence | None, reading: str, limits: PaperLimits,
+               judge: pd.DataFrame | None = None) -> Answer:
+    answer = _answer(claim, paired(sweep, "td"), limits, lambda rows: rows.success_rate >= SUCCESS_RATE,
                      lambda r: f"{_label(r)}: {r.successes:.0f} of {r.seeds:.0f} seeds ({r.success_lo:.0%}-"
-                               f"{r.success_hi:.0%}), " + _median_text(r.median_rms_cells))
-    if evidence is None or answer is NOT_COVERED:
+                               f"{r.success_hi:.0%}), " + _median_text(r.median_rms_cells), judge)
+    if evidence is None or not answer.placements:
         return answer
-    rows = paired(sweep, "td")
-    placed = rows[claim.covers(rows)]
+    placed, _ = judged_rows(claim, paired(sweep, "td"), limits, judge)
     runs = evidence.runs[(evidence.runs.reading == reading) & (evidence.runs.method == "td")]
     seeds = np.sort(runs.seed.unique())
     success = _seeds(runs, placed, "success", seeds) > 0.5  # (placement, seed)
@@ -334,15 +385,18 @@ def _imitation_rule(bound: float) -> Callable[[int], int | None]:
 
 
 def _imitation(claim: Claim, imitation: pd.DataFrame, evidence: Evidence | None, reading: str,
-               bound: float | None) -> Answer:
-    answer = _answer(claim, paired(imitation, "learned", key="map"), lambda rows: rows.criterion_met,
+               bound: float | None, limits: PaperLimits, judge: pd.DataFrame | None = None,
+               question: str = "imitation") -> Answer:
+    """Decision 22 (``question`` "imitation", ``imitation`` the rows of ``imitation_summary.csv``) or decision 25
+    ("functional", the rows of ``functional_summary.csv`` in the same columns)."""
+    answer = _answer(claim, paired(imitation, "learned", key="map"), limits, lambda rows: rows.criterion_met,
                      lambda r: f"{_label(r)}: {r.success_rate:.0%} of {r.episodes:.0f} episodes "
-                               f"({r.success_lo:.0%}-{r.success_hi:.0%})")
-    if evidence is None or answer is NOT_COVERED or bound is None:
+                               f"({r.success_lo:.0%}-{r.success_hi:.0%})", judge)
+    table = None if evidence is None else (evidence.episodes if question == "imitation" else evidence.functional)
+    if table is None or not answer.placements or bound is None:
         return answer
-    rows = paired(imitation, "learned", key="map")
-    placed = rows[claim.covers(rows)]
-    episodes = evidence.episodes[(evidence.episodes.reading == reading) & (evidence.episodes["map"] == "learned")]
+    placed, _ = judged_rows(claim, paired(imitation, "learned", key="map"), limits, judge)
+    episodes = table[(table.reading == reading) & (table["map"] == "learned")]
     per_seed = episodes.groupby([*PLACEMENT_KEYS, "seed"], sort=False).success.agg(["sum", "size"]).reset_index()
     seeds = np.sort(per_seed.seed.unique())
     k, n = (np.nan_to_num(_seeds(per_seed, placed, column, seeds)).astype(int) for column in ("sum", "size"))
@@ -350,7 +404,7 @@ def _imitation(claim: Claim, imitation: pd.DataFrame, evidence: Evidence | None,
     need = np.array([least(int(total)) if least(int(total)) is not None else int(total) + 1 for total in n.sum(1)])
     ok = k.sum(axis=1) >= need
     flips = np.where(ok, k.sum(axis=1) - need + 1, need - k.sum(axis=1))
-    draws = _draws(evidence, len(seeds), "claims", claim.key, reading, "imitation")
+    draws = _draws(evidence, len(seeds), "claims", claim.key, reading, question)
     drawn_k, drawn_n = k[:, draws].sum(axis=2), n[:, draws].sum(axis=2)  # (placement, resample)
     need_drawn = np.vectorize(lambda total: least(int(total)) if least(int(total)) is not None
                               else int(total) + 1)(drawn_n)
@@ -379,11 +433,11 @@ def _median_flips(errors: np.ndarray, threshold: float) -> int:
     return len(order)
 
 
-def _beats(claim: Claim, sweep: pd.DataFrame, imitation: pd.DataFrame, evidence: Evidence | None = None,
-           reading: str = "") -> Answer:
+def _beats(claim: Claim, sweep: pd.DataFrame, imitation: pd.DataFrame, limits: PaperLimits,
+           evidence: Evidence | None = None, reading: str = "") -> Answer:
     """Learning beats no learning: error below the identity's and imitation above it, at every placement."""
     geo, imi = paired(sweep, "td"), paired(imitation, "learned", key="map")
-    geo, imi = (t[claim.covers(t)] if len(t) else t for t in (geo, imi))
+    geo, imi = (t[claim.covers(t, limits)] if len(t) else t for t in (geo, imi))
     if geo.empty and imi.empty:
         return NOT_COVERED
     error = int((geo.median_rms_cells < geo.median_rms_cells_identity).sum())
@@ -444,30 +498,58 @@ def _values_claim(values: ValuesSummary) -> dict:
             "evidence": "Fig. 4, values_summary.csv, values.csv"}
 
 
+def functional_rows(summary: pd.DataFrame) -> pd.DataFrame:
+    """``functional_summary.csv``'s decision-25 columns under the names the imitation answers read."""
+    names = {f"functional_{k}": v for k, v in (("successes", "successes"), ("rate", "success_rate"),
+                                                ("lo", "success_lo"), ("hi", "success_hi"), ("met", "criterion_met"))}
+    return summary[[*PLACEMENT_KEYS, "map", "episodes", *names]].rename(columns=names)
+
+
 def claims(values: ValuesSummary | None, sweep: pd.DataFrame | None, imitation: pd.DataFrame | None,
-           evidence: Evidence | None = None, bound: float | None = None) -> list[dict]:
+           evidence: Evidence | None = None, bound: float | None = None, limits: PaperLimits | None = None,
+           validity: pd.DataFrame | None = None, functional: pd.DataFrame | None = None) -> list[dict]:
     """The claims this build's results cover: Fig. 4 from the values, Figs. 5-8 from the sweep and the imitation
-    summaries, one row per claim and reading, each with its answers to the two questions; with ``evidence`` (the
-    per-seed results) and the imitation ``bound``, each answer's noise (decision 26)."""
+    summaries, one row per claim and reading, each with its answers; with ``evidence`` (the per-seed results) and
+    the imitation ``bound``, each answer's noise (decision 26).
+
+    ``limits`` are the paper's (decision 19; the default configuration's where None).  With ``validity``
+    (``criteria_validity.csv``) each criterion judges only the placements it can (decision 24); with ``functional``
+    (``functional_summary.csv``) the claims are judged by decision 25 too."""
+    if limits is None:
+        from replication.config import Config
+
+        limits = paper_limits(Config())
     out = [_values_claim(values)] if values is not None else []
     if sweep is None:
         return out
     if imitation is None or imitation.empty:
         imitation = pd.DataFrame(columns=[*PLACEMENT_KEYS, "map", "success_rate", "criterion_met"])
+    functional = None if functional is None or functional.empty else functional_rows(functional)
+
+    def judge(criterion: str, reading: str) -> pd.DataFrame | None:
+        if validity is None:
+            return None
+        return validity[(validity.criterion == criterion) & (validity.reading == reading)]
+
     for claim in CLAIMS:
         for reading in sweep.reading.unique():
             s, i = sweep[sweep.reading == reading], imitation[imitation.reading == reading]
+            answers = {"geometric": _geometric(claim, s, evidence, reading, limits, judge("geometric", reading)),
+                       "imitation": _imitation(claim, i, evidence, reading, bound, limits,
+                                               judge("imitation", reading))}
+            if functional is not None:
+                answers["functional"] = _imitation(claim, functional[functional.reading == reading], evidence,
+                                                   reading, bound, limits, judge("functional", reading),
+                                                   "functional")
+            answers["beats"] = _beats(claim, s, i, limits, evidence, reading)
             out.append({"key": claim.key, "claim": claim.title, "paper": claim.paper, "reading": reading,
-                        "expects": claim.expects, "pair": claim.pair,
-                        "answers": {"geometric": _geometric(claim, s, evidence, reading),
-                                    "imitation": _imitation(claim, i, evidence, reading, bound),
-                                    "beats": _beats(claim, s, i, evidence, reading)},
+                        "expects": claim.expects, "pair": claim.pair, "answers": answers,
                         "evidence": claim.evidence})
     return _with_boundaries(out)
 
 
 #: The questions asked of each claim, as ``claims.csv`` names them.
-QUESTIONS = ("geometric", "imitation", "beats")
+QUESTIONS = ("geometric", "imitation", "functional", "beats")
 
 
 def claims_table(rows: list[dict]) -> pd.DataFrame:

@@ -20,7 +20,7 @@ from replication.experiments.convergence import PLATEAU_CELLS, plateaus, summary
 from replication.experiments.results import RunSpec
 from replication.paths import ARCHIVE_ROOT
 from replication.studies.budget import where
-from replication.studies.claims import covered
+from replication.studies.claims import covered, paper_limits
 from replication.studies.stats import seeds_text
 
 
@@ -112,7 +112,7 @@ def _convergence(ctx: StageContext) -> pd.DataFrame:
     triangle error along the way, one row per placement, beta, seed and checkpoint."""
     e = ctx.config.evaluation
     placed = sweeps.sweep_placements(ctx.config)
-    claimed = [p for p, keep in zip(placed, covered(placed, ("success",)), strict=True) if keep]
+    claimed = [p for p, keep in zip(placed, covered(placed, paper_limits(ctx.config), ("success",)), strict=True) if keep]
     calls, keys = [], []
     for beta in e.convergence_betas:
         config = ctx.config.replace(view={"demos": e.convergence_demos, "eval_every": e.convergence_every,

@@ -14,12 +14,11 @@ from replication.engine.pipeline import Stage, StageContext
 from replication.engine.tables import Table, tables_stage
 from replication.experiments import (
     recognition,
-    sweeps,
 )
 from replication.seeding import stage_rng
 from replication.sim.geometry import SELF, Placement
-from replication.studies.runs import judged_placements
-from replication.studies.stats import PLACEMENT_KEYS, cluster_rate_ci, figure_label, with_rate
+from replication.studies.runs import at_use_placements
+from replication.studies.stats import PLACEMENT_KEYS, cluster_rate_ci, episode_rows, figure_label, with_rate
 
 
 @dataclass(frozen=True)
@@ -47,24 +46,18 @@ def _imitation_outcomes(imi: pd.DataFrame, max_steps: int) -> np.ndarray:
         list(IMITATION_OUTCOMES), default="other")
 
 
+#: ``imitation.csv.gz``'s columns after the episode's placement, seed, map, demonstration and object shown.
+EPISODE_FIELDS = {"recognised": ("recognised", int), "touched": ("touched", bool), "success": ("success", bool),
+                  "start_error_cells": ("start_error_cells", float), "path_distance_cells": ("path_distance_cells", float),
+                  "steps": ("steps", int)}
+
+
 def imitation_tables(config, imitation: dict, policies: dict) -> ImitationTables:
     """Every episode, and per reading, placement and map: episodes, successes, the success rate with its exact 95%
     interval over the episodes (decision 22) and its seed-clustered one (decision 26), the range of the seeds' own rates, whether the lower bound reaches
     ``evaluation.imitation_bound`` (decision 22), the share named right, the median start error and path distance,
     and the share of each outcome."""
-    rows = []
-    for (reading, series, placement, seed), result in imitation.items():
-        where = {"reading": reading, "series": series, "back_m": placement.back, "right_m": placement.right,
-                 "angle_deg": placement.angle_deg, "seed": seed}
-        for name in result.success:
-            for d in range(len(result.demonstrated)):
-                rows.append({**where, "map": name, "demo": d, "demonstrated": int(result.demonstrated[d]),
-                             "recognised": int(result.recognised[name][d]), "touched": bool(result.touched[name][d]),
-                             "success": bool(result.success[name][d]),
-                             "start_error_cells": result.start_error_cells[name][d],
-                             "path_distance_cells": result.path_distance_cells[name][d],
-                             "steps": int(result.steps[name][d])})
-    episodes = pd.DataFrame(rows)
+    episodes = pd.DataFrame(episode_rows(imitation, EPISODE_FIELDS, "success"))
     if len(episodes):
         episodes["outcome"] = _imitation_outcomes(episodes, config.evaluation.imitation_steps)
     summary = []
@@ -108,15 +101,8 @@ def _imitation(ctx: StageContext) -> dict[tuple, recognition.Imitation]:
     """Fig. 8 by use: composer episodes imitating held-out demonstrations at every placement of the sweep and at
     the Figs. 5-6 placements, under both readings, with every seed's T; keyed by (reading, series, placement,
     seed)."""
-    swept, extra = judged_placements(ctx.result("sweep"))
-    placed = swept + [("figure", placement) for placement in extra]
-    keys, calls = [], []
-    for name, config in sweeps.readings(ctx.config).items():
-        for series, placement in placed:
-            for seed in ctx.config.evaluation.seed_range:
-                keys.append((name, series, placement, seed))
-                calls.append((config, recognition.ImitationSpec(placement, seed)))
-    return dict(zip(keys, ctx.compute("imitation", calls, "imitation episodes"), strict=True))
+    return at_use_placements(ctx, "imitation", lambda reading, series, placement, seed:
+                             recognition.ImitationSpec(placement, seed), "imitation episodes")
 
 
 def _imitation_policies(ctx: StageContext) -> dict[tuple, recognition.Imitation]:

@@ -9,12 +9,14 @@ ran.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from replication.config import Config
 from replication.engine import folders
 from replication.engine.pipeline import Stage, StageContext
 from replication.engine.tables import Table, tables_stage
@@ -22,8 +24,10 @@ from replication.experiments import (
     multiverse,
     sweeps,
 )
+from replication.experiments.visibility import PaperLimits, paper_limits
 from replication.paths import ARCHIVE_ROOT
-from replication.studies.claims import CLAIMS, CRITERIA, SUCCESS_RATE, _answer, boundary_verdicts, covered, paper_mark
+from replication.sim.geometry import Placement
+from replication.studies.claims import CLAIMS, CRITERIA, SUCCESS_RATE, _answer, boundary_verdicts, covered
 from replication.studies.stats import binomial_interval
 
 COMMAND = "python -m replication multiverse (nox -s multiverse)"
@@ -51,22 +55,27 @@ def placement_table(runs: pd.DataFrame, names: list[str], imitation_bound: float
     return pd.DataFrame(rows)
 
 
-def verdicts(placements: pd.DataFrame, names: list[str]) -> pd.DataFrame:
-    """``multiverse.csv``: per specification and criterion, the Fig. 8 verdict of every claim and the share of
-    claimed placements reproduced (the outcome of the specification curve)."""
+def verdicts(placements: pd.DataFrame, names: list[str], limits: PaperLimits) -> pd.DataFrame:
+    """``multiverse.csv``: per specification and criterion, the Fig. 8 verdict of every claim under the paper's
+    ``limits`` and the share of claimed placements reproduced (the outcome of the specification curve)."""
     rows = []
+    placements = placements[covered(_placed(placements), limits)]
     for name, group in placements.groupby("specification", sort=False):
-        marks = np.array([paper_mark(r.series, r.right_m, r.angle_deg) == "success" for r in group.itertuples()])
+        marks = np.array([limits.mark(r.series, r.right_m, r.angle_deg) == "success" for r in group.itertuples()])
         for criterion in CRITERIA:
             went = group[criterion].to_numpy(bool)
             row = {"specification": name, **{c: group[c].iloc[0] for c in names}, "criterion": criterion,
                    "placements": len(group), "reproduced": int((went == marks).sum()),
                    "share_reproduced": float((went == marks).mean())}
-            answers = {claim.key: _answer(claim, group, lambda rows, c=criterion: rows[c], lambda r: "")
+            answers = {claim.key: _answer(claim, group, limits, lambda rows, c=criterion: rows[c], lambda r: "")
                        for claim in CLAIMS}
             row |= boundary_verdicts({key: (a.verdict, a.passed, a.placements) for key, a in answers.items()})
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _placed(table: pd.DataFrame) -> list[tuple[str, Placement]]:
+    return [(r.series, Placement(r.angle_deg, r.back_m, r.right_m)) for r in table.itertuples()]
 
 
 def main_effects(table: pd.DataFrame, names: list[str]) -> pd.DataFrame:
@@ -199,16 +208,18 @@ def _check(name: str):
 
 
 def write(runs: pd.DataFrame, names: list[str], provenance: dict, seconds: float, executor: str,
-          directory: Path = DIRECTORY, marked: dict[str, str] | None = None) -> Path:
-    """The multiverse's runs, judged (:mod:`replication.studies.multiverse`), and its manifest (``marked``:
-    the specifications the report marks, by label)."""
+          limits: PaperLimits, directory: Path = DIRECTORY, marked: dict[str, str] | None = None) -> Path:
+    """The multiverse's runs, judged (:mod:`replication.studies.multiverse`) under the paper's ``limits``, and its
+    manifest (``marked``: the specifications the report marks, by label; ``limits``, so that a later judgement
+    uses the same)."""
     e = provenance["config"]["evaluation"]
     config = {k: v for k, v in e.items() if k.startswith("multiverse_") or k in ("first_seed", "imitation_bound",
                                                                                  "imitation_demos")}
     placements = placement_table(runs, names, e["imitation_bound"])
-    return folders.write(directory, {"multiverse": verdicts(placements, names), "multiverse_placements": placements,
-                                     "multiverse_runs": runs}, provenance, seconds, COMMAND, config, choices=names,
-                         executor=executor, marked=marked or {})
+    return folders.write(directory, {"multiverse": verdicts(placements, names, limits),
+                                     "multiverse_placements": placements, "multiverse_runs": runs},
+                         provenance, seconds, COMMAND, config, choices=names, executor=executor, marked=marked or {},
+                         limits=dataclasses.asdict(limits))
 
 
 def rejudge(directory: Path = DIRECTORY, commit: str | None = None) -> Path:
@@ -219,7 +230,8 @@ def rejudge(directory: Path = DIRECTORY, commit: str | None = None) -> Path:
         raise ValueError(f"directory={str(directory)!r} is not allowed: expected an archived, readable multiverse "
                          f"({'not run' if archived is None else archived[1].get('unreadable')})")
     tables, manifest = archived
-    judged = verdicts(tables["multiverse_placements"], [str(n) for n in manifest.get("choices", [])])
+    limits = PaperLimits(**manifest["limits"]) if "limits" in manifest else paper_limits(Config())
+    judged = verdicts(tables["multiverse_placements"], [str(n) for n in manifest.get("choices", [])], limits)
     folders.rewrite(directory, {"multiverse": judged}, {**manifest, "judged_at": commit})
     return directory
 
@@ -233,7 +245,7 @@ def _multiverse(ctx: StageContext) -> pd.DataFrame:
     """The multiverse of silent choices (:mod:`replication.experiments.multiverse`): per specification, placement of
     Fig. 8 that a claim covers, and seed (``evaluation.multiverse_seeds``), the triangle test and the imitation."""
     placed = sweeps.sweep_placements(ctx.config)
-    claimed = [p for p, keep in zip(placed, covered(placed), strict=True) if keep]
+    claimed = [p for p, keep in zip(placed, covered(placed, paper_limits(ctx.config)), strict=True) if keep]
     return multiverse.run(ctx.compute, ctx.config, claimed)
 
 

@@ -76,6 +76,21 @@ def judged_placements(sweep: sweeps.Sweep) -> tuple[list, list]:
     return list(sweep.placements), [p for _, p in FIGURE_PLACEMENTS if p not in swept]
 
 
+def at_use_placements(ctx, stage: str, spec, what: str) -> dict:
+    """A cached stage where the learned T is put to use (:func:`judged_placements`), under every reading, with every
+    seed: ``spec(reading, series, placement, seed)`` gives each call's parameters; keyed by (reading, series,
+    placement, seed)."""
+    swept, extra = judged_placements(ctx.result("sweep"))
+    placed = swept + [("figure", placement) for placement in extra]
+    keys, calls = [], []
+    for name, config in sweeps.readings(ctx.config).items():
+        for series, placement in placed:
+            for seed in ctx.config.evaluation.seed_range:
+                keys.append((name, series, placement, seed))
+                calls.append((config, spec(name, series, placement, seed)))
+    return dict(zip(keys, ctx.compute(stage, calls, what), strict=True))
+
+
 #: The report section this study fills.
 SECTION = None  # no section of its own: every study calls these
 STAGES = (

@@ -65,6 +65,23 @@ def cluster_rate_ci(successes: np.ndarray, trials: np.ndarray, n: int, rng: np.r
 PLACEMENT_KEYS = ["reading", "series", "back_m", "right_m", "angle_deg"]
 
 
+def episode_rows(results: dict, fields: dict[str, tuple[str, type]], maps: str) -> list[dict]:
+    """One row per episode of per-map results keyed by (reading, series, placement, seed): the placement, seed,
+    map, demonstration and the object shown, then each of ``fields`` (column -> (attribute, type)), read from the
+    result's dict attribute of that name at the map and demonstration; ``maps`` names the attribute whose keys are
+    the maps."""
+    rows = []
+    for (reading, series, placement, seed), result in results.items():
+        where = {"reading": reading, "series": series, "back_m": placement.back, "right_m": placement.right,
+                 "angle_deg": placement.angle_deg, "seed": seed}
+        for name in getattr(result, maps):
+            columns = {column: (getattr(result, attribute)[name], kind) for column, (attribute, kind) in fields.items()}
+            for d in range(len(result.demonstrated)):
+                rows.append({**where, "map": name, "demo": d, "demonstrated": int(result.demonstrated[d]),
+                             **{column: kind(values[d]) for column, (values, kind) in columns.items()}})
+    return rows
+
+
 def mean_ci(values: np.ndarray, config, rng) -> tuple[float, float, float]:
     values = np.asarray(values, float)
     values = values[np.isfinite(values)]

@@ -12,7 +12,7 @@ import pandas as pd
 
 from replication.engine.pipeline import Stage
 from replication.engine.tables import Table, tables_stage
-from replication.studies.claims import EPS, SUCCESS_RATE, paper_mark
+from replication.studies.claims import EPS, SUCCESS_RATE, paper_limits
 from replication.studies.stats import PLACEMENT_KEYS, with_rate
 
 #: The measures a success threshold can be put on: the RMS error in cells (decision 15) and the corners' RMS error
@@ -58,18 +58,19 @@ class ThresholdTables:
 
 def threshold_tables(config, sweep_table: pd.DataFrame) -> ThresholdTables:
     curve = threshold_curve(config, sweep_table)
-    return ThresholdTables(curve, threshold_pattern(curve))
+    return ThresholdTables(curve, threshold_pattern(curve, paper_limits(config)))
 
 
-def threshold_pattern(curve: pd.DataFrame) -> pd.DataFrame:
+def threshold_pattern(curve: pd.DataFrame, limits) -> pd.DataFrame:
     """Per reading, measure, series (and both series together) and threshold: the placements of the paper's series
-    (the control left out), how many get the paper's mark, and whether all do."""
+    (the control left out), how many get the paper's mark under the paper's ``limits`` (decision 19), and whether
+    all do."""
     judged = curve[~((curve.series == "rotation") & (curve.angle_deg.abs() < EPS))].copy()
     if judged.empty:
         return pd.DataFrame(columns=["reading", "measure", "series", "threshold", "placements", "matching",
                                      "reproduces"])
     judged["mark"] = np.where(judged.success_rate >= SUCCESS_RATE, "success", "failure")
-    judged["paper"] = [paper_mark(s, r, a) for s, r, a in zip(judged.series, judged.right_m, judged.angle_deg,
+    judged["paper"] = [limits.mark(s, r, a) for s, r, a in zip(judged.series, judged.right_m, judged.angle_deg,
                                                               strict=True)]
     judged["match"] = judged.mark == judged.paper
     rows = []
