@@ -79,6 +79,14 @@ def convergence(session):
 
 
 @nox.session
+def scenes(session):
+    """The scene study (the verdict under other object layouts and camera heights), into results/scenes/, which
+    every report shows: ``python -m replication scenes``."""
+    install(session)
+    session.run("python", "-m", "replication", "scenes", *session.posargs, env=ENV)
+
+
+@nox.session
 def multiverse(session):
     """The multiverse of silent choices (a specification curve), into results/multiverse/ (about 20 minutes on two
     cores; pass --scheduler tcp://HOST:PORT to run it on a Dask cluster)."""

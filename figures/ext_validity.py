@@ -39,7 +39,7 @@ def make(ctx):
                 rows = here[here["map"] == name].sort_values(xname)
                 if rows.empty:
                     continue
-                x, y = rows[xname].to_numpy(float), rows[f"{prefix}_rate"].to_numpy(float)
+                x, y = rows[xname].to_numpy(float), rows[prefix].to_numpy(float)
                 lo, hi = rows[f"{prefix}_cluster_lo"].to_numpy(float), rows[f"{prefix}_cluster_hi"].to_numpy(float)
                 colour = METHOD_COLOURS[style]
                 ax.plot(x, y, "-", color=colour, lw=1.0, alpha=0.8)

@@ -115,8 +115,9 @@ def make(ctx):
                            "bound of decision 22. Perception: {{ config.perception.mode }}.",
                    alt="Success or failure at each placement beside the paper's marks, with the triangle errors and "
                        "imitation success; {% if plain %}under the {{ plain.reading }} reading the TD estimate "
-                       "succeeds geometrically at {{ plain.geometric[0] }} of {{ plain.geometric[1] }} placements where "
-                       "the paper claims success, and by imitation at {{ plain.imitation[0] }}.{% endif %}")
+                       "succeeds geometrically at {{ plain.geometric[0] }} of the {{ plain.geometric[1] }} placements "
+                       "that test can judge where the paper claims success, and by imitation at "
+                       "{{ plain.imitation[0] }} of the {{ plain.imitation[1] }} it can judge.{% endif %}")
     plt.close(fig)
 
 

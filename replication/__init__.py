@@ -24,4 +24,4 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 # llvmpipe target), set before any submodule imports numpy: see replication/cpu.py.
 cpu.apply()
 
-__version__ = "0.7.0"
+__version__ = "0.8.0"

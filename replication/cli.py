@@ -111,7 +111,10 @@ def _parser() -> argparse.ArgumentParser:
     multiverse.add_argument("--rejudge", action="store_true",
                             help="judge the archived multiverse again by today's rules from its archived placements, "
                                  "without repeating a run (rewrites multiverse.csv and records the commit)")
-    for command in (archive, convergence, multiverse):
+    scenes = sub.add_parser("scenes", help="the scene study: the verdict under other object layouts and camera "
+                                           "heights, into results/scenes/")
+    _build_arguments(scenes, out=False)
+    for command in (archive, convergence, multiverse, scenes):
         command.add_argument("--allow-dirty", action="store_true",
                              help="archive from a working tree with uncommitted changes or untracked files (the "
                                   "manifest and results/history.csv then record git_dirty = true)")
@@ -193,6 +196,8 @@ def main(argv: list[str] | None = None) -> int:
             status = _convergence(parser, args)
         elif args.command == "multiverse":
             status = _multiverse(parser, args)
+        elif args.command == "scenes":
+            status = _scenes(parser, args)
         else:
             status = _figures(parser, args)
         raise_if_stopped()  # a signal that a finaliser swallowed still stops the command
@@ -364,6 +369,17 @@ def _convergence(parser: argparse.ArgumentParser, args) -> int:
     directory = convergence.DIRECTORY.parent / ("convergence-quick" if args.quick else "convergence")
     convergence.write(table, provenance, seconds, directory)
     print(f"convergence: {len(table)} rows in {directory}, in {seconds:.1f} s on {where}")
+    return 0
+
+
+def _scenes(parser: argparse.ArgumentParser, args) -> int:
+    """The scene study, into ``results/scenes/``."""
+    from replication.studies import scenes
+
+    _, tables, provenance, seconds, where = _study(parser, args, "scenes")
+    directory = scenes.DIRECTORY.parent / ("scenes-quick" if args.quick else "scenes")
+    scenes.write(tables, provenance, seconds, directory)
+    print(f"scenes: {len(tables['scenes'])} scenes in {directory}, in {seconds:.1f} s on {where}")
     return 0
 
 

@@ -218,6 +218,9 @@ class EvalConfig(Section):
     multiverse_demos: tuple[int, ...] = param((10000, 30000), "demonstrations", "the multiverse's levels of view.demos: the sweep's, and the convergence study's (decision 12)", "decision 12", within=between(1, 10**6), distinct=True)
     multiverse_betas: tuple[float, ...] = param((0.003, 0.01), "-", "the multiverse's levels of view.beta: the convergence study's (decision 4)", "decision 4", within=between(0, 1, low_open=True), distinct=True)
     multiverse_coords: tuple[str, ...] = param(("standardised", "normalised"), "-", "the multiverse's levels of view.coords: the default and the paper-literal reading (decisions 3, 18)", "decisions 3, 18", choices=("normalised", "pixels", "standardised"), distinct=True)
+    scene_layouts: int = param(3, "layouts", "the scene study (nox -s scenes): layouts drawn by its seeded rule, beside today's and the widest spread (replication.experiments.scenes)", within=between(0, 20))
+    scene_layout_seed: int = param(27, "seed", "the scene study: the seed of its drawn layouts", within=SEEDS)
+    scene_camera_heights: tuple[float, ...] = param((0.30, 0.45), "m", "the scene study: the camera heights (scene.camera_height, above the arm plane; the observer scales it by its size) each layout is crossed with: today's, and half as high again", within=between(0.05, 1.0), distinct=True)
     noise_levels: tuple[float, ...] = param((0.5, 1.0, 2.0), "cells", "beyond the paper: perception.noise_cells values of the robustness study (0, the default run, is always in it)", within=between(0, 10, low_open=True), distinct=True)
     drop_levels: tuple[float, ...] = param((0.1, 0.3), "-", "beyond the paper: perception.drop_fraction values of the robustness study (0, the default run, is always in it)", within=between(0, 1, low_open=True, high_open=True), distinct=True)
 
@@ -368,7 +371,7 @@ class Config(Section):
                 multiverse_seeds=2, multiverse_demos=(3000, 9000),
                 parallel_right=(0.15, 0.2, 0.3, 0.4), angles=(0.0, 45.0, 90.0, 105.0, 135.0, 180.0),
                 map_back=(0.1, 0.3), map_right=(0.15, 0.3, 0.5), map_angles=(0.0, 90.0, 180.0), map_distance=(0.0, 0.2),
-                heldout_demos=100, imitation_demos=10, noise_levels=(1.0,), drop_levels=(0.3,)),
+                heldout_demos=100, imitation_demos=10, noise_levels=(1.0,), drop_levels=(0.3,), scene_layouts=1),
             mechanism=dataclasses.replace(base.mechanism, seeds=(100, 101), demos=500, max_evaluations=600,
                                           slice_points=21, map_points=11),
             quick=True, **overrides)

@@ -1,5 +1,6 @@
 """The artefact a reader cites: the archived results, their verification, the changelog and the citation."""
 
+import dataclasses
 import json
 import re
 import shutil
@@ -256,7 +257,7 @@ def test_the_changelogs_sentences_follow_its_table():
     body = " ".join(_changelog_sections()[_version()][1].split())
     previous = _previous_version()
     now, before = _changelog_rows(_version()), {tuple(r[:2]): r for r in _changelog_rows(previous)}
-    same = sum(r[2:8] == before[tuple(r[:2])][2:8] for r in now)
+    same = sum(tuple(r[:2]) in before and r[2:8] == before[tuple(r[:2])][2:8] for r in now)  # new placements differ
     assert f"{previous}'s at {same} of the {len(now)} placements" in body
 
 
@@ -387,6 +388,34 @@ def test_the_archived_convergence_study_is_of_the_current_defaults():
     assert set(table.beta) == set(config.evaluation.convergence_betas)
     assert table.demos.max() == config.evaluation.convergence_demos - config.view.standardise_demos
     assert table.groupby(["series", "right_m", "angle_deg", "beta"]).seed.nunique().eq(config.evaluation.seeds).all()
+    from replication.experiments.sweeps import sweep_placements
+    from replication.studies.claims import covered, paper_limits
+
+    placed = sweep_placements(config)
+    claimed = {(series, round(p.right, 9), round(p.angle_deg, 9)) for (series, p), keep
+               in zip(placed, covered(placed, paper_limits(config), ("success",)), strict=True) if keep}
+    assert set(zip(table.series, table.right_m.round(9), table.angle_deg.round(9), strict=True)) == claimed
+
+
+def test_the_archived_scene_study_is_of_the_current_defaults():
+    """``nox -s scenes`` made results/scenes/ from a clean tree with today's defaults: every scene at every sweep
+    placement with every seed, judged by the claims' rules."""
+    from replication.experiments import scenes
+    from replication.experiments.sweeps import sweep_placements
+    from replication.studies import scenes as archived
+
+    found = archived.read_archived()
+    assert found is not None, "no scene study in results/scenes: run nox -s scenes"
+    tables, manifest = found
+    assert tables is not None, manifest
+    config = Config()
+    assert manifest["config_hash"] == config_hash(config), "regenerate it with nox -s scenes"
+    assert manifest["git_dirty"] is False
+    names = list(scenes.scene_configs(config))
+    assert list(tables["scenes"].scene) == names
+    runs = tables["scenes_runs"]
+    assert len(runs[runs.method == "td"]) == len(names) * len(sweep_placements(config)) * config.evaluation.seeds
+    assert set(tables["scenes_claims"].reading) == set(names)
 
 
 def test_the_archived_multiverse_is_of_the_current_defaults():
@@ -395,7 +424,7 @@ def test_the_archived_multiverse_is_of_the_current_defaults():
     from replication.experiments import multiverse
     from replication.experiments.sweeps import sweep_placements
     from replication.studies import multiverse as archived
-    from replication.studies.claims import covered
+    from replication.studies.claims import covered, paper_limits
 
     found = archived.read_archived()
     assert found is not None, "no multiverse in results/multiverse: run nox -s multiverse"
@@ -407,7 +436,7 @@ def test_the_archived_multiverse_is_of_the_current_defaults():
     specs = multiverse.specifications(config)
     runs, verdicts = tables["multiverse_runs"], tables["multiverse"]
     assert list(dict.fromkeys(runs.specification)) == [s.name for s in specs]
-    claimed = sum(covered(sweep_placements(config)))
+    claimed = sum(covered(sweep_placements(config), paper_limits(config)))
     assert len(runs) == len(specs) * claimed * config.evaluation.multiverse_seeds
     assert len(verdicts) == 2 * len(specs) and set(verdicts.criterion) == {"geometric", "imitation"}
     assert manifest["marked"] == multiverse.marked(config, specs)
@@ -421,6 +450,10 @@ def test_the_archived_multiverse_is_judged_by_todays_rules():
     found = archived.read_archived()
     assert found is not None and found[0] is not None, found
     tables, manifest = found
-    judged = archived.verdicts(tables["multiverse_placements"], [str(n) for n in manifest["choices"]])
+    from replication.experiments.visibility import PaperLimits, paper_limits
+
+    assert manifest["limits"] == dataclasses.asdict(paper_limits(Config())), "the multiverse used other limits"
+    judged = archived.verdicts(tables["multiverse_placements"], [str(n) for n in manifest["choices"]],
+                               PaperLimits(**manifest["limits"]))
     pd.testing.assert_frame_equal(judged.reset_index(drop=True), tables["multiverse"].reset_index(drop=True),
                                   check_dtype=False)

@@ -66,8 +66,8 @@ def test_the_validity_table_names_every_baseline_and_the_reason():
              0.0: {"oracle_affine": 1.0, "collapsed": 0.0, "identity": 1.0, "learned": 1.0}}
     geometric = pd.DataFrame([{**WHERE, "angle_deg": a, "map": m, "rate": r} for a, by in rates.items()
                               for m, r in by.items()])
-    summary = pd.DataFrame([{**WHERE, "angle_deg": a, "map": m, "registered_rate": r, "registered_met": r > 0.5,
-                             "functional_rate": r, "functional_met": r > 0.5}
+    summary = pd.DataFrame([{**WHERE, "angle_deg": a, "map": m, "registered": r, "registered_met": r > 0.5,
+                             "functional": r, "functional_met": r > 0.5}
                             for a, by in rates.items() for m, r in by.items()])
     table = validity_table(geometric, summary)
     assert set(table.criterion) == {"geometric", "imitation", "functional"}

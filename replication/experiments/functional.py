@@ -63,6 +63,7 @@ class FunctionalSpec:
     placement: Placement
     seed: int
     minimiser: bool = False
+    maps: tuple[str, ...] = MAPS  # the maps imitated with (those that can be formed)
 
 
 @dataclass(frozen=True)
@@ -154,7 +155,8 @@ def functional_imitation(config: Config, values: Values, heldout: DemonstrationS
     cell = mdp.grid.cell_px
     n = len(demos)
     out = {key: {} for key in ("named", "registered", "reachable", "touched", "shift", "excursion")}
-    for name, phi in map_set(run, budget[0] if budget else None).items():
+    maps = {name: phi for name, phi in map_set(run, budget[0] if budget else None).items() if name in spec.maps}
+    for name, phi in maps.items():
         named = named_objects(values, frames, phi, RULES[0])[:, -1]
         registered, reachable, touched = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
         shift, excursion = np.full(n, np.nan), np.full(n, np.nan)

@@ -16,6 +16,7 @@ from replication.studies.claims import (
     SLOPE_RATIO,
     SUCCESS_RATE,
     Claim,
+    limits_text,
     paired,
     paper_limits,
 )
@@ -37,7 +38,8 @@ def rules_text(config) -> str:
             "affine and fails the collapsed triangle and the identity (decision 24); where it cannot, the claim is "
             f"judged on the placements it can, and <em>{NOT_JUDGEABLE}</em> where none is left. Fig. 4 is reproduced when every value map peaks at 1, is 0 outside the reachable area "
             f"and has slopes differing at least {SLOPE_RATIO:g} times. Success rates carry exact (Clopper-Pearson) "
-            "95% intervals, medians bootstrap ones (decision 16).")
+            "95% intervals, medians bootstrap ones (decision 16). Where the claims' limits fall: "
+            + limits_text(paper_limits(config)))
 
 
 def summary_sentences(config, rows: list[dict]) -> list[dict]:
@@ -246,6 +248,8 @@ def plain_summary(rows: list[dict], limits, reading: str = "default") -> dict | 
         answers = [r["answers"][question] for r in group]
         return sum(a.passed for a in answers), sum(a.placements for a in answers)
 
+    functional = total(success, "functional") if all("functional" in r["answers"] for r in success) else None
     return {"reading": reading, "geometric": total(success, "geometric"), "imitation": total(success, "imitation"),
+            "functional": functional,
             "beats": (sum(r["answers"]["beats"].verdict == "yes" for r in success), len(success)),
             "failing": total(failure, "imitation"), "limits": (limits.parallel_right_m, limits.rotation_deg)}

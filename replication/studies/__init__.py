@@ -37,6 +37,7 @@ SECTIONS = (
     ("mechanism", "Beyond the paper: why TD view estimation falls short, and under which reading it works"),
     ("purpose", "Beyond the paper: recognising and imitating the observed behaviour, and robustness to perception"),
     ("multiverse", "Beyond the paper: the multiverse of silent choices"),
+    ("scenes", "Beyond the paper: the scene's part in the verdict"),
 )
 SECTION_KEYS = tuple(key for key, _ in SECTIONS)
 

@@ -500,8 +500,8 @@ def _values_claim(values: ValuesSummary) -> dict:
 
 def functional_rows(summary: pd.DataFrame) -> pd.DataFrame:
     """``functional_summary.csv``'s decision-25 columns under the names the imitation answers read."""
-    names = {f"functional_{k}": v for k, v in (("successes", "successes"), ("rate", "success_rate"),
-                                                ("lo", "success_lo"), ("hi", "success_hi"), ("met", "criterion_met"))}
+    names = {"functional_successes": "successes", "functional": "success_rate", "functional_lo": "success_lo",
+             "functional_hi": "success_hi", "functional_met": "criterion_met"}
     return summary[[*PLACEMENT_KEYS, "map", "episodes", *names]].rename(columns=names)
 
 
@@ -577,5 +577,8 @@ def criteria_text(config, html: bool = True) -> str:
             f"touching cells grown by <code>evaluation.goal_dilation</code> = {e.goal_dilation} cell"
             f"{'s' if e.goal_dilation != 1 else ''}) and the area ratio within [{low:g}, {high:g}] (decisions 15, 21); it succeeds <em>by imitation</em> when the lower "
             f"end of the exact 95% interval of the learned T's imitation success is at least {e.imitation_bound:g} "
-            "(decision 22). Both were fixed before the sweeps they judge ran.")
+            "(decision 22). Both were fixed before the sweeps they judge ran. A third, <em>functional</em> criterion "
+            "(decision 25) imitates from the reachable pose nearest the mapped start and needs the path within d "
+            "cells of the true one, d calibrated on the oracle homography; each criterion judges only the placements "
+            "where the oracle affine passes it and the collapsed triangle and the identity fail it (decision 24).")
     return text if html else re.sub(r"<[^>]+>", "", text)

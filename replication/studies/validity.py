@@ -65,7 +65,7 @@ def calibrate_d(episodes: pd.DataFrame, seen: pd.DataFrame, share: float) -> tup
                      "d_cells": float(reach[need - 1]) if need else 0.0})
     table = pd.DataFrame(rows, columns=[*keys, "episodes", "touched", "needed", "d_cells"])
     d = float(table.d_cells.max()) if len(table) else float("nan")
-    table["sets_d"] = np.isclose(table.d_cells, d) if np.isfinite(d) else False
+    table["sets_d"] = np.isclose(table.d_cells, d) if not np.isnan(d) else False  # an infinite d: where it is
     return d, table
 
 
@@ -125,7 +125,7 @@ def _summary(config, episodes: pd.DataFrame) -> pd.DataFrame:
             counts = group.groupby("seed")[column].agg(["sum", "size"])
             c_low, c_high = cluster_rate_ci(counts["sum"].to_numpy(), counts["size"].to_numpy(),
                                             config.evaluation.bootstrap, rng)
-            row.update({f"{criterion}_successes": k, f"{criterion}_rate": k / len(group), f"{criterion}_lo": low,
+            row.update({f"{criterion}_successes": k, criterion: k / len(group), f"{criterion}_lo": low,
                         f"{criterion}_hi": high, f"{criterion}_cluster_lo": c_low,
                         f"{criterion}_cluster_hi": c_high, f"{criterion}_met": bool(low >= bound)})
         rows.append(row)
@@ -155,7 +155,7 @@ def validity_table(geometric: pd.DataFrame, summary: pd.DataFrame) -> pd.DataFra
     and whether the criterion judges the placement (decision 24), with the reason where it does not."""
     rates = {"geometric": geometric.assign(passes=geometric.rate >= SUCCESS_RATE)}
     for criterion, prefix in (("imitation", "registered"), ("functional", "functional")):
-        rates[criterion] = summary[[*PLACEMENT_KEYS, "map"]].assign(rate=summary[f"{prefix}_rate"],
+        rates[criterion] = summary[[*PLACEMENT_KEYS, "map"]].assign(rate=summary[prefix],
                                                                      passes=summary[f"{prefix}_met"])
     rows = []
     for criterion in CHECKED:
@@ -243,7 +243,7 @@ def validity_findings(tables: ValidityTables) -> ValidityFindings:
     s = tables.summary
     s = s[(s.series != "figure") & ~((s.series == "rotation") & (s.angle_deg.abs() < 1e-9))]
     sides = tuple(Side(reading, name, len(g), int(g.registered_met.sum()), int(g.functional_met.sum()),
-                       float(g.registered_rate.median()), float(g.functional_rate.median()),
+                       float(g.registered.median()), float(g.functional.median()),
                        float(g.unreachable_start.median()))
                   for (reading, name), g in s.groupby(["reading", "map"], sort=False)
                   if name in ("learned", "oracle_homography", "oracle_affine", "collapsed", "identity"))
