@@ -316,7 +316,7 @@ def test_archiving_refuses_a_dirty_tree_unless_allowed(monkeypatch, capsys):
     import replication.report.provenance as provenance
 
     monkeypatch.setattr(provenance, "working_tree_changes", lambda repo: ["figures/ext_zz.py"])
-    for command in ("archive", "convergence"):
+    for command in ("archive", "convergence", "scenes"):
         with pytest.raises(SystemExit) as stop:
             cli.main([command, "--quick"])
         assert stop.value.code == 2

@@ -166,12 +166,14 @@ def functional_imitation(config: Config, values: Values, heldout: DemonstrationS
             if not seen.size:
                 continue
             start_px = apply_map(phi, frames.observed[a + seen[0]][None])[0]
+            if not np.all(np.isfinite(start_px)):  # a homography can send a point to infinity: no start
+                continue
             q_start, ok = robot.inverse_kinematics(camera.backproject_to_plane(start_px[None], robot.arm_z))
             reachable[d] = bool(ok[0])
             q = q_start[0] if ok[0] else nearest_reachable(config.scene, start_px, cell)
             shift[d] = float(np.linalg.norm((robot.palm_pixels(q[None])[0][0] - start_px) / cell))
             k = named[d]
-            if k < 0 or not np.all(np.isfinite(q)):
+            if k < 0:
                 continue
             task, env = reach_environment(config.scene, mdp.object_names[k], mdp.step_rad)
             episode = reach(env, task, mdp, learned[k], q, config.evaluation.imitation_steps,

@@ -43,8 +43,6 @@ from replication.studies.stats import PLACEMENT_KEYS, binomial_interval, cluster
 CHECKED = ("geometric", "imitation", "functional")
 #: The baselines of the validity check, in the table's order; the first three conditions decide (decision 24).
 BASELINES = ("oracle_homography", "oracle_affine", "region_affine", "minimiser", "collapsed", "identity")
-#: Where a method of the sweep's tables is named otherwise here.
-SWEEP_METHOD = {"minimiser": None}
 
 
 def calibrate_d(episodes: pd.DataFrame, seen: pd.DataFrame, share: float) -> tuple[float, pd.DataFrame]:
