@@ -263,7 +263,7 @@ def test_the_changelogs_sentences_follow_its_table():
 
 def test_the_0_4_0_entrys_footnote_sentences_follow_its_archive():
     """The footnote-3 view's numbers that 0.4.0's entry states, as 0.4.0's archive holds them (from git history:
-    0.6.0's pins changed the imitation tables)."""
+    0.6.0's pins changed the imitation tables, and 0.8.0 added placements to the sweep)."""
     body = " ".join(_changelog_sections()["0.4.0"][1].split())
     now = _changelog_rows("0.4.0")
     imitation = archived_table("0.4.0", "full", "imitation_summary.csv")
@@ -272,7 +272,7 @@ def test_the_0_4_0_entrys_footnote_sentences_follow_its_archive():
     learned = imitation[(imitation["map"] == "learned") & (imitation.series != "figure")]
     met = learned.groupby("reading").criterion_met.sum()
     assert f"succeeds at {met['footnote-3 view']} of the {len(now)} placements under the footnote-3 view" in body
-    visible = pd.read_csv(archive_dir(False) / "tables" / "visibility_summary.csv")
+    visible = archived_table("0.4.0", "full", "visibility_summary.csv")  # 0.8.0 added placements
     footnote = visible[visible.reading == "footnote-3 view"]
     whole = int((footnote.triangle_whole == footnote.seeds).sum())
     assert f"It watches it at {whole} of the {len(footnote)} sweep placements" in body
