@@ -126,7 +126,7 @@ def _scenes(ctx: StageContext) -> dict[str, pd.DataFrame]:
     return {"scenes": _scene_rows(config, configs, summary, _budget_rows(budgets),
                                   {name: v.d_cells for name, v in checked.items()}),
             "scenes_summary": summary, "scenes_imitation": episodes, "scenes_validity": validity,
-            "scenes_claims": claims_table(rows), "scenes_runs": table}
+            "scenes_claims": claims_table(rows), "scenes_runs": table[table.method == "td"]}  # the baselines: summary
 
 
 def write(tables: dict[str, pd.DataFrame], provenance: dict, seconds: float, directory: Path = DIRECTORY) -> Path:
