@@ -55,8 +55,8 @@ def make(ctx):
                            "placement, in each of the {{ scenes }} scenes of the archived scene study (colour: the "
                            "object layout; solid and dashed: the two camera heights). Dotted vertical: the paper's "
                            "limit (decision 19); dotted horizontal: the shape guard's lower end (decision 21).",
-                   alt="The TD method's median error and area ratio per placement in each scene of the scene "
-                       "study.")
+                   alt="The TD method's median error and area ratio per placement in each of the {{ scenes }} "
+                       "scenes of the scene study.")
     plt.close(fig)
 
 

@@ -249,7 +249,8 @@ def test_the_multiverse_is_judged_and_archived_as_the_full_run_is(tmp_path):
     rows = []
     for spec in specifications(config):
         levels = dict(spec.levels)
-        for series, right, angle in (("parallel", 0.15, 0.0), ("parallel", 0.3, 0.0), ("rotation", 0.0, 150.0)):
+        # 0.15 m within the paper's limit (decision 19: 0.353 m right), 0.4 m beyond it
+        for series, right, angle in (("parallel", 0.15, 0.0), ("parallel", 0.4, 0.0), ("rotation", 0.0, 150.0)):
             for seed in range(2):
                 good = levels["palm"] == "equal" and right == 0.15
                 rows.append({"specification": spec.name, **levels, "series": series, "back_m": 0.1 * (angle == 0),
@@ -261,7 +262,10 @@ def test_the_multiverse_is_judged_and_archived_as_the_full_run_is(tmp_path):
 
     labels = marked(config, specifications(config))
     assert set(labels) == {"default", "paper-literal"} and labels["default"].startswith("palm=equal, coordinates=standardised")
-    folder = archived.write(runs, names, provenance, 12.0, "here", tmp_path / "multiverse", labels)
+    from replication.studies.claims import paper_limits
+
+    folder = archived.write(runs, names, provenance, 12.0, "here", paper_limits(config), tmp_path / "multiverse",
+                            labels)
     found = multiverse_findings(archived.read_archived(folder)).study
     assert found.specifications == 64 and found.placements == 3 and found.seeds == 2
     by = {(c.claim, c.criterion): c.reproduced for c in found.counts}
