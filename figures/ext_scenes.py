@@ -28,7 +28,7 @@ def make(ctx):
     td = summary[summary.method == "td"]
     colours = mpl.colormaps["tab10"](np.linspace(0, 1, 10))
     layouts = list(dict.fromkeys(scenes.layout))
-    fig, axes = plt.subplots(len(ROWS), len(SERIES), figsize=(WIDTH * 1.3, WIDTH * 0.9), squeeze=False)
+    fig, axes = plt.subplots(len(ROWS), len(SERIES), figsize=(WIDTH * 1.3, WIDTH * 1.05), squeeze=False)
     for c, (series, xname, xlabel) in enumerate(SERIES):
         for r, (column, ylabel, scale) in enumerate(ROWS):
             ax = axes[r, c]
@@ -45,8 +45,9 @@ def make(ctx):
             ax.set_xlabel(xlabel)
             ax.set_ylabel(ylabel)
             ax.set_title(f"({'abcd'[2 * r + c]}) {series}")
-    axes[0, 1].legend(fontsize=6.5, ncol=2, loc="upper left", bbox_to_anchor=(1.0, 1.0))
-    fig.tight_layout()
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.12, 1, 1))
     ctx.out.figure(fig, "scenes", section=SECTION, script=SCRIPT, tables=("scenes", "scenes_summary"),
                    seeds=seeds_text(range(int(manifest["config"]["first_seed"]), int(manifest["config"]["first_seed"])
                                           + int(manifest["config"]["seeds"])), "per placement"),
