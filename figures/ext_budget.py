@@ -8,7 +8,7 @@ to the region affine and to the oracle. Draws on ``error_budget_summary.csv`` an
 """
 
 import numpy as np
-from style import METHOD_COLOURS, WIDTH, finite_runs, plt, standalone
+from style import METHOD_COLOURS, WIDTH, finite_runs, legend_outside, log_axis, plt, standalone
 
 from replication.studies.budget import PART_LEGEND, TRAPS, trap_curves
 from replication.studies.stats import seeds_text
@@ -28,23 +28,30 @@ SERIES = (("parallel", "right_m", "right offset [m]"), ("rotation", "angle_deg",
 def _budget_figure(ctx, summary, seeds):
     readings = list(dict.fromkeys(summary.reading))
     top = 1.5 * float(np.nanmax(summary[[f"{part}_rms_cells" for part in PART_STYLE]].to_numpy(float)))
-    fig, axes = plt.subplots(len(readings), 2, figsize=(WIDTH * 1.3, WIDTH * 0.42 * len(readings) + 0.5),
-                             squeeze=False, sharey=True)
+    fig, axes = plt.subplots(len(readings), 2, figsize=(WIDTH * 1.3, WIDTH * 0.42 * len(readings) + 0.9),
+                             squeeze=False, sharey=True, layout="constrained")
     for r, reading in enumerate(readings):
         for c, (series, x, xlabel) in enumerate(SERIES):
             ax = axes[r, c]
             rows = summary[(summary.reading == reading) & (summary.series == series)].sort_values(x)
             for part, (colour, style) in PART_STYLE.items():
                 label = PART_LEGEND[part]
-                for i, (xs, ys) in enumerate(finite_runs(rows[x], rows[f"{part}_rms_cells"].clip(lower=FLOOR))):
+                values = rows[f"{part}_rms_cells"].to_numpy(float)
+                above = np.where(values >= FLOOR, values, np.nan)  # joined by lines: real values
+                for i, (xs, ys) in enumerate(finite_runs(rows[x], above)):
                     ax.plot(xs, ys, style, marker="o", ms=3, color=colour, label=None if i else label)
-            ax.set_yscale("log")
+                below = np.isfinite(values) & (values < FLOOR)  # exact fits: hollow on the floor, not joined
+                if below.any():
+                    xs = rows[x].to_numpy(float)[below]
+                    ax.plot(xs, np.full_like(xs, FLOOR), "o", ms=4, mfc="white",
+                            mec=colour, mew=1, ls="none", clip_on=False, zorder=3,
+                            label=None if np.isfinite(above).any() else label)
+            log_axis(ax)
             ax.set_ylim(FLOOR, top)
             ax.set_xlabel(xlabel)
             ax.set_ylabel("median RMS error [cells]")
             ax.set_title(f"({'abcd'[2 * r + c]}) {reading}: {series}", fontsize=8)
-    axes[0, 0].legend(fontsize=5.5, loc="upper left")
-    fig.tight_layout()
+    legend_outside(fig)
     ctx.out.figure(fig, "error_budget", section=SECTION, script=SCRIPT, tables=("error_budget_summary",),
                    seeds=seeds, caption=(
         "The error budget (decision 20) at every sweep placement, under the default reading with the wide view and "
@@ -52,7 +59,7 @@ def _budget_figure(ctx, summary, seeds):
         "map on the triangle: the model class at its best), the region affine (the least-squares affine of the "
         "demonstrations' true correspondences: what they can teach an affine map), J's minimiser (the lower-J end of "
         "two searches, from the learned T and from the region affine, each drawn too: the objective's bias), and the "
-        "learned T (the learning's gap). Values under {{ floor | fmt('g') }} cell (exact fits) are drawn on the floor; "
+        "learned T (the learning's gap). Values under {{ floor | fmt('g') }} cell (exact fits) are drawn hollow on the floor, not joined to the line; "
         "placements where the triangle is not watched have no point."), values={"floor": FLOOR},
                    alt="The error budget at every sweep placement, for each view of the default reading: the errors "
                        "of the best affine map, the demonstrations' affine, J's minimiser and the learned T; "
@@ -65,7 +72,7 @@ def _budget_figure(ctx, summary, seeds):
 def _segments_figure(ctx, segments, seeds):
     curves = trap_curves(segments)
     angles = list(dict.fromkeys(angle for segment in curves.values() for angle in segment))
-    fig, axes = plt.subplots(1, 2, figsize=(WIDTH * 1.3, WIDTH * 0.4), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(WIDTH * 1.3, WIDTH * 0.4 + 0.5), sharey=True, layout="constrained")
     cmap = plt.get_cmap("viridis")
     for ax, segment in zip(axes, ("learned to region", "learned to oracle"), strict=True):
         for i, angle in enumerate(angles):
@@ -76,8 +83,7 @@ def _segments_figure(ctx, segments, seeds):
         ax.set_xlabel(f"along the segment, {segment.replace('learned', 'learned T')} (0 to 1)")
         ax.set_title(segment.replace("learned", "learned T"), fontsize=8)
     axes[0].set_ylabel("J / J(learned T), median")
-    axes[0].legend(fontsize=6, ncol=2)
-    fig.tight_layout()
+    legend_outside(fig, [axes[0]], ncol=6)
     ctx.out.figure(fig, "budget_segments", section=SECTION, script=SCRIPT, tables=("budget_segments",), seeds=seeds,
                    caption=(
         "The traps: J along the straight segments (in the affine's parameters, pixels) from the learned T to the "

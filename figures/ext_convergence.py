@@ -5,7 +5,7 @@ the archived table: the median triangle error over the seeds against the number 
 placement where the paper claims success, for each beta.
 """
 
-from style import WIDTH, plt, standalone
+from style import WIDTH, legend_outside, plt, standalone
 
 from replication.experiments.convergence import KEYS
 from replication.studies.convergence import COMMAND, archived_seeds_text
@@ -22,7 +22,8 @@ def make(ctx):
         return
     medians = summarised[0]
     betas = sorted(medians.beta.unique())
-    fig, axes = plt.subplots(1, len(betas), figsize=(WIDTH * 1.3, WIDTH * 0.42), sharey=True, squeeze=False)
+    fig, axes = plt.subplots(1, len(betas), figsize=(WIDTH * 1.3, WIDTH * 0.42 + 0.6), sharey=True, squeeze=False,
+                             layout="constrained")
     cmap = plt.get_cmap("viridis")
     placements = medians.drop_duplicates(KEYS[:-1])
     for ax, beta in zip(axes[0], betas, strict=True):
@@ -35,8 +36,7 @@ def make(ctx):
         ax.set_xlabel("demonstrations")
         ax.set_title(f"beta = {beta:g}", fontsize=8)
     axes[0, 0].set_ylabel("median triangle RMS error [cells]")
-    axes[0, 0].legend(fontsize=5.5, ncol=2)
-    fig.tight_layout()
+    legend_outside(fig, [axes[0, 0]], ncol=6)
     ctx.out.figure(fig, "convergence", section=SECTION, script=SCRIPT, tables=("convergence_summary",),
                    seeds=archived_seeds_text(summarised), caption=(
         "Convergence (decision 12), from the archived study made by {{ command }}: the median triangle error "

@@ -5,7 +5,7 @@ than the demonstrator the observer stands. The default reading, ``evaluation.see
 """
 
 import numpy as np
-from style import WIDTH, plt, standalone
+from style import SMALL, WIDTH, plt, standalone
 
 from replication.studies.stats import seeds_text
 
@@ -21,7 +21,7 @@ GRIDS = (("parallel", "right_m", "back_m", "right offset [m]", "back offset [m]"
 def make(ctx):
     config = ctx.config
     summary = ctx.result("map-summary")
-    fig, axes = plt.subplots(len(GRIDS), len(METHODS), figsize=(WIDTH * 1.9, WIDTH * 0.85), squeeze=False)
+    fig, axes = plt.subplots(len(GRIDS), len(METHODS), figsize=(WIDTH * 1.45, WIDTH * 0.85), squeeze=False)
     for r, (series, xname, yname, xlabel, ylabel) in enumerate(GRIDS):
         sub = summary[summary.series == series]
         xs, ys = np.unique(sub[xname]), np.unique(sub[yname])
@@ -35,11 +35,11 @@ def make(ctx):
             ax.pcolormesh(np.arange(len(xs)), np.arange(len(ys)), rate, vmin=0, vmax=1, cmap="RdYlGn", shading="nearest")
             for (i, j), value in np.ndenumerate(rate):
                 if np.isfinite(value):
-                    ax.text(j, i, str(count[i, j]), ha="center", va="center", fontsize=7)
-            ax.set_xticks(np.arange(len(xs)), [f"{x:g}" for x in xs], fontsize=6)
-            ax.set_yticks(np.arange(len(ys)), [f"{y:g}" for y in ys], fontsize=6)
-            ax.set_xlabel(xlabel, fontsize=7)
-            ax.set_ylabel(ylabel, fontsize=7)
+                    ax.text(j, i, str(count[i, j]), ha="center", va="center", fontsize=SMALL)
+            ax.set_xticks(np.arange(len(xs)), [f"{x:g}" for x in xs], fontsize=SMALL)
+            ax.set_yticks(np.arange(len(ys)), [f"{y:g}" for y in ys], fontsize=SMALL)
+            ax.set_xlabel(xlabel, fontsize=SMALL)
+            ax.set_ylabel(ylabel, fontsize=SMALL)
             ax.set_title(f"{series}: {title}", fontsize=8)
     fig.tight_layout()
     ctx.out.figure(fig, "map_success", section=SECTION, script=SCRIPT, tables=("map", "map_summary"),

@@ -7,7 +7,7 @@ band), and two-dimensional maps of J's median, at the control, Fig. 5 and Fig. 6
 """
 
 import numpy as np
-from style import ESTIMATION, WIDTH, plt, standalone
+from style import ESTIMATION, SMALL, WIDTH, legend_outside, log_axis, plt, standalone
 
 from replication.experiments.mechanism import MAPS, SLICES
 from replication.studies.mechanism import marker_median, slice_band
@@ -39,7 +39,8 @@ def _inside(value: float, low: float, high: float) -> tuple[float, bool]:
 
 def _slices(ctx, tables, learner: str):
     slices, markers = tables.slices, tables.markers
-    fig, axes = plt.subplots(3, len(SLICES), figsize=(WIDTH * 1.6, WIDTH * 0.75), sharex="col", squeeze=False)
+    fig, axes = plt.subplots(3, len(SLICES), figsize=(WIDTH * 1.5, WIDTH * 0.8 + 0.5), sharex="col", squeeze=False,
+                             layout="constrained")
     for row, label in enumerate(PLACEMENTS):
         for column, name in enumerate(SLICES):
             ax = axes[row, column]
@@ -59,13 +60,12 @@ def _slices(ctx, tables, learner: str):
             x, inside = _inside(marker_median(markers, label, "identity", [name])[name], low, high)
             ax.axvline(x, color="black", ls=":" if inside else (0, (1, 4)), lw=0.8)
             ax.set_xlim(low, high)
-            ax.set_yscale("log")
+            log_axis(ax)
             if row == 2:
                 ax.set_xlabel(AXIS[name])
             if column == 0:
                 ax.set_ylabel(f"{PLACEMENTS[label]}\nJ (mean |TD error|)")
-    axes[0, 0].legend(fontsize=6, loc="lower left")
-    fig.tight_layout()
+    legend_outside(fig, [axes[0, 0]])
     ctx.out.figure(fig, "objective_slices", section=SECTION, script=SCRIPT,
                    tables=("objective_slices", "objective_markers"), seeds=_sets(tables), caption=(
         "J, the mean |TD error| that eq. (7) descends, along slices through T* (grey line: the oracle affine, the "
@@ -105,9 +105,9 @@ def _maps(ctx, tables, learner: str):
                         zorder=3)
             ax.set_xlim(first[0], first[-1])
             ax.set_ylim(second[0], second[-1])
-            ax.set_xlabel(AXIS[a], fontsize=7)
-            ax.set_ylabel(AXIS[b], fontsize=7)
-            ax.set_title(f"{reading}, {PLACEMENTS[label]}", fontsize=7)
+            ax.set_xlabel(AXIS[a], fontsize=SMALL)
+            ax.set_ylabel(AXIS[b], fontsize=SMALL)
+            ax.set_title(f"{reading}, {PLACEMENTS[label]}", fontsize=SMALL)
             fig.colorbar(image, ax=ax, label="log10 J")
     fig.tight_layout()
     ctx.out.figure(fig, "objective_maps", section=SECTION, script=SCRIPT,

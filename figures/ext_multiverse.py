@@ -6,7 +6,7 @@ placements reproduced, sorted; below, which level of each choice the specificati
 """
 
 import numpy as np
-from style import WIDTH, plt, standalone
+from style import SMALL, WIDTH, plt, standalone
 
 from replication.studies.claims import CRITERIA
 from replication.studies.multiverse import COMMAND, marked_specifications
@@ -42,11 +42,11 @@ def make(ctx):
         top.set_ylim(-0.04, 1.04)
         top.set_ylabel("share of claimed\nplacements reproduced")
         top.set_title(f"{criterion} criterion", fontsize=8)
-        top.legend(fontsize=5.5, loc="upper right")
+        top.legend(fontsize=SMALL, loc="upper right")
         for i, (name, level) in enumerate(levels):
             on = rows[name].astype(str).to_numpy() == level
             bottom.plot(x[on], np.full(len(x[on]), i), "|", ms=4, color="#333333")
-        bottom.set_yticks(range(len(levels)), [f"{n}: {lv}" for n, lv in levels], fontsize=5.5)
+        bottom.set_yticks(range(len(levels)), [f"{n}: {lv}" for n, lv in levels], fontsize=SMALL)
         bottom.set_ylim(len(levels) - 0.5, -0.5)
         bottom.set_xlabel("specifications, by share reproduced")
     fig.tight_layout()

@@ -9,7 +9,7 @@ sweep placements; the triangle error and recognition under noise and dropped fra
 (``replication.studies.purpose``).
 """
 
-from style import METHOD_COLOURS, WIDTH, plt, standalone
+from style import METHOD_COLOURS, SMALL, WIDTH, plt, standalone
 
 from replication.experiments.recognition import RULES
 from replication.studies.purpose import HALF, PLACEMENTS, READINGS, RULE_TEXT, figure_rows, seeds_line
@@ -36,19 +36,20 @@ def _recognition_figure(ctx, summary, readings, seeds):
                 ax.fill_between(line.fraction, line.accuracy_lo, line.accuracy_hi, color=colour, alpha=0.2, lw=0)
             ax.axhline(1 / 3, color="#999999", ls=":", lw=0.8)
             ax.set_ylim(0, 1.02)
-            ax.set_title(f"{READINGS[reading]}, {PLACEMENTS[label]}", fontsize=7)
+            ax.set_title(f"{READINGS[reading]}, {PLACEMENTS[label]}", fontsize=SMALL)
             if r == len(RULES) - 1:
                 ax.set_xlabel("fraction observed")
             if c == 0:
                 ax.set_ylabel(f"rule: {RULE_TEXT[rule]}\naccuracy")
-    axes[0, 0].legend(fontsize=6, loc="upper left")
+    axes[0, 0].legend(fontsize=SMALL, loc="upper left")
     fig.tight_layout()
     ctx.out.figure(fig, "purpose_recognition", section=SECTION, script=SCRIPT,
-                   tables=("recognition", "recognition_summary"), seeds=seeds, caption=(
+                   tables=("recognition", "recognition_summary"), seeds=seeds,
+                   values={"rules": len(RULES), "readings": list(readings)}, caption=(
         "Recognition (beyond the paper): the share of held-out demonstrations whose object the observer names "
         "right after each fraction of the demonstration, mapping what it sees through its learned T (green), "
-        "through the identity (red) and through the oracle affine (purple). Rows: the two recognition rules; "
-        "columns: the two readings at the Figs. 5 and 6 placements. Lines: the mean over the learning seeds, each "
+        "through the identity (red) and through the oracle affine (purple). Rows: the {{ rules }} recognition rules; "
+        "columns: the {{ readings | join(' and the ') }} reading{{ 's' if readings | length > 1 }} at the Figs. 5 and 6 placements. Lines: the mean over the learning seeds, each "
         "tested on its own held-out set; bands: bootstrap 95% intervals over the seeds. Dotted: chance (1/3)."),
                    alt="Recognition accuracy against the fraction of each held-out demonstration observed, through "
                        "the learned T, the identity and the oracle affine; {% for a in f.purpose.adds.half %}"
@@ -78,9 +79,9 @@ def _sweep_figure(ctx, summary, readings, seeds):
                 ax.set_xlabel(xlabel)
             if c == 0:
                 ax.set_ylabel(f"rule: {RULE_TEXT[rule]}\naccuracy at half")
-            ax.set_title(f"{name} series", fontsize=7)
+            ax.set_title(f"{name} series", fontsize=SMALL)
     fig.tight_layout(rect=(0, 0.1, 1, 1))
-    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=7, frameon=False)
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=3, fontsize=SMALL, frameon=False)
     ctx.out.figure(fig, "purpose_recognition_sweep", section=SECTION, script=SCRIPT,
                    tables=("recognition_summary",), seeds=seeds, caption=(
         "Recognition after half of each held-out demonstration at every placement of the Figs. 7-8 sweeps: mean "
@@ -119,11 +120,11 @@ def _robustness_figure(ctx, rob, readings, seeds):
                                 color=METHOD_COLOURS["td"], ls=style, marker="o", ms=3, capsize=2)
                     ax.plot(rows[x], rows[f"identity_{column}"], color=METHOD_COLOURS["identity"], ls=style, lw=0.9)
                     ax.set_ylim(0, 1.02)
-                    ax.set_ylabel(f"accuracy at half\n(rule: {RULE_TEXT[RULES[-1]]})", fontsize=7)
+                    ax.set_ylabel(f"accuracy at half\n(rule: {RULE_TEXT[RULES[-1]]})", fontsize=SMALL)
             ax.set_xlabel(xlabel)
-            ax.set_title(PLACEMENTS[label], fontsize=7)
+            ax.set_title(PLACEMENTS[label], fontsize=SMALL)
     fig.tight_layout(rect=(0, 0.08, 1, 1))
-    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=4, fontsize=7, frameon=False)
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), loc="lower center", ncol=4, fontsize=SMALL, frameon=False)
     ctx.out.figure(fig, "purpose_robustness", section=SECTION, script=SCRIPT,
                    tables=("robustness", "robustness_summary"), seeds=seeds, caption=(
         "Robustness (beyond the paper): T learned from observed palm positions with Gaussian noise (top) or with "

@@ -5,7 +5,7 @@ paper's limits. Draws on the archived ``scenes_summary.csv``.
 
 import matplotlib as mpl
 import numpy as np
-from style import WIDTH, plt, standalone
+from style import SMALL, WIDTH, log_axis, plt, standalone
 
 from replication.studies.claims import paper_limits
 from replication.studies.stats import seeds_text
@@ -41,12 +41,12 @@ def make(ctx):
                        ls=":", lw=0.8)
             if column == "median_area_ratio":
                 ax.axhline(config.evaluation.area_ratio_range[0], color="black", ls=":", lw=0.8)
-            ax.set_yscale(scale)
+            log_axis(ax) if scale == "log" else ax.set_yscale(scale)
             ax.set_xlabel(xlabel)
             ax.set_ylabel(ylabel)
             ax.set_title(f"({'abcd'[2 * r + c]}) {series}")
     handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=SMALL, frameon=False)
     fig.tight_layout(rect=(0, 0.12, 1, 1))
     ctx.out.figure(fig, "scenes", section=SECTION, script=SCRIPT, tables=("scenes", "scenes_summary"),
                    seeds=seeds_text(range(int(manifest["config"]["first_seed"]), int(manifest["config"]["first_seed"])

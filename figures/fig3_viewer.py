@@ -7,7 +7,7 @@ and its detections (right).  The observer stands at the Fig. 5(a) placement.
 
 from fractions import Fraction
 
-from style import OBJECT_COLOURS, WIDTH, plt, standalone
+from style import OBJECT_COLOURS, SMALL, WIDTH, place_labels, plt, standalone
 
 from replication.studies.simulator import observer_detected
 
@@ -18,12 +18,11 @@ NEEDS = ("viewer-frames", "write-simulator")
 
 def _detections(ax, frame, title):
     ax.imshow(frame.mask_image)
-    for name, det in frame.detections.items():
-        if det.visible:
-            colour = OBJECT_COLOURS.get(name, "#ffd700")
-            ax.plot(*det.uv, marker="+", markersize=12, mew=1.5, color="white")
-            ax.annotate(name, det.uv, xytext=(9, 9), textcoords="offset points", color=colour, fontsize=7,
-                        bbox={"boxstyle": "round,pad=0.15", "fc": "black", "ec": "none", "alpha": 0.6})
+    seen = [(name, det) for name, det in frame.detections.items() if det.visible]
+    for _, det in seen:
+        ax.plot(*det.uv, marker="+", markersize=12, mew=1.5, color="white")
+    place_labels(ax, [(name, det.uv, OBJECT_COLOURS.get(name, "#ffd700")) for name, det in seen], fontsize=SMALL,
+                 bbox={"boxstyle": "round,pad=0.15", "fc": "black", "ec": "none", "alpha": 0.6})
     ax.set_title(title)
     ax.axis("off")
 
@@ -48,13 +47,15 @@ def make(ctx):
     ax.axis("off")
     _detections(fig.add_subplot(grid[1, 3]), frames.observer, "detection (observer)")
     fig.tight_layout()
-    ctx.out.figure(fig, "fig3_viewer", fmt="png", section=SECTION, script=SCRIPT, tables=("fig3_detections",),
+    ctx.out.figure(fig, "fig3_viewer", section=SECTION, script=SCRIPT, tables=("fig3_detections",),
                    seeds="none drawn (a fixed arm pose)", perception="rendered colour processing",
-                   caption="Fig. 3 regenerated. Left: demonstrator's head-camera view and the colour detections "
+                   caption="The observer's colour processing finds {{ detected }} of the {{ targets }} coloured "
+                           "targets (palm and objects) in its own view from the Fig. 5(a) placement. Left: demonstrator's head-camera view and the colour detections "
                            "(palm yellow, objects red, green, blue; crosses mark centroids). Centre: overview of both robots, the observer smaller. "
                            "Right: the observer's view from the Fig. 5(a) placement and its detections. "
                            "Perception mode: rendered colour thresholding at {{ size[0] }} x {{ size[1] }}.",
-                   values={"size": frames.size, "detected": observer_detected(frames)},
+                   values={"size": frames.size, "detected": observer_detected(frames),
+                           "targets": len(frames.observer.detections)},
                    alt="The simulated scene: the demonstrator's and the observer's head-camera views with their colour "
                        "detections ({{ detected }} found in the observer's view), and an overview of both robots at the "
                        "table.")

@@ -35,7 +35,7 @@ def make(ctx):
         v = values.values[k].reshape(grid.grid, grid.grid)
         ax = fig.add_subplot(2, 3, k + 1, projection="3d")
         ax.plot_surface(centres[..., 0], centres[..., 1], np.where(reachable, v, np.nan), cmap="viridis",
-                        vmin=0, vmax=1, linewidth=0, antialiased=True, rstride=1, cstride=1)
+                        vmin=0, vmax=1, linewidth=0, antialiased=True, rstride=1, cstride=1, rasterized=True)
         for line in edge:
             ax.plot(line[:, 0], line[:, 1], np.zeros(len(line)), color="black", lw=0.8)
         ax.set_xlim(0, w)
@@ -57,12 +57,13 @@ def make(ctx):
         image_axes(ax2, w, h)
     fig.tight_layout(rect=(0, 0, 0.94, 1))
     fig.colorbar(image, cax=fig.add_axes((0.95, 0.08, 0.012, 0.38)), label="V")
-    ctx.out.figure(fig, "fig4_values", fmt="png", section=SECTION, script=SCRIPT, tables=("values", "values_summary"),
+    ctx.out.figure(fig, "fig4_values", section=SECTION, script=SCRIPT, tables=("values", "values_summary"),
                    seeds=f"value learning from seed {config.seed}", perception="none (values in the self view)",
                    values={"peak": summary.peak},
                    alt="The observer's three value functions over its own image grid, as surfaces and as maps, each "
                        "highest at its own object; the largest value is {{ peak | fmt('.2f') }}.",
-                   caption="Fig. 4 regenerated: the observer's state values for reaching the red, green and blue "
+                   caption="Each of the observer's three state values is highest at the object it reaches "
+                           "(largest value {{ peak | fmt('.2f') }}): its values for reaching the red, green and blue "
                            "objects over its own {{ config.value.grid }} x {{ config.value.grid }} image grid (self "
                            "view). Top: the surfaces "
                            "where the palm can be; black on the floor, the edge of the reachable area. Bottom: "

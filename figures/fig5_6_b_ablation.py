@@ -7,7 +7,7 @@ works (the view section's findings, ``replication.studies.view``).
 """
 
 import numpy as np
-from style import WIDTH, plt, standalone
+from style import SMALL, WIDTH, legend_outside, log_axis, plt, standalone
 
 from replication.studies.stats import seeds_text
 from replication.studies.view import identity_median
@@ -36,7 +36,7 @@ def make(ctx):
     ablation = ctx.result("ablation")
     variants = ablation.variants
     table = ablation.table()
-    fig, ax = plt.subplots(figsize=(WIDTH, 0.24 * len(variants) + 1))
+    fig, ax = plt.subplots(figsize=(WIDTH, 0.26 * len(variants) + 1.3), layout="constrained")
     y = np.arange(len(variants))
     for offset, (key, colour) in zip((-0.2, 0.0, 0.2), COLOURS.items(), strict=True):
         for i, name in enumerate(variants):
@@ -47,16 +47,18 @@ def make(ctx):
         if key in FIGURES:
             ax.axvline(identity_median(table, key), color=colour, ls="--", lw=0.8)
     ax.axvline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8)
-    ax.set_yticks(y, [variant_label(v) for v in variants], fontsize=7)
+    ax.set_yticks(y, [variant_label(v) for v in variants], fontsize=SMALL)
     ax.invert_yaxis()
-    ax.set_xscale("log")
+    log_axis(ax, "x")
     ax.set_xlabel("final triangle RMS error [cells]")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
+    legend_outside(fig)
     ctx.out.figure(fig, "view_ablation", section=SECTION, script=SCRIPT,
                    tables=("view_ablation", "view_ablation_summary"),
                    seeds=seeds_text(config.evaluation.ablation_seed_range, "per variant and placement"),
-                   caption="Final errors of every ablation variant at the control (green: the observer in the "
+                   caption="At Figs. 5 and 6 the median final error is {{ f.view.literal_median | fmt('.2f') }} "
+                           "cells with the literal reward and {{ f.view.observed_median | fmt('.2f') }} with the "
+                           "observed touch, against the identity's {{ f.view.identity_fig5 | fmt('.2f') }} and {{ "
+                           "f.view.identity_fig6 | fmt('.2f') }}. Final errors of every ablation variant at the control (green: the observer in the "
                            "demonstrator's own place, where T = I is right), Fig. 5 (grey) and Fig. 6 (blue) "
                            "placements, one dot per seed; dashed, the identity's error at Figs. 5 and 6; dotted, "
                            "the success bound. The grid's "

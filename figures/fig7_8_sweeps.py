@@ -20,9 +20,12 @@ from style import (
     OBSERVATION,
     READING_STYLE,
     READING_SUFFIX,
+    SMALL,
     WIDTH,
     finite_runs,
     image_axes,
+    legend_outside,
+    log_axis,
     plt,
     standalone,
 )
@@ -66,8 +69,9 @@ def _trajectories(ctx, sweep, reading: str, seeds: range):
         else:  # the lowest panel of its column: shared ticks are hidden on every panel above another
             ax.xaxis.set_tick_params(labelbottom=True)
         score = pick.scores["td"]
-        ax.set_title(f"{series[:3]}. {placement_label(series, placement)}, seed {pick.spec.seed}: "
-                     f"{score.rms_cells:.1f} cells", fontsize=7)
+        error = f"{score.rms_cells:.1f} cells" if np.isfinite(score.rms_cells) else "triangle unseen"
+        ax.set_title(f"{series[:3]}. {placement_label(series, placement)}, seed {pick.spec.seed}: {error}",
+                     fontsize=SMALL)
     for ax in axes.ravel()[len(placements):]:
         ax.axis("off")
     handles, labels = axes.ravel()[0].get_legend_handles_labels()
@@ -77,13 +81,18 @@ def _trajectories(ctx, sweep, reading: str, seeds: range):
     ctx.out.figure(fig, f"fig7_trajectories{suffix}", section=SECTION, script=SCRIPT, tables=("sweep",),
                    seeds="the median of " + seeds_text(seeds, "at each placement, named in its title"),
                    values={"reading": reading},
-                   caption="Fig. 7 regenerated, {{ reading }} reading: final trajectories at every placement, in the "
-                           "observer's {{ config.scene.image_width }} x {{ config.scene.image_height }} px image "
+                   caption="{{ reading | capitalize }} reading: the median seed's estimated triangle ends "
+                           "{{ f.sweeps.drawn[reading] | map(attribute='rms') | select('finite') | min | fmt('.1f') }} "
+                           "to {{ f.sweeps.drawn[reading] | map(attribute='rms') | select('finite') | max | fmt('.1f') }}"
+                           " cells from the true one across the placements{% if f.sweeps.drawn[reading] | map("
+                           "attribute='rms') | reject('finite') | list %}, and the triangle is unseen at {{ "
+                           "f.sweeps.drawn[reading] | map(attribute='rms') | reject('finite') | list | length }}{% endif "
+                           "%}. Final trajectories at every placement, in the observer's {{ config.scene.image_width }} x {{ config.scene.image_height }} px image "
                            "frame (grey box). Red: observation; green: estimation; blue: imitation (the true view of "
                            "self).",
                    alt="The observed, estimated and true triangles at every placement, {{ reading }} reading; the median seed's error ranges from {{ f.sweeps.drawn[reading] | map(attribute="
-                       "'rms') | min | fmt('.1f') }} to {{ f.sweeps.drawn[reading] | map(attribute='rms') | max | "
-                       "fmt('.1f') }} cells.")
+                       "'rms') | select('finite') | min | fmt('.1f') }} to {{ f.sweeps.drawn[reading] | "
+                       "map(attribute='rms') | select('finite') | max | fmt('.1f') }} cells.")
     plt.close(fig)
 
 
@@ -101,10 +110,14 @@ def make(ctx):
                    seeds=seeds_text(seeds, "per placement"),
                    values={"readings": readings, "episodes": episodes, "limits": limits_text(paper_limits(config)), "criteria": criteria_text(config, html=False), "floor": LOG_FLOOR,
                            "styles": [(reading, LINE_WORDS[READING_STYLE[reading]]) for reading in readings]},
-                   caption="Fig. 8 regenerated, under both criteria and for the {{ readings | join(' and the ') }} "
-                           "reading{{ 's' if readings | length > 1 }}. (a, b) A circle where a placement succeeds, a "
+                   caption="{% if plain %}Under the {{ plain.reading }} reading, where the paper claims success, "
+                           "the TD estimate succeeds geometrically at {{ plain.geometric[0] }} of the {{ "
+                           "plain.geometric[1] }} placements that criterion can judge and by imitation at {{ "
+                           "plain.imitation[0] }} of the {{ plain.imitation[1] }} it can judge. {% endif %}Fig. 8 "
+                           "under both criteria and for the {{ readings | join(', the ') }} reading{{ 's' if readings "
+                           "| length > 1 }}. (a, b) A circle where a placement succeeds, a "
                            "cross where it fails; the top row is the paper's claim: {{ limits }} {{ criteria }} Each mark is "
-                           "annotated with its success rate, over the seeds or, by imitation, over {{ episodes }} "
+                           "annotated with its success rate in percent, over the seeds or, by imitation, over {{ episodes }} "
                            "episodes. (c, d) "
                            "Median RMS error over the seeds, with bootstrap 95% bands, of the TD method ({% for r, w in "
                            "styles %}{{ w }}: {{ r }}{{ '; ' if not loop.last }}{% endfor %}) and of the baselines "
@@ -119,6 +132,13 @@ def make(ctx):
                        "that test can judge where the paper claims success, and by imitation at "
                        "{{ plain.imitation[0] }} of the {{ plain.imitation[1] }} it can judge.{% endif %}")
     plt.close(fig)
+    fig = _marks_figure(config, summary, imitation.summary, readings)
+    ctx.out.figure(fig, "fig8_marks", section=SECTION, script=SCRIPT, tables=("sweep_summary", "imitation_summary"),
+                   seeds=seeds_text(seeds, "per placement"), caption="Fig. 8 (a, b), small: circle success, cross "
+                   "failure, the paper's marks on top.",
+                   alt="Fig. 8 (a, b): success (circle) or failure (cross) at each placement, the paper's marks on "
+                       "top, then each reading under both criteria.")
+    plt.close(fig)
 
 
 #: The floor of Fig. 8's log axis of errors [cells]; smaller values are drawn on it.
@@ -131,8 +151,8 @@ IMITATION_STYLE = {"learned": ("learned T", "td"), "identity": ("identity", "ide
                    "oracle_homography": ("oracle homography", "oracle_homography")}
 
 
-def _marks(ax, levels, sub, imi, placements, xname, limits) -> None:
-    """(a, b): a circle or a cross per placement and row, its success rate just above it."""
+def _marks(ax, levels, sub, imi, placements, xname, limits, rates: bool = True, labels: bool = True) -> None:
+    """(a, b): a circle or a cross per placement and row, with ``rates`` its success rate [%] just above it."""
     for level, (_, reading, criterion) in enumerate(levels):
         if reading is None:
             marks = [(row[xname], limits.mark(row.series, row.right_m, row.angle_deg) == "success", "")
@@ -145,12 +165,12 @@ def _marks(ax, levels, sub, imi, placements, xname, limits) -> None:
             rows = imi[(imi["map"] == "learned") & (imi.reading == reading)]
             marks = [(row[xname], bool(row.criterion_met), f"{row.success_rate:.0%}") for _, row in rows.iterrows()]
         for x, good, text in marks:
-            ax.plot(x, -level, "o" if good else "x", ms=6, mfc="none", mec="black", mew=1.1)
-            if text:
-                ax.annotate(text, (x, -level), xytext=(0, 4.5), textcoords="offset points", ha="center",
-                            fontsize=4.8, color="#444444")
-    ax.set_yticks(-np.arange(len(levels)), [name for name, _, _ in levels], fontsize=6.5)
-    ax.set_ylim(-len(levels) + 0.5, 0.6)
+            ax.plot(x, -level, "o" if good else "x", ms=5, mfc="none", mec="black", mew=1.1)
+            if text and rates:
+                ax.annotate(text.rstrip("%"), (x, -level), xytext=(0, 4), textcoords="offset points", ha="center",
+                            fontsize=SMALL, color="#444444")
+    ax.set_yticks(-np.arange(len(levels)), [name for name, _, _ in levels] if labels else [])
+    ax.set_ylim(-len(levels) + 0.5, 0.75 if rates else 0.5)
 
 
 def _errors(ax, config, sub, readings, xname) -> None:
@@ -162,7 +182,7 @@ def _errors(ax, config, sub, readings, xname) -> None:
             m = sub[(sub.method == method) & (sub.reading == reading)].sort_values(xname)
             x, y = m[xname].to_numpy(float), m.median_rms_cells.to_numpy(float)
             lo, hi = m.median_lo.to_numpy(float), m.median_hi.to_numpy(float)
-            label = method.replace("_", " ") + (f" ({reading})" if method == "td" else "")
+            label = _label(method, reading)
             colour, marker = METHOD_COLOURS[method], METHOD_MARKERS[method]
             above = np.isfinite(y) & (y >= LOG_FLOOR)
             below = np.isfinite(y) & (y < LOG_FLOOR)
@@ -180,48 +200,70 @@ def _errors(ax, config, sub, readings, xname) -> None:
                         mew=1, ls="none", clip_on=False, zorder=3,
                         label=None if above.any() else label + f" (< {LOG_FLOOR:g})")
     ax.axhline(config.evaluation.success_rms_cells, color="black", ls=":", lw=0.8)
-    ax.set_yscale("log")
-    ax.set_ylim(LOG_FLOOR, top * 10 ** 1.2)  # headroom above the data for the legend
+    log_axis(ax)
+    ax.set_ylim(LOG_FLOOR, top * 1.5)
     ax.set_ylabel("median RMS error [cells]")
-    ax.legend(fontsize=5.3, ncol=3, loc="upper left", handlelength=2.6, columnspacing=1.0)
+
+
+def _label(method: str, reading: str) -> str:
+    """A method's name in the legend that (c-f) share: the TD method's with its reading."""
+    return "learned T (TD, " + reading + ")" if method == "td" else method.replace("_", " ")
 
 
 def _imitation(ax, config, imi, readings, xname) -> None:
-    """(e, f): imitation success with its exact interval per map; the legend sits under 0, where no rate falls."""
-    for name, (title, method) in IMITATION_STYLE.items():
+    """(e, f): imitation success with its exact interval per map."""
+    for name, (_, method) in IMITATION_STYLE.items():
         for reading in (readings if name == "learned" else readings[:1]):
             m = imi[(imi["map"] == name) & (imi.reading == reading)].sort_values(xname)
             if m.empty:
                 continue
             ax.errorbar(m[xname], m.success_rate, yerr=[m.success_rate - m.success_lo, m.success_hi - m.success_rate],
                         color=METHOD_COLOURS[method], ls=READING_STYLE[reading], marker=METHOD_MARKERS[method], ms=3.5,
-                        capsize=1.5, lw=1, label=title + (f" ({reading})" if name == "learned" else ""))
+                        capsize=1.5, lw=1, label=_label(method, reading))
     ax.axhline(config.evaluation.imitation_bound, color="black", ls=":", lw=0.8)
     ax.axhline(0, color="#bbbbbb", lw=0.6)
-    ax.set_ylim(-0.45, 1.04)
+    ax.set_ylim(-0.04, 1.04)
     ax.set_yticks(np.linspace(0, 1, 6))
     ax.set_ylabel("imitation success")
-    ax.legend(fontsize=5.3, ncol=3, loc="lower left", handlelength=2.6, columnspacing=1.0)
+
+
+def _levels(readings):
+    return [("the paper", None, None)] + [(f"{reading}, {criterion}", reading, criterion)
+                                          for reading in readings for criterion in ("geometric", "imitation")]
 
 
 def _fig8(config, summary, imitation, readings):
-    """Fig. 8: the marks under both criteria beside the paper's, the errors, and imitation success."""
+    """Fig. 8: the marks under both criteria beside the paper's, the errors, and imitation success; one legend for
+    (c-f), below the panels."""
     back = f"{config.evaluation.parallel_back:g} m back"
-    fig, axes = plt.subplots(3, 2, figsize=(WIDTH * 1.3, WIDTH * 1.45), gridspec_kw={"height_ratios": [1.9, 2, 1.9]})
-    levels = [("the paper", None, None)] + [(f"{reading}, {criterion}", reading, criterion)
-                                            for reading in readings for criterion in ("geometric", "imitation")]
+    fig, axes = plt.subplots(3, 2, figsize=(WIDTH * 1.45, WIDTH * 1.55), layout="constrained",
+                             gridspec_kw={"height_ratios": [1.9, 2, 1.9]})
+    levels = _levels(readings)
     for column, (series, xname, xlabel) in enumerate(SERIES):
         xlabel = xlabel + (f" ({back})" if series == "parallel" else "")
         sub, imi = summary[summary.series == series], imitation[imitation.series == series]
         placements = sub[(sub.method == "td") & (sub.reading == readings[0])]
-        _marks(axes[0, column], levels, sub, imi, placements, xname, paper_limits(config))
+        _marks(axes[0, column], levels, sub, imi, placements, xname, paper_limits(config), labels=column == 0)
         _errors(axes[1, column], config, sub, readings, xname)
         _imitation(axes[2, column], config, imi, readings, xname)
-        for row, title in enumerate(("success (circle) or failure (cross)", "triangle error", "imitation")):
+        for row, title in enumerate(("success (o) or failure (x)", "triangle error", "imitation")):
             ax = axes[row, column]
             ax.set_xlabel(xlabel)
             ax.set_title(f"({'abcdef'[2 * row + column]}) {series}: {title}")
-    fig.tight_layout()
+    legend_outside(fig, list(axes[1:].ravel()), ncol=3)
+    return fig
+
+
+def _marks_figure(config, summary, imitation, readings):
+    """Fig. 8 (a, b) alone and small, for the top of the report: the marks without their rates, one panel above
+    the other."""
+    fig, axes = plt.subplots(2, 1, figsize=(3.6, 0.2 * len(_levels(readings)) * 2 + 1.2), layout="constrained")
+    for ax, (series, xname, xlabel) in zip(axes, SERIES, strict=True):
+        sub, imi = summary[summary.series == series], imitation[imitation.series == series]
+        placements = sub[(sub.method == "td") & (sub.reading == readings[0])]
+        _marks(ax, _levels(readings), sub, imi, placements, xname, paper_limits(config), rates=False)
+        ax.set_xlabel(xlabel.replace("angle around the table", "angle"))
+        ax.set_title(f"Fig. 8 ({'ab'[SERIES.index((series, xname, xlabel))]}) {series}")
     return fig
 
 

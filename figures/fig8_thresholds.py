@@ -9,7 +9,7 @@ could teach); the vertical line is the chosen threshold. Draws on ``threshold_cu
 
 import numpy as np
 import pandas as pd
-from style import METHOD_COLOURS, WIDTH, plt, standalone
+from style import METHOD_COLOURS, SMALL, WIDTH, legend_outside, plt, standalone
 
 from replication.studies.claims import paper_limits
 from replication.studies.stats import PLACEMENT_KEYS, seeds_text
@@ -38,8 +38,8 @@ def make(ctx):
     placements = curve[(curve.reading == readings[0]) & (curve.measure == measures[0])].drop_duplicates(PLACEMENT_KEYS)
     is_control = (placements.series == "rotation") & (placements.angle_deg == 0)
     placements = pd.concat([placements[~is_control], placements[is_control]], ignore_index=True)
-    fig, axes = plt.subplots(len(readings), len(measures), figsize=(WIDTH * 1.3, WIDTH * 0.55 * len(readings) + 0.6),
-                             squeeze=False)
+    fig, axes = plt.subplots(len(readings), len(measures), figsize=(WIDTH * 1.3, WIDTH * 0.55 * len(readings) + 1.0),
+                             squeeze=False, layout="constrained")
     image = None
     for r, reading in enumerate(readings):
         for c, measure in enumerate(measures):
@@ -54,25 +54,41 @@ def make(ctx):
                 medians = summary[(summary.reading == reading) & (summary.series == p.series)
                                   & np.isclose(summary.right_m, p.right_m) & np.isclose(summary.angle_deg, p.angle_deg)
                                   & np.isclose(summary.back_m, p.back_m)].set_index("method")[MEDIAN[measure]]
+                outside = {}  # edge -> the values beyond it, drawn hollow on that edge and written beside it
                 for method, (marker, colour, label) in FLOORS.items():
                     value = medians.get(method, np.nan)
-                    if np.isfinite(value) and xs[0] <= value <= xs[-1]:
+                    if not np.isfinite(value):
+                        continue
+                    inside = xs[0] <= value <= xs[-1]
+                    edge = int(value > xs[-1])
+                    if inside:
                         ax.plot(value, i, marker, color=colour, mec="black" if marker == "o" else colour, ms=4,
                                 mew=1.4 if marker == "|" else 0.6, label=label if i == 0 else None)
+                    else:  # a hollow head on the edge, pointing to where the value lies
+                        ax.plot(xs[-edge], i, ">" if edge else "<", mfc="none", ms=5, mew=1.1, clip_on=False,
+                                zorder=3, mec="black" if marker == "o" else colour)
+                    if not inside:
+                        outside.setdefault(edge, []).append(f"{label.split()[0]} {value:.3g}")
+                for edge, words in outside.items():
+                    ax.annotate(", ".join(words), (xs[-edge], i), xytext=(-6 if edge else 6, 0),
+                                textcoords="offset points", ha="right" if edge else "left", va="center",
+                                fontsize=SMALL, bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none",
+                                                      "alpha": 0.85})
             image = ax.pcolormesh(xs, np.arange(len(placements)), rate, vmin=0, vmax=1, cmap="RdYlGn",
                                   shading="nearest", edgecolors="none", rasterized=True)
             if measure == "rms_cells":
                 ax.axvline(config.evaluation.success_rms_cells, color="black", lw=1, ls="--", label="chosen threshold")
-            ax.set_yticks(np.arange(len(placements)), [_row_label(p, paper_limits(config)) for p in placements.itertuples()], fontsize=5.5)
+            ax.set_yticks(np.arange(len(placements)), [_row_label(p, paper_limits(config)) for p in placements.itertuples()], fontsize=SMALL)
             ax.set_ylim(len(placements) - 0.5, -0.5)
             name, unit = MEASURE_TEXT[measure]
-            ax.set_xlabel(f"{name}" + (f" [{unit}]" if unit else " [corner RMS / triangle radius]"), fontsize=7)
+            ax.set_xlabel(f"{name}" + (f" [{unit}]" if unit else " [corner RMS / triangle radius]"), fontsize=SMALL)
             ax.set_title(f"({'abcdefgh'[r * len(measures) + c]}) {reading} reading", fontsize=8)
-            if r == 0:
-                ax.legend(fontsize=5.5, loc="lower right", framealpha=0.9)
-    fig.tight_layout(rect=(0, 0, 0.93, 1))
-    bar = fig.add_axes((0.945, 0.25, 0.015, 0.5))
-    fig.colorbar(image, cax=bar, label="success rate over the seeds")
+    # every marker's kind once, below the panels; a hollow marker on an edge is a median beyond the range
+    for marker, colour, label in FLOORS.values():
+        axes[0, 0].plot([], [], marker, color=colour, mec="black" if marker == "o" else colour, ms=4, ls="none",
+                        label=label if label not in axes[0, 0].get_legend_handles_labels()[1] else None)
+    legend_outside(fig, [axes[0, 0]], ncol=4)
+    fig.colorbar(image, ax=axes, label="success rate over the seeds", shrink=0.5)
     ctx.out.figure(fig, "fig8_thresholds", section=SECTION, script=SCRIPT, tables=("threshold_curve", "sweep_summary"),
                    seeds=seeds_text(config.evaluation.seed_range, "per placement"), caption=(
         "Success against threshold: the TD method's success rate over the seeds at each placement (rows; the paper's "
@@ -84,7 +100,8 @@ def make(ctx):
         "bars: the "
         "medians of the oracle affine (the best affine map on the triangle: no affine map does better on it) and of "
         "the region affine (the least-squares affine of the demonstrations' true correspondences: what they could "
-        "teach an affine map), drawn where they fall inside the range. The control (rotation 0) is the last row."),
+        "teach an affine map). A median beyond the range of thresholds is drawn as a hollow head on the edge it lies "
+        "beyond, pointing outwards, its value written beside it. The control (rotation 0) is the last row."),
                    alt="The TD method's success rate at every placement as the error threshold varies, for each "
                        "reading; at the chosen threshold of {{ config.evaluation.success_rms_cells | fmt('g') }} cell"
                        "{% if plain %} it succeeds at {{ plain.geometric[0] }} of the {{ plain.geometric[1] }} "

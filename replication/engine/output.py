@@ -7,6 +7,7 @@ import gzip
 import io
 import json
 import os
+import re
 import secrets
 import shutil
 from collections import defaultdict
@@ -19,6 +20,7 @@ import pandas as pd
 
 from replication.config import Config, config_hash
 from replication.engine.cache import atomic_write_bytes, atomic_write_text
+from replication.engine.legibility import check_figure, check_width
 from replication.engine.signals import deferred_signals
 from replication.paths import check_folder
 
@@ -44,6 +46,15 @@ def _drawn(artist, axis: str) -> np.ndarray:
     if isinstance(artist, PathCollection):  # a scatter: its paths are the marker, its offsets the data
         return np.asarray(artist.get_offsets(), float).reshape(-1, 2)[:, column]
     return np.concatenate(points) if points else np.empty(0)
+
+
+def svg_size(data: bytes) -> tuple[float, float]:
+    """A matplotlib SVG's width and height [pt], from its root element."""
+    head = data[:2000].decode("utf-8", "replace")
+    match = re.search(r'<svg[^>]*\bwidth="([0-9.]+)pt"[^>]*\bheight="([0-9.]+)pt"', head)
+    if not match:
+        raise ValueError("not a matplotlib SVG: no width and height in pt")
+    return float(match.group(1)), float(match.group(2))
 
 
 def check_log_axes(figure, name: str) -> None:
@@ -167,10 +178,13 @@ class Output:
         with its headline number).  A figure that would draw a zero, a negative or a non-finite value on a log
         axis is refused (:func:`check_log_axes`)."""
         check_log_axes(figure, name)
+        check_figure(figure, name)
         buffer = io.BytesIO()
         metadata = ({"Date": None, "Description": f"config {self.config_hash}"} if fmt == "svg"
                     else {"Description": f"config {self.config_hash}"})
         figure.savefig(buffer, format=fmt, bbox_inches="tight", dpi=130, metadata=metadata)
+        if fmt == "svg":
+            check_width(svg_size(buffer.getvalue())[0] / 72, name)
         path = self.out_dir / "figures" / f"{name}.{fmt}"
         atomic_write_bytes(path, buffer.getvalue())
         return self._add(Artifact("figure", name, path, section, caption, script, buffer.getvalue(), tables=tables,
