@@ -50,3 +50,17 @@ def demonstration_sets(values):
         return made[config, seed]
 
     return of
+
+
+@pytest.fixture(scope="session")
+def built(tmp_path_factory):
+    """The tiny configuration's whole build, once for the session: (index.html, its cache, its output folder)."""
+    from helpers import tiny_config
+
+    from replication.build import build
+    from replication.engine.cache import Cache
+
+    out = tmp_path_factory.mktemp("reports")
+    cache = Cache(tmp_path_factory.mktemp("cache"))
+    index = build(tiny_config(), out_dir=out, cache=cache)
+    return index, cache, out

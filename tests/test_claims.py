@@ -76,7 +76,8 @@ def test_the_papers_pattern_reproduces_every_claim_and_a_failure_everywhere_repr
     assert geometric["figures", "default"] == "not reproduced"
     assert geometric["parallel-beyond", "default"] == geometric["rotation-beyond", "default"] == FAILS_EVERYWHERE
     sentences = {s["key"]: s["html"] for s in summary_sentences(Config(), failing)}
-    assert "but so do 3 of the 3 placements within the limit" in sentences["parallel-beyond"]
+    assert "<strong>fails everywhere: no boundary shown</strong>" in sentences["parallel-beyond"]
+    assert "within the limit too" not in sentences["parallel-beyond"]  # said by the verdict itself (decision 27)
     assert "<strong>not reproduced</strong>" in sentences["parallel"]
 
 

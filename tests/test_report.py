@@ -3,10 +3,10 @@
 import html
 import json
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
+import browser
 import pandas as pd
 import pytest
 from helpers import tiny_config
@@ -18,19 +18,11 @@ from replication.engine.output import Output
 from replication.engine.pipeline import Call, Pipeline
 from replication.experiments.results import RunSpec
 from replication.experiments.sweeps import readings, sweep_placements
-from replication.report.page import FOLD_ROWS, render
+from replication.report.page import FOLD_ROWS, THUMBNAIL, element_id, render
 from replication.report.provenance import collect
 from replication.studies import STAGES
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    out = tmp_path_factory.mktemp("reports")
-    cache = Cache(tmp_path_factory.mktemp("cache"))
-    index = build(tiny_config(), out_dir=out, cache=cache)
-    return index, cache, out
 
 
 @pytest.mark.slow
@@ -106,31 +98,11 @@ def test_every_internal_link_and_decision_resolves(built):
     assert len(re.findall(r'href="#decision-\d+"', text)) >= 10
 
 
-def _chromium():
-    for name in ("chromium", "chromium-browser", "google-chrome"):
-        if path := shutil.which(name):
-            return path
-    return None
-
-
 def _in_chromium(page: Path, width: int, script: str, tmp_path: Path) -> str:
     """Open ``page`` at a window ``width`` px wide; ``script`` sets ``document.title`` on load, which is returned."""
-    browser = _chromium()
-    if browser is None:
+    if browser.chromium() is None:
         pytest.skip("Chromium is not installed (.ci/run installs Debian's chromium package)")
-    probe = tmp_path / f"probe-{width}.html"
-    probe.write_text(page.read_text().replace("</body>", f"<script>window.addEventListener('load', () => {{ {script} }});"
-                                                          "</script></body>"))
-    result = subprocess.run(
-        [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars",
-         "--allow-file-access-from-files",
-         f"--window-size={width},1000", f"--user-data-dir={tmp_path / f'profile-{width}'}",
-         "--virtual-time-budget=10000", "--dump-dom", probe.as_uri()],
-        capture_output=True, text=True, timeout=120)
-    title = re.search(r"<title>(.*?)</title>", result.stdout)
-    assert title, result.stderr[-2000:]
-    return html.unescape(title.group(1))
+    return browser.run_in_chromium(page, width, script, tmp_path)
 
 
 @pytest.mark.slow
@@ -287,7 +259,7 @@ def test_the_first_screen_says_in_words_whether_each_claim_holds(built):
     for claim in CLAIMS:
         sentence = re.search(rf'id="sentence-{claim.key}">(.*?)</p>', first, flags=re.S).group(1)
         assert f"The paper claims {claim.claimed}" in sentence
-        assert sentence.count("geometrically") == sentence.count("by imitation") == 1
+        assert sentence.count("geometrically") >= 1 and sentence.count("by imitation") >= 1
     assert "partly reproduced" not in text
     sweep = pd.read_csv(out / "tables" / "sweep_summary.csv")
     # the header, Fig. 4, and each claim under each reading
@@ -383,6 +355,7 @@ def _log_figure(values, scale="y"):
     ax.axhline(0.5 if scale == "y" else 0.0)  # across the axes: its other coordinate is the axes', not data
     ax.axvline(0.0 if scale == "y" else 0.5)
     getattr(ax, f"set_{scale}scale")("log")
+    ax.tick_params(which="both", labelsize=11)  # the powers of ten's superscripts above the smallest text a figure may have
     return fig
 
 
@@ -416,6 +389,7 @@ def test_a_band_on_a_log_axis_is_checked_by_its_drawn_vertices(tmp_path):
     fig, ax = plt.subplots()
     ax.fill_between([1.0, 2.0], [0.5, 0.6], [1.0, 2.0])
     ax.set_yscale("log")
+    ax.tick_params(which="both", labelsize=11)
     out.figure(fig, "band", section="view", caption="c", script="s", tables=(), seeds="s")
     ax.fill_between([1.0, 2.0], [0.0, 0.6], [1.0, 2.0])
     with pytest.raises(ValueError, match="figure 'band'"):
@@ -448,10 +422,10 @@ def test_every_image_has_alt_text_of_at_least_four_words_with_its_headline_numbe
 def test_every_figure_is_numbered_indexed_and_linked_to_its_full_size_file(built):
     index, _, out = built
     text = index.read_text()
-    names = re.findall(r'<figure id="([^"]+)"><a href="(figures/[^"]+)"><img ', text)
-    written = {p.stem for p in (out / "figures").iterdir()}
+    names = re.findall(r'<figure id="([^"]+)"><div class="frame"><a href="(figures/[^"]+)"><img ', text)
+    written = {element_id("figure", p.stem) for p in (out / "figures").iterdir()} - {THUMBNAIL}
     assert {name for name, _ in names} == written
-    assert all((out / path).is_file() and Path(path).stem == name for name, path in names)
+    assert all((out / path).is_file() and element_id("figure", Path(path).stem) == name for name, path in names)
     index_part = text[text.index('id="figure-index"'):text.index("</ul>", text.index('id="figure-index"'))]
     indexed = re.findall(r'<a href="#([^"]+)">(Fig\. [^<]+)</a>', index_part)
     assert {name for name, _ in indexed} == written

@@ -16,6 +16,7 @@ import base64
 import html
 import inspect
 import json
+import math
 import re
 from pathlib import Path
 
@@ -28,7 +29,7 @@ import replication.model.value as value_module
 import replication.model.view as view_module
 from replication.config import REPLICATION_FIELDS, Config, describe
 from replication.engine.cache import atomic_write_text
-from replication.engine.output import Output
+from replication.engine.output import Output, svg_size
 from replication.engine.pipeline import StageContext
 from replication.report.citation import citations
 from replication.report.prose import (
@@ -36,8 +37,10 @@ from replication.report.prose import (
     imitation_check,
     pattern_sentences,
     plain_summary,
+    readings_definition,
     rules_text,
     summary_sentences,
+    verdict_lines,
 )
 from replication.studies import SECTIONS, findings_sections, simulator
 from replication.studies.claims import SCRIPT as CLAIMS_SCRIPT
@@ -71,10 +74,12 @@ FINDINGS_SECTIONS = findings_sections()
 
 
 def environment() -> jinja2.Environment:
-    """The report's templates, with ``fmt`` formatting a number by a Python format spec (as an f-string would)."""
+    """The report's templates, with ``fmt`` formatting a number by a Python format spec (as an f-string would) and
+    the test ``finite`` (a number that is neither NaN nor infinite)."""
     env = jinja2.Environment(loader=jinja2.PackageLoader("replication.report", "templates"),
                              autoescape=jinja2.select_autoescape(["html", "j2"]))
     env.filters["fmt"] = lambda value, spec: format(value, spec)
+    env.tests["finite"] = lambda value: isinstance(value, int | float) and math.isfinite(value)
     return env
 
 
@@ -86,10 +91,41 @@ def findings_texts(env: jinja2.Environment, section: str, findings: dict) -> lis
 
 #: The figure that carries the result, shown beside the claims at the top.
 HEADLINE = "fig8_success"
+#: Fig. 8 (a, b) drawn small for the verdict box on the first screen; linked to the headline, not numbered.
+THUMBNAIL = "fig8_marks"
+#: The sections that follow the paper (shown open); every section beyond the paper is folded, with a summary line,
+#: and opens from the contents, the figure index or any link into it.
+OPEN_SECTIONS = ("method", "simulator", "values", "readings", "view", "sweeps")
+#: Figures of an open section shown folded, with a summary line: the readings of Fig. 7 beside the default's.
+FOLDED_FIGURES = ("fig7_trajectories_literal", "fig7_trajectories_footnote")
 #: Tables longer than this are folded, with a link to their CSV.
 FOLD_ROWS = 15
 #: docs/decisions.md, shipped in the package (``assets/`` links to it, so a wheel carries a copy).
 DECISIONS = Path(__file__).resolve().parent / "assets" / "decisions.md"
+
+
+def natural_width(data: bytes, fmt: str) -> int:
+    """A figure's natural width [CSS px]: an SVG's width in pt at 96 px to 72 pt; a PNG's pixels."""
+    if fmt == "svg":
+        return round(svg_size(data)[0] * 4 / 3)
+    return int.from_bytes(data[16:20], "big")  # the PNG's IHDR width
+
+
+def element_id(kind: str, name: str) -> str:
+    """The page's id of a figure or table: a table's is ``table-<name>``; a figure's is its name, or
+    ``figure-<name>`` where a section has that key, so that no two elements share an id."""
+    if kind == "table":
+        return f"table-{name}"
+    return f"figure-{name}" if name in dict(SECTIONS) else name
+
+
+def _figure_item(out: Output, artifact, caption, alt, numbers: dict[str, str]) -> dict:
+    fmt = artifact.path.suffix.lstrip(".")
+    return {"kind": "figure", "name": artifact.name, "id": element_id("figure", artifact.name),
+            "caption": caption(artifact), "number": numbers.get(artifact.name, ""), "alt": alt(artifact),
+            "src": _data_uri(artifact.data, fmt), "natural": natural_width(artifact.data, fmt),
+            "made": _made_by(out, artifact), "folded": artifact.name in FOLDED_FIGURES,
+            "what": alt(artifact).split(";")[0].rstrip(".")}
 
 
 def _data_uri(data: bytes, fmt: str) -> str:
@@ -104,16 +140,14 @@ def _table_html(table: pd.DataFrame) -> str:
 def _entries(out: Output, key: str, caption, alt, numbers: dict[str, str]) -> list[dict]:
     items = []
     for artifact in out.artifacts:
-        if artifact.section != key or artifact.name == HEADLINE:
+        if artifact.section != key or artifact.name in (HEADLINE, THUMBNAIL):
             continue
         csv = artifact.path.relative_to(out.out_dir).as_posix() if artifact.kind == "table" else None
         if artifact.kind == "figure":
-            items.append({"kind": "figure", "name": artifact.name, "caption": caption(artifact),
-                          "number": numbers[artifact.name], "alt": alt(artifact),
-                          "src": _data_uri(artifact.data, artifact.path.suffix.lstrip(".")),
-                          "made": _made_by(out, artifact)})
+            items.append(_figure_item(out, artifact, caption, alt, numbers))
         elif artifact.show:
-            items.append({"kind": "table", "name": artifact.name, "caption": caption(artifact), "csv": csv,
+            items.append({"kind": "table", "name": artifact.name, "id": element_id("table", artifact.name),
+                          "caption": caption(artifact), "csv": csv,
                           "rows": len(artifact.data), "folded": len(artifact.data) > FOLD_ROWS,
                           "html": _table_html(artifact.data), "script": artifact.script})
     # the figures first, each table after them: a study writes its tables before the figures that draw them
@@ -148,7 +182,7 @@ def _figure_order(number: str) -> tuple:
 def figure_numbers(out: Output) -> dict[str, str]:
     """Every figure's number: the paper's by name, the others S1, S2, ... in the order of the report's sections."""
     numbers, extra = {}, 0
-    figures = [a for a in out.artifacts if a.kind == "figure"]
+    figures = [a for a in out.artifacts if a.kind == "figure" and a.name != THUMBNAIL]
     for key, _ in SECTIONS:
         for artifact in (a for a in figures if a.section == key):
             if artifact.name in PAPER_FIGURES:
@@ -163,7 +197,8 @@ def figure_index(out: Output, numbers: dict[str, str], alt) -> list[dict]:
     """Every figure by number, the paper's first: its anchor, number, and what it shows (its alt text up to the
     first semicolon, without the headline number that follows)."""
     figures = {a.name: a for a in out.artifacts if a.kind == "figure"}
-    return [{"name": name, "number": number, "what": alt(figures[name]).split(";")[0].rstrip(".")}
+    return [{"name": element_id("figure", name), "number": number,
+             "what": alt(figures[name]).split(";")[0].rstrip(".")}
             for name, number in sorted(numbers.items(), key=lambda kv: _figure_order(kv[1]))]
 
 
@@ -191,13 +226,21 @@ def _script_anchor(script: str) -> str:
     return "script-" + Path(script).stem
 
 
-def headline(out: Output, caption, alt, numbers: dict[str, str]) -> dict | None:
+def headline(out: Output, caption, alt, numbers: dict[str, str], name: str = HEADLINE) -> dict | None:
+    """The figure ``name`` (the headline by default, or its thumbnail) as the page shows it, if this build made it."""
     for artifact in out.artifacts:
-        if artifact.name == HEADLINE:
-            return {"name": artifact.name, "caption": caption(artifact), "made": _made_by(out, artifact),
-                    "number": numbers[artifact.name], "alt": alt(artifact),
-                    "src": _data_uri(artifact.data, artifact.path.suffix.lstrip("."))}
+        if artifact.name == name and artifact.kind == "figure":
+            return _figure_item(out, artifact, caption, alt, numbers)
     return None
+
+
+def _fold_summary(entries: list[dict]) -> str:
+    """The one line a folded section shows: what opening it shows."""
+    figures = [e["number"] for e in entries if e["kind"] == "figure"]
+    tables = sum(e["kind"] == "table" for e in entries)
+    parts = ([f"{'Figs.' if len(figures) > 1 else 'Fig.'} {', '.join(f.removeprefix('Fig. ') for f in figures)}"]
+             if figures else []) + ([f"{tables} table{'s' if tables != 1 else ''}"] if tables else [])
+    return "Open the section" + (f": {' and '.join(parts)}, with its findings" if parts else "")
 
 
 def deviations(config: Config) -> list[dict]:
@@ -252,12 +295,13 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
     :class:`replication.archive.verify.Verification`, which the build (not the report) computes."""
     env, findings = environment(), findings or {}
 
-    def caption(artifact) -> str:
-        """A caption is a template of what is drawn, its numbers from the configuration and the script's values."""
-        return env.from_string(artifact.caption).render(config=config, **artifact.values)
-
     plain = plain_summary(claim_rows, paper_limits(config))
     short = {stage.removeprefix("findings-"): value for stage, value in findings.items() if value is not None}
+
+    def caption(artifact) -> str:
+        """A caption is a template that begins with what the figure shows, its numbers from the configuration, the
+        script's values, the findings this build made (``f``) and the claims' counts (``plain``)."""
+        return env.from_string(artifact.caption).render(config=config, f=short, plain=plain, **artifact.values)
 
     def alt(artifact) -> str:
         """What a figure shows, in a sentence with its headline number: the script's ``alt`` template, rendered
@@ -277,6 +321,8 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
     sections = [s for s in sections if s["entries"] or s["texts"] or s["tables"] or s["key"] == "method"]
     top = headline(out, caption, alt, numbers)
     for section in sections:
+        section["open"] = section["key"] in OPEN_SECTIONS
+        section["summary"] = _fold_summary(section["entries"])
         if top and section["key"] == "sweeps":
             section["texts"] = [f"<p>Fig. 8, the figure that carries the result, is at the <a href='#{HEADLINE}'>top "
                                 "of the report</a>.</p>", *section["texts"]]
@@ -290,6 +336,8 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
         verification=verification, rules=verification.rules() if verification else [], replication_fields=REPLICATION_FIELDS,
         commits=commits_line(verification, provenance.get("git_commit")) if verification else "",
         config_json=config.to_json(), headline=top, decisions=decisions_html(), fold_rows=FOLD_ROWS,
+        thumbnail=headline(out, caption, alt, numbers, THUMBNAIL),
+        verdict=verdict_lines(claim_rows, paper_limits(config)), readings=readings_definition(config),
         scripts=[{"name": name, "anchor": _script_anchor(name), "source": source}
                  for name, source in (scripts or {}).items()])
     return link_decisions(page)

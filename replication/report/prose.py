@@ -42,9 +42,24 @@ def rules_text(config) -> str:
             + limits_text(paper_limits(config)))
 
 
+#: The criteria of the claims' sentences, as the sentences name them.
+SENTENCE_CRITERIA = (("geometric", "geometrically"), ("imitation", "by imitation (decision 22)"),
+                     ("functional", "by the functional criterion (decision 25)"))
+
+
+def _readings_words(readings: list[str], total: int) -> str:
+    """"under the default reading", "under both readings", "under all 3 readings", "under the default and
+    paper-literal readings"."""
+    if len(readings) == total > 1:
+        return "under both readings" if total == 2 else f"under all {total} readings"
+    return f"under the {' and '.join(readings)} reading{'s' if len(readings) > 1 else ''}"
+
+
 def summary_sentences(config, rows: list[dict]) -> list[dict]:
     """One sentence per claim of Figs. 5-8, in plain words: what the paper claims, and under each criterion the
-    verdict and what we measured under each reading."""
+    verdict and what we measured under each reading.  Each verdict is said once, with the readings that gave it;
+    the readings a criterion cannot judge (decision 24) are gathered at the end, and criteria with the same words
+    share them."""
     out, by_key = [], {}
     for row in rows:
         if row["key"] != "values":
@@ -54,36 +69,44 @@ def summary_sentences(config, rows: list[dict]) -> list[dict]:
         if not here:
             continue
         went = "succeed" if claim.expects == "success" else "fail"
-        parts = []
-        for criterion, how in (("geometric", "geometrically"), ("imitation", "by imitation (decision 22)"),
-                               ("functional", "by the functional criterion (decision 25)")):
+        said: dict[str, list[str]] = {}  # the words, and the criteria that say them
+        unjudged: dict[str, list[str]] = {}  # per reading, the criteria that cannot judge it
+        for criterion, how in SENTENCE_CRITERIA:
             answers = [(row["reading"], row["answers"][criterion]) for row in here if criterion in row["answers"]]
             if not answers:
                 continue
-            counts = ", ".join(f"{a.passed} of {a.placements} {went} under the {reading} reading"
-                               + _within(rows, claim, reading, criterion) for reading, a in answers
-                               if a.verdict != "not covered")
-            verdicts = {a.verdict for _, a in answers}
-            n = len(answers)
-            every = {1: f"the {answers[0][0]} reading", 2: "both readings"}.get(n, f"all {n} readings")
-            anyone = {1: f"the {answers[0][0]} reading", 2: "either reading"}.get(n, f"any of the {n} readings")
-            if verdicts == {"not covered"}:
-                parts.append(f"{how}, no placement of this build covers it")
+            judged = [(reading, a) for reading, a in answers if a.verdict not in (NOT_JUDGEABLE, "not covered")]
+            for reading, a in answers:
+                if a.verdict == NOT_JUDGEABLE:
+                    unjudged.setdefault(reading, []).append(how)
+            if not judged:
+                if all(a.verdict == "not covered" for _, a in answers):
+                    said.setdefault(", no placement of this build covers it", []).append(how)
                 continue
-            named = verdicts - {"not covered"}
-            if named == {"reproduced"}:
-                verdict = f"<strong>reproduced</strong> under {every}"
-            elif named == {"not reproduced"}:
-                verdict = f"<strong>not reproduced</strong> under {anyone}"
-            elif len(named) == 1:
-                verdict = f"<strong>{next(iter(named))}</strong> under {every}"
-            else:
-                verdict = ", ".join(f"<strong>{a.verdict}</strong> under the {reading} reading"
-                                    for reading, a in answers if a.verdict != "not covered")
-            parts.append(f"{how} {verdict} ({counts})")
+            groups: dict[str, list[str]] = {}
+            for reading, a in judged:
+                groups.setdefault(a.verdict, []).append(reading)
+            words = ", ".join(f"<strong>{verdict}</strong> {_readings_words(readings, len(answers))}"
+                              for verdict, readings in groups.items())
+            counts = ", ".join(f"{reading} {a.passed} of {a.placements}"
+                               + (_within(rows, claim, reading, criterion) if a.verdict == "reproduced" else "")
+                               for reading, a in judged)
+            said.setdefault(f" {words} ({counts})", []).append(how)
+        parts = [" and ".join(hows) + words for words, hows in said.items()]
+        everywhere = [how for how in dict.fromkeys(h for hows in unjudged.values() for h in hows)
+                      if all(how in unjudged.get(row["reading"], []) for row in here)]
+        if everywhere:
+            parts.append(f"{' and '.join(everywhere)} it is <strong>{NOT_JUDGEABLE}</strong> under any reading")
+        some: dict[tuple[str, ...], list[str]] = {}  # the criteria that cannot judge, and the readings
+        for reading, hows in unjudged.items():
+            if rest := tuple(h for h in hows if h not in everywhere):
+                some.setdefault(rest, []).append(reading)
+        parts += [f"the {' and '.join(readings)} reading{'s are' if len(readings) > 1 else ' is'} <strong>not "
+                  f"judgeable</strong> {' or '.join(hows)}" for hows, readings in some.items()]
         out.append({"key": claim.key, "verdicts": [row["answers"][c].verdict for row in here for c in JUDGED
                                                    if c in row["answers"]],
-                    "html": f"<strong>{claim.title}.</strong> The paper claims {claim.claimed}: "
+                    "html": f"<strong>{claim.title}.</strong> The paper claims {claim.claimed} (in brackets, per "
+                            f"reading, the placements that {went} of those the criterion judges): "
                             + "; ".join(parts) + "."})
     return out
 
@@ -96,7 +119,7 @@ def _within(rows: list[dict], claim: Claim, reading: str, criterion: str) -> str
     if pair is None or pair["answers"][criterion].verdict != "not reproduced":
         return ""
     a = pair["answers"][criterion]
-    return f", but so do {a.placements - a.passed} of the {a.placements} placements within the limit"
+    return f" [{a.placements - a.passed} of {a.placements} within the limit too]"
 
 
 def imitation_check(config, policies: pd.DataFrame, summary: pd.DataFrame, sweep: pd.DataFrame | None) -> str:
@@ -109,11 +132,12 @@ def imitation_check(config, policies: pd.DataFrame, summary: pd.DataFrame, sweep
              f"{r.policy} policy{' (the default)' if r.default else ''}"
              for r in policies[policies["map"] == "identity"].itertuples()]
     exact = summary[(summary["map"] == "oracle_homography") & (summary.series != "figure")] if len(summary) else summary
-    ranges = [f"{reading}: {rows.success_rate.min():.1%}-{rows.success_rate.max():.1%} of episodes, lower 95% "
-              f"bounds {rows.success_lo.min():.3f}-{rows.success_lo.max():.3f}"
+    ranges = [f"{reading}, {rows.success_rate.min():.1%}-{rows.success_rate.max():.1%} "
+              f"({rows.success_lo.min():.3f}-{rows.success_lo.max():.3f})"
               for reading, rows in exact.groupby("reading", sort=False)] if len(exact) else []
     spread = (" Across the sweep's placements, imitation with the oracle homography (exact up to rounding) succeeds "
-              "in, under each reading, " + "; ".join(ranges) + ".") if ranges else ""
+              "in these shares of episodes per reading (the lower 95% bounds in brackets): " + "; ".join(ranges)
+              + ".") if ranges else ""
     return ("<p><strong>The imitation test itself (decision 23).</strong> With the exact map (the observer in the "
             "demonstrator's place, the identity), imitation reaches the demonstrated object in "
             + "; in ".join(parts) + "." + spread + _shapeless(config, summary, sweep) + "</p>")
@@ -131,12 +155,12 @@ def _shapeless(config, summary: pd.DataFrame, sweep: pd.DataFrame | None) -> str
         imi = paired(summary[summary.reading == reading], "learned", key="map")
         met = bad.merge(imi, on=PLACEMENT_KEYS, suffixes=("", "_imitation"))
         if len(bad):
-            parts.append(f"under the {reading} reading, the median learned triangle's area ratio is outside "
-                         f"[{low:g}, {high:g}] (collapsed or flipped) at {len(bad)} placements, and imitation still "
-                         f"succeeds (decision 22) at {int(met.criterion_met.sum())} of them")
+            parts.append(f"{reading}, {int(met.criterion_met.sum())} of {len(bad)}")
     if not parts:
         return ""
-    return (" The test is blind to shape: " + "; ".join(parts) + ". Imitation needs the mapped start and the named "
+    return (f" The test is blind to shape: where the median learned triangle's area ratio is outside [{low:g}, "
+            f"{high:g}] (collapsed or flipped), imitation still succeeds (decision 22) at these placements of those, "
+            "per reading: " + "; ".join(parts) + ". Imitation needs the mapped start and the named "
             "object right, not the trajectory's shape, so the two criteria answer different questions.")
 
 
@@ -152,20 +176,21 @@ def pattern_sentences(config, pattern: pd.DataFrame) -> list[str]:
         name, unit = MEASURE_TEXT[measure]
         low, high, _ = getattr(config.evaluation, THRESHOLD_MEASURES[measure])
         span = f"{name}s from {low:g} to {high:g}{' ' + unit if unit else ''}"
-        bits = []
+        good, closest = [], []
         for series in ("both", "parallel", "rotation"):
             rows = part[part.series == series]
             if rows.empty:
                 continue
-            good = rows[rows.reproduces]
             where = {"both": "both series", "parallel": "the parallel series", "rotation": "the rotation series"}[series]
-            if len(good):
-                bits.append(f"for {where}, thresholds {_ranges(good.threshold.to_numpy(), unit)} reproduce it")
+            if rows.reproduces.any():
+                good.append(f"thresholds {_ranges(rows[rows.reproduces].threshold.to_numpy(), unit)} reproduce it "
+                            f"for {where}")
             else:
                 best = rows.matching.max()
                 at = rows[rows.matching == best].threshold.to_numpy()
-                bits.append(f"for {where}, none does, and the closest ({_ranges(at, unit)}) gives the paper's mark "
-                            f"at {best} of {rows.placements.iloc[0]} placements")
+                closest.append(f"{best} of {rows.placements.iloc[0]} for {where} (at {_ranges(at, unit)})")
+        bits = good + ([("for the others none does" if good else "no threshold reproduces it")
+                        + "; the closest give the paper's mark at " + ", ".join(closest)] if closest else [])
         out.append(f"<p><strong>{reading.capitalize()} reading, {name}s.</strong> Over {span}: "
                    + "; ".join(bits) + ".</p>")
     return out
@@ -203,24 +228,26 @@ def discussion(sweep: pd.DataFrame | None, view: pd.DataFrame | None, minima: pd
             ident = control[(control.reading == reading) & (control.method == "identity")]
             if not td.empty and not ident.empty:
                 td, ident = td.iloc[0], ident.iloc[0]
-                rows.append(f"{reading} reading: learning ends {td.median_rms_cells:.2f} cells "
-                            f"[{td.median_lo:.2f}, {td.median_hi:.2f}] from the truth (success {td.success_rate:.0%}), "
-                            f"the identity {ident.median_rms_cells:.2f}")
+                rows.append(f"{reading}, {td.median_rms_cells:.2f} [{td.median_lo:.2f}, {td.median_hi:.2f}] "
+                            f"({td.success_rate:.0%}) against {ident.median_rms_cells:.2f}")
         if rows:
             out.append("<p><strong>The control.</strong> With the observer in the demonstrator's own place "
-                       "(rotation 0 degrees) the identity is right; " + "; ".join(rows) + ".</p>")
+                       "(rotation 0 degrees) the identity is right. Where learning ends, per reading: the median "
+                       "error in cells [95% interval] (the share of seeds that succeed) against the identity's: "
+                       + "; ".join(rows) + ".</p>")
     if minima is not None and terms is not None:
         parts = []
         for reading in minima.reading.unique():
             m = minima[minima.reading == reading].set_index("configuration")
             t = terms[(terms.reading == reading) & (terms.configuration == "control") & (terms["at"] == "truth")]
             parts.append(
-                f"{reading}: J's minimiser lies {m.loc['control', 'minimiser_rms_cells']:.2f}, "
-                f"{m.loc['fig5', 'minimiser_rms_cells']:.2f} and {m.loc['fig6', 'minimiser_rms_cells']:.2f} cells "
-                f"from the truth at the control, Fig. 5 and Fig. 6; at the truth the touch steps make "
-                f"{t.touch_share.iloc[0]:.0%} of J (mean V at the observed touch {t.v_touch_mean.iloc[0]:.3f})")
+                f"{reading}, {m.loc['control', 'minimiser_rms_cells']:.2f}, "
+                f"{m.loc['fig5', 'minimiser_rms_cells']:.2f} and {m.loc['fig6', 'minimiser_rms_cells']:.2f} cells, "
+                f"{t.touch_share.iloc[0]:.0%} ({t.v_touch_mean.iloc[0]:.3f})")
         out.append("<p><strong>The objective (measured in the mechanism section).</strong> Medians over the "
-                   "selection sets; " + "; ".join(parts) + ".</p>")
+                   "selection sets, per reading of the objective: how far J's minimiser lies from the truth at the "
+                   "control, Fig. 5 and Fig. 6, and the share of J that the touch steps make at the truth (the mean "
+                   "V at the observed touch): " + "; ".join(parts) + ".</p>")
     if view is not None:
         for row in view.itertuples():
             out.append(
@@ -253,3 +280,63 @@ def plain_summary(rows: list[dict], limits, reading: str = "default") -> dict | 
             "functional": functional,
             "beats": (sum(r["answers"]["beats"].verdict == "yes" for r in success), len(success)),
             "failing": total(failure, "imitation"), "limits": (limits.parallel_right_m, limits.rotation_deg)}
+
+
+#: The verdict box's criteria, in the claims table's words (its column headings).
+VERDICT_CRITERIA = (("geometric", "geometric"), ("imitation", "by imitation (decision 22)"),
+                    ("functional", "functional (decision 25)"))
+#: Fig. 8's two panels and, for each, the claim within the paper's limit and the claim beyond it.
+VERDICT_PANELS = (("(a) parallel", "parallel", "parallel-beyond"), ("(b) rotation", "rotation", "rotation-beyond"))
+
+
+def verdict_lines(rows: list[dict], limits) -> list[dict]:
+    """The verdict box at the top of the report: one line per reading and criterion, each giving Fig. 8 (a) and
+    (b), within the paper's limit and beyond it, in the claims table's words, undecided and not-judgeable answers
+    included (``answer`` is the claims' :class:`Answer`, or None where this build did not judge the claim)."""
+    by = {(r["key"], r["reading"]): r for r in rows}
+    readings = list(dict.fromkeys(r["reading"] for r in rows if r["key"] in ("parallel", "rotation")))
+    bounds = {"parallel": f"{limits.parallel_right_m:.3f} m", "rotation": f"{limits.rotation_deg:g} deg"}
+    lines = []
+    for reading in readings:
+        for question, words in VERDICT_CRITERIA:
+            if not any(question in by.get((key, reading), {}).get("answers", {}) for _, key, _ in VERDICT_PANELS):
+                continue
+            panels = []
+            for panel, within, beyond in VERDICT_PANELS:
+                parts = []
+                for key, where in ((within, f"up to {bounds[within]}"), (beyond, "beyond")):
+                    row = by.get((key, reading))
+                    parts.append({"where": where, "answer": row["answers"].get(question) if row else None})
+                panels.append({"panel": panel, "parts": parts})
+            answers = [part["answer"] for panel in panels for part in panel["parts"]]
+            # one verdict for the whole line where every part has it and none judged a placement
+            same = (answers[0] if all(a is not None and a.verdict == answers[0].verdict and a.decided
+                                      and not a.placements for a in answers) else None)
+            lines.append({"reading": reading, "criterion": words, "question": question, "panels": panels,
+                          "all": same})
+    return lines
+
+
+def readings_definition(config) -> list[dict]:
+    """The three readings the report sweeps, each defined by what it sets: the default (this build's
+    configuration), the paper-literal one and the footnote-3 view (decision 19)."""
+    from replication.experiments.selection import literal
+    from replication.experiments.visibility import footnote_reading
+
+    def sets(c) -> str:
+        s, v = c.scene, c.view
+        head = ("the head turned to the objects, so the triangle is watched from anywhere (the wide view)"
+                if s.gaze == "objects" else
+                f"the head fixed in the body, turned {s.head_yaw_deg:.3g} deg to the left (the footnote-3 view)")
+        return f"palms {s.palm}, T in {v.coords} coordinates, beta = {v.beta:g}, {head}"
+
+    out = [{"name": "default", "what": "the configuration of this build, chosen by the two rules below before any "
+                                       "sweep ran", "sets": sets(config)}]
+    if literal(config) != config:
+        out.append({"name": "paper-literal", "what": "the paper's words taken literally where the default departs "
+                                                     "from them (decisions 3, 17, 18)", "sets": sets(literal(config))})
+    if config.scene.gaze == "objects":
+        out.append({"name": "footnote-3 view", "what": "the default with the head that footnote 3 implies: it can "
+                                                       "watch the demonstrator only so far (decision 19)",
+                    "sets": sets(footnote_reading(config))})
+    return out

@@ -72,7 +72,8 @@ class Control:
 @dataclass(frozen=True)
 class ViewFindings:
     seeds: int
-    demos: int
+    demos: int  # demonstrations each grid run watched
+    learned: tuple[int, ...]  # the counts the grid's runs learned from (``demos`` of view_ablation.csv), fewest first
     best: str
     best_fig5: float
     best_fig6: float
@@ -113,7 +114,8 @@ def view_findings(config, ablation: Ablation, summary: pd.DataFrame) -> ViewFind
             for name in ("literal /", "observed /", "/ step /", "/ demo /")}
     controls = [name for name in variants if "like-me" in name] + [default]
     return ViewFindings(
-        config.evaluation.ablation_seeds, config.evaluation.ablation_demos, best, float(grid.loc[best, "fig5"]),
+        config.evaluation.ablation_seeds, config.evaluation.ablation_demos,
+        tuple(sorted({int(n) for n in table[table.variant.map(is_grid_variant)].demos})), best, float(grid.loc[best, "fig5"]),
         float(grid.loc[best, "fig6"]), float(summary[summary.configuration == "fig5"].identity_rms.median()),
         float(summary[summary.configuration == "fig6"].identity_rms.median()), config.view.beta,
         at_beta.mean(axis=1).idxmin(), default, float(part["literal /"].median_rms_cells.median()),
