@@ -45,6 +45,9 @@ def rules_text(config) -> str:
 #: The criteria of the claims' sentences, as the sentences name them.
 SENTENCE_CRITERIA = (("geometric", "geometrically"), ("imitation", "by imitation (decision 22)"),
                      ("functional", "by the functional criterion (decision 25)"))
+#: How a bracket of counts names a criterion where two criteria share one verdict.
+SHORT = {"geometrically": "geometric", "by imitation (decision 22)": "imitation",
+         "by the functional criterion (decision 25)": "functional"}
 
 
 def _readings_words(readings: list[str], total: int) -> str:
@@ -56,10 +59,9 @@ def _readings_words(readings: list[str], total: int) -> str:
 
 
 def summary_sentences(config, rows: list[dict]) -> list[dict]:
-    """One sentence per claim of Figs. 5-8, in plain words: what the paper claims, and under each criterion the
-    verdict and what we measured under each reading.  Each verdict is said once, with the readings that gave it;
-    the readings a criterion cannot judge (decision 24) are gathered at the end, and criteria with the same words
-    share them."""
+    """One sentence per claim of Figs. 5-8, in plain words: what the paper claims, then each verdict once, with the
+    criteria and readings that gave it and, in brackets, what was measured under each reading.  Criteria that give
+    a verdict under the same readings share the words; one that cannot judge (decision 24) has no counts."""
     out, by_key = [], {}
     for row in rows:
         if row["key"] != "values":
@@ -69,40 +71,32 @@ def summary_sentences(config, rows: list[dict]) -> list[dict]:
         if not here:
             continue
         went = "succeed" if claim.expects == "success" else "fail"
-        said: dict[str, list[str]] = {}  # the words, and the criteria that say them
-        unjudged: dict[str, list[str]] = {}  # per reading, the criteria that cannot judge it
+        # verdict -> readings' words -> the criteria saying it there, each with its counts
+        said: dict[str, dict[str, list[tuple[str, str]]]] = {}
         for criterion, how in SENTENCE_CRITERIA:
             answers = [(row["reading"], row["answers"][criterion]) for row in here if criterion in row["answers"]]
-            if not answers:
-                continue
-            judged = [(reading, a) for reading, a in answers if a.verdict not in (NOT_JUDGEABLE, "not covered")]
+            groups: dict[str, list[tuple[str, object]]] = {}
             for reading, a in answers:
-                if a.verdict == NOT_JUDGEABLE:
-                    unjudged.setdefault(reading, []).append(how)
-            if not judged:
-                if all(a.verdict == "not covered" for _, a in answers):
-                    said.setdefault(", no placement of this build covers it", []).append(how)
-                continue
-            groups: dict[str, list[str]] = {}
-            for reading, a in judged:
-                groups.setdefault(a.verdict, []).append(reading)
-            words = ", ".join(f"<strong>{verdict}</strong> {_readings_words(readings, len(answers))}"
-                              for verdict, readings in groups.items())
-            counts = ", ".join(f"{reading} {a.passed} of {a.placements}"
-                               + (_within(rows, claim, reading, criterion) if a.verdict == "reproduced" else "")
-                               for reading, a in judged)
-            said.setdefault(f" {words} ({counts})", []).append(how)
-        parts = [" and ".join(hows) + words for words, hows in said.items()]
-        everywhere = [how for how in dict.fromkeys(h for hows in unjudged.values() for h in hows)
-                      if all(how in unjudged.get(row["reading"], []) for row in here)]
-        if everywhere:
-            parts.append(f"{' and '.join(everywhere)} it is <strong>{NOT_JUDGEABLE}</strong> under any reading")
-        some: dict[tuple[str, ...], list[str]] = {}  # the criteria that cannot judge, and the readings
-        for reading, hows in unjudged.items():
-            if rest := tuple(h for h in hows if h not in everywhere):
-                some.setdefault(rest, []).append(reading)
-        parts += [f"the {' and '.join(readings)} reading{'s are' if len(readings) > 1 else ' is'} <strong>not "
-                  f"judgeable</strong> {' or '.join(hows)}" for hows, readings in some.items()]
+                groups.setdefault(a.verdict, []).append((reading, a))
+            for verdict, group in groups.items():
+                words = _readings_words([reading for reading, _ in group], len(answers))
+                counts = ", ".join(f"{reading} {a.passed} of {a.placements}"
+                                   + (_within(rows, claim, reading, criterion) if verdict == "reproduced" else "")
+                                   for reading, a in group)
+                judged = verdict not in (NOT_JUDGEABLE, "not covered")
+                said.setdefault(verdict, {}).setdefault(words, []).append((how, counts if judged else ""))
+        parts = []
+        for verdict, where in said.items():
+            items = []
+            for words, saying in where.items():
+                counts = [c for _, c in saying if c]
+                if len(counts) > 1:
+                    bracket = " (" + "; ".join(f"{SHORT[how]}: {c}" for how, c in saying) + ")"
+                else:
+                    bracket = f" ({counts[0]})" if counts else ""
+                items.append(f"{' and '.join(how for how, _ in saying)} {words}{bracket}")
+            head = "no placement of this build covers it" if verdict == "not covered" else f"<strong>{verdict}</strong>"
+            parts.append(f"{head}: {', '.join(items)}" if verdict != "not covered" else f"{head} ({', '.join(items)})")
         out.append({"key": claim.key, "verdicts": [row["answers"][c].verdict for row in here for c in JUDGED
                                                    if c in row["answers"]],
                     "html": f"<strong>{claim.title}.</strong> The paper claims {claim.claimed} (in brackets, per "
