@@ -214,7 +214,8 @@ def test_claim_cards_carry_their_reading_in_their_title(built):
     rows = re.findall(r'<td data-label="claim" class="claim-name">(.*?)</td><td data-label="reading" '
                       r'class="claim-reading">(.*?)</td>', text, flags=re.S)
     assert rows
-    assert all(f'<span class="card-reading"> ({reading} reading)</span>' in name for name, reading in rows)
+    assert all(f'<span class="card-reading"> ({reading} reading{"s" if reading == "both" else ""})</span>' in name
+               for name, reading in rows)
 
 
 @pytest.mark.slow

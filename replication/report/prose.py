@@ -321,7 +321,7 @@ def readings_definition(config) -> list[dict]:
         s, v = c.scene, c.view
         head = ("the head turned to the objects, so the triangle is watched from anywhere (the wide view)"
                 if s.gaze == "objects" else
-                f"the head fixed in the body, turned {s.head_yaw_deg:.3g} deg to the left (the footnote-3 view)")
+                f"the head fixed in the body, turned {s.head_yaw_deg:.3g} deg to the left")
         return f"palms {s.palm}, T in {v.coords} coordinates, beta = {v.beta:g}, {head}"
 
     out = [{"name": "default", "what": "the configuration of this build, chosen by the two rules below before any "
