@@ -251,21 +251,21 @@ def test_no_phrase_is_repeated_within_a_paragraph(built):
 
 
 @pytest.mark.slow
-def test_a_build_in_a_fresh_clone_leaves_its_tree_clean(built, tmp_path):
-    """Everything a build writes into a checkout (reports/, verification.json, the cache) is ignored by git: a
-    fresh clone that builds finds git_dirty false."""
-    from helpers import tiny_config
-
-    from replication.build import build
-    from replication.report.provenance import collect
+def test_a_build_in_a_fresh_clone_leaves_its_tree_clean(tmp_path):
+    """Everything a build writes into a checkout (reports/, its staging folder while it runs, the cache) is ignored
+    by git: a fresh clone's own build records git_dirty false, and leaves git status empty."""
+    import json
+    import os
+    import sys
 
     clone = tmp_path / "clone"
     subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
-    build(tiny_config(), out_dir=clone / "reports", cache=built[1], only=["fig4"])
-    (clone / ".cache").mkdir()  # the default cache folder
-    (clone / ".cache" / "probe.npz").write_bytes(b"")
+    # the clone's own package (the current folder comes first on sys.path), default output and cache folders
+    subprocess.run([sys.executable, "-m", "replication", "figures", "--quick", "--only", "fig4"], cwd=clone,
+                   check=True, capture_output=True, env={**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+    provenance = json.loads((clone / "reports" / "provenance.json").read_text())
+    assert provenance["git_dirty"] is False, provenance.get("git_changes")
+    assert (clone / "reports" / "verification.json").exists() and (clone / ".cache").is_dir()
     status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=all"], cwd=clone,
                             capture_output=True, text=True, check=True).stdout
     assert status == ""
-    assert (clone / "reports" / "verification.json").exists() and (clone / "reports" / "index.html").exists()
-    assert collect(tiny_config(), {}, clone)["git_dirty"] is False
