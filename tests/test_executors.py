@@ -1,10 +1,14 @@
 """Where batches run (replication.engine.executors): local workers die with their parent; a Dask cluster gives the same tables."""
 
+import http.server
+import math
 import os
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from pathlib import Path
 
@@ -12,8 +16,9 @@ import pandas as pd
 import pytest
 from helpers import tiny_config
 
+from replication.engine import executors
 from replication.engine.cache import Cache
-from replication.engine.executors import Executor, LocalExecutor, available_cores, make_executor, run_all
+from replication.engine.executors import Executor, ExecutorError, LocalExecutor, available_cores, make_executor, run_all
 from replication.engine.pipeline import Pipeline
 from replication.experiments.results import METHODS
 from replication.studies import STAGES
@@ -113,3 +118,133 @@ def test_a_local_dask_cluster_gives_the_local_pools_tables(tmp_path):
         remote = _sweep_table(DaskExecutor(cluster.scheduler_address), tmp_path / "dask")
     pd.testing.assert_frame_equal(local, remote)
     assert len(list((tmp_path / "dask" / "view-run").glob("*.npz"))) == len(remote) // len(METHODS)  # filed here, one per run
+
+
+# Nothing waits for ever: a silent scheduler, a call that never ends, a worker that dies.
+
+@pytest.fixture
+def silent_server(request):
+    """A local TCP server that never answers as a Dask scheduler: ``tcp://127.0.0.1:PORT``."""
+    kind = request.param
+    if kind == "http":
+        server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.BaseHTTPRequestHandler)
+        threading.Thread(target=server.serve_forever, daemon=True).start()
+        yield f"tcp://127.0.0.1:{server.server_address[1]}"
+        server.shutdown()
+        server.server_close()
+        return
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen()
+    accepted = []
+    if kind == "accepts":  # takes every connection and sends nothing
+        threading.Thread(target=lambda: accepted.extend(iter(listener.accept, None)), daemon=True).start()
+    yield f"tcp://127.0.0.1:{listener.getsockname()[1]}"
+    listener.close()
+
+
+@pytest.mark.parametrize("silent_server", ["listens", "accepts", "http"], indirect=True)
+def test_a_server_that_never_answers_is_refused_within_the_bound(silent_server, monkeypatch):
+    pytest.importorskip("dask.distributed")
+    monkeypatch.setattr(executors, "HANDSHAKE_TIMEOUT_S", 2)
+    start = time.monotonic()
+    with pytest.raises(ValueError) as info:
+        executors.DaskExecutor(silent_server)
+    assert time.monotonic() - start < 2 + 2
+    assert str(info.value).startswith(f"--scheduler={silent_server!r}: no Dask scheduler answered within 2 s (")
+    assert "\n" not in str(info.value)
+
+
+SILENT = textwrap.dedent("""
+    import socket
+    from replication.engine import executors
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen()
+    executors.HANDSHAKE_TIMEOUT_S = 3
+    executors.DaskExecutor(f"tcp://127.0.0.1:{listener.getsockname()[1]}")
+""")
+
+
+def test_a_process_refused_by_a_silent_server_exits_at_once():
+    pytest.importorskip("dask.distributed")
+    start = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", SILENT], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert time.monotonic() - start < 25, "the process lingered after the ValueError"
+    assert done.returncode == 1
+    assert done.stderr.strip().splitlines()[-1].startswith("ValueError: --scheduler='tcp://127.0.0.1:")
+
+
+@pytest.mark.parametrize("value", [0, -1, math.nan, math.inf, "x", None, True])
+def test_a_task_timeout_must_be_a_positive_finite_number(value):
+    for make in (lambda: make_executor(2, None, True, task_timeout=value),
+                 lambda: LocalExecutor(2, True, task_timeout=value),
+                 lambda: make_executor(1, "tcp://127.0.0.1:9", task_timeout=value)):
+        with pytest.raises(ValueError, match=r"^--task-timeout=.* is not allowed: expected a positive finite"):
+            make()
+    assert LocalExecutor(2, True, task_timeout="2.5").task_timeout == 2.5
+
+
+def _die_or_sleep(index: int) -> int:
+    """The first call kills its worker process; the others run for ten minutes."""
+    if index == 0:
+        os.kill(os.getpid(), signal.SIGKILL)
+    time.sleep(600)
+    return index
+
+
+def test_a_local_worker_killed_mid_call_ends_the_batch_in_one_line():
+    start = time.monotonic()
+    with pytest.raises(ExecutorError) as info, LocalExecutor(2, oversubscribe=True) as pool:
+        run_all(pool, _die_or_sleep, [(k,) for k in range(3)])
+    assert str(info.value) == ("a worker process of the local pool died (exit code -9) while running a call; "
+                               "rerun: every finished result is in the cache")
+    assert time.monotonic() - start < 30, "closing the pool waited for the calls still running"
+
+
+@pytest.fixture
+def dask_cluster():
+    """A scheduler in this process and one worker process (no nanny to restart it): (address, worker)."""
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=0, processes=False, protocol="tcp", host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        worker = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", cluster.scheduler_address,
+                                   "--no-nanny", "--nthreads", "1", "--no-dashboard"], cwd=ROOT,
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            deadline = time.monotonic() + 60
+            while not cluster.scheduler.workers and time.monotonic() < deadline:
+                time.sleep(0.1)
+            assert cluster.scheduler.workers, "the Dask worker did not start"
+            yield cluster.scheduler_address, worker
+        finally:
+            worker.kill()
+            worker.wait()
+
+
+@pytest.mark.parametrize("where", ["local", "dask"])
+def test_a_call_that_never_finishes_ends_the_batch(where, request):
+    if where == "dask":
+        address, _ = request.getfixturevalue("dask_cluster")
+        executor = executors.DaskExecutor(address, task_timeout=2)
+    else:
+        executor = make_executor(2, None, True, task_timeout=2)
+    start = time.monotonic()
+    with pytest.raises(ExecutorError) as info, executor:
+        run_all(executor, time.sleep, [(600,), (600,)])
+    assert time.monotonic() - start < 20
+    assert str(info.value).startswith(f"no call finished within 2 s on {executor.description}: 2 of 2 calls left")
+    assert "\n" not in str(info.value)
+
+
+def test_a_dask_cluster_without_workers_ends_the_batch(dask_cluster, monkeypatch):
+    address, worker = dask_cluster
+    monkeypatch.setattr(executors, "WORKER_LOSS_GRACE_S", 2)
+    with executors.DaskExecutor(address) as executor:
+        threading.Timer(1.0, worker.kill).start()
+        start = time.monotonic()
+        with pytest.raises(ExecutorError) as info:
+            run_all(executor, time.sleep, [(600,), (600,)])
+    assert time.monotonic() - start < 15
+    assert str(info.value).startswith(f"the Dask cluster at {address} has had no workers for ")
+    assert "with 2 of 2 calls left" in str(info.value)
