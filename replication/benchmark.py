@@ -39,8 +39,8 @@ from dm_control import composer
 
 from replication import cpu
 from replication.config import Config
-from replication.engine.cache import Cache, atomic_write_text, unwritable
-from replication.engine.executors import available_cores
+from replication.engine.cache import Cache, atomic_write_text
+from replication.engine.executors import _die_with_parent, available_cores, killed_with_parent
 from replication.engine.pipeline import Call, Pipeline
 from replication.experiments import multiverse
 from replication.experiments.runs import learner_coordinates, self_view_of_set
@@ -48,6 +48,7 @@ from replication.model.demonstrations import demonstration_set
 from replication.model.perception import perceive_frames, render_palms
 from replication.model.value import learn_robot_values
 from replication.model.view import ValueLandscape, learn
+from replication.paths import check_file
 from replication.report.provenance import cpu_name
 from replication.sim.geometry import FIG5
 from replication.sim.tasks import ObservationTask
@@ -104,7 +105,8 @@ def renders(config: Config, frames: int = 1000) -> dict:
         times[n] = time.perf_counter() - start
     perception = (frames - 200) / (times[frames] - times[200])
     # a raw renderer has a GL context of its own, which would unsettle dm_control's in this process
-    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as child:
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"), initializer=_die_with_parent,
+                             initargs=(os.getpid(),)) as child:
         plain = child.submit(_raw_rate, config, q).result()
     width, height = config.scene.image_width, config.scene.image_height
     return {"size": f"{width}x{height}", "frames": frames, "setup_s": times[1], "perception_path_per_s": perception,
@@ -142,7 +144,7 @@ def build_from_nothing(quick: bool, pinned: bool = True) -> dict:
         command = [sys.executable, "-m", "replication", "figures", "--out", str(Path(scratch) / "reports"),
                    "--cache-dir", str(Path(scratch) / "cache"), *(["--quick"] if quick else [])]
         start = time.perf_counter()
-        subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+        subprocess.run(command, env=env, check=True, capture_output=True, text=True, preexec_fn=killed_with_parent)
         wall = time.perf_counter() - start
         provenance = json.loads((Path(scratch) / "reports" / "provenance.json").read_text())
     return {"configuration": "quick" if quick else "full", "pinned": provenance["arithmetic"]["pinned"],
@@ -191,12 +193,10 @@ def demonstration_sets(config: Config, repeats: int = 3) -> dict:
 
 
 def main(out: Path, quick: bool = False) -> int:
-    out = Path(out)
-    # fail now, not after minutes of measuring; an earlier benchmark.json is replaced only at the end, atomically
-    if (reason := unwritable(out.parent)) or out.is_dir():
-        print(f"python -m replication benchmark: error: --out={str(out)!r} is not allowed: "
-              f"{reason or 'it is a directory'}", file=sys.stderr)
-        return 2
+    """Measure, and write the figures to ``out`` (a JSON file, checked first by :func:`replication.paths.check_file`:
+    a ValueError names the problem before minutes of measuring; an earlier file is replaced at the end, atomically).
+    Every process it starts dies with it."""
+    out = check_file("--out", out, suffix=".json", what="choose another file, e.g. reports/benchmark.json")
 
     results = {"cpu": cpu_name(), "cpu_level": cpu.isa_level(), "cores": available_cores(),
                "arithmetic": cpu.in_effect(), **td_engines(Config()), "renders": renders(Config()),

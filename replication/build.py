@@ -116,4 +116,5 @@ def check_environment(pipeline: Pipeline) -> None:
 def check_cache(cache: Cache, stages: list[str]) -> None:
     """The cache folder can hold the stages' entries (nothing to check with the cache off)."""
     if cache.enabled:
-        check_folder("--cache-dir", cache.directory, folders=stages, what="choose another, or run with --no-cache")
+        cache.directory = check_folder("--cache-dir", cache.given, folders=stages,
+                                       what="choose another, or run with --no-cache")

@@ -4,12 +4,17 @@ A mistake in the arguments, the configuration or the environment stops the comma
 or written, with one line naming the parameter, the value and what is allowed, and exit status 2.  SIGINT
 (Ctrl-C), SIGTERM and SIGHUP stop it with one line and exit status 130, 143 or 129, its workers gone; every result
 finished before is in the cache, whole, and the output folder is as it was (:mod:`replication.engine.signals`).
+Nothing waits for ever: a scheduler that does not answer is refused within 20 s, and a batch in which no call
+finishes for ``--task-timeout`` seconds, a worker dies or a cluster has no worker left ends with one line and exit
+status 3 (:mod:`replication.engine.executors`).  A closed pipe (``verify | head -1``) ends the printing quietly,
+and the command still exits with its own status.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import signal
 import sys
@@ -18,7 +23,13 @@ from pathlib import Path
 
 from replication.config import Config
 from replication.engine.cache import DEFAULT_DIR, Cache, atomic_write_text, install_one_line_warnings
-from replication.engine.executors import MAX_OVERSUBSCRIPTION, available_cores, make_executor
+from replication.engine.executors import (
+    MAX_OVERSUBSCRIPTION,
+    TASK_TIMEOUT_S,
+    ExecutorError,
+    available_cores,
+    make_executor,
+)
 from replication.engine.signals import Stopped, handle_signals, ignore_signals, raise_if_stopped, stopped
 
 PROG = "python -m replication"
@@ -74,6 +85,9 @@ def _build_arguments(command: argparse.ArgumentParser, out: bool = True) -> None
     command.add_argument("--oversubscribe", action="store_true", help="allow --jobs above the number of cores")
     command.add_argument("--scheduler", type=_scheduler, default=None, metavar="tcp://HOST:PORT",
                          help="run the batches on this Dask distributed scheduler instead of local processes")
+    command.add_argument("--task-timeout", type=float, default=TASK_TIMEOUT_S, metavar="SECONDS",
+                         help=f"give up when no call of a batch finishes for this long, on a local pool or a "
+                              f"cluster (default: {TASK_TIMEOUT_S:g})")
     command.add_argument("--no-cache", action="store_true", help="recompute every stage and store nothing")
     command.add_argument("--cache-dir", type=_folder("--cache-dir"), default=DEFAULT_DIR,
                          help=f"cache directory (default: {DEFAULT_DIR})")
@@ -168,7 +182,42 @@ def write_architecture(path: Path | None = None) -> str:
     return str(path)
 
 
+class _QuietPipe:
+    """stdout that a closed pipe cannot break (``verify --quick | head -1``): once the reader has gone, what is left
+    to print goes nowhere, and the command still ends with its own exit status (the verdict's)."""
+
+    def __init__(self, stream):
+        self._stream, self._closed = stream, False
+
+    def write(self, text: str) -> int:
+        if not self._closed:
+            try:
+                self._stream.write(text)
+                self._stream.flush()
+            except BrokenPipeError:
+                self._closed = True
+                try:  # Python's own flush at exit would find the pipe closed too
+                    os.dup2(os.open(os.devnull, os.O_WRONLY), self._stream.fileno())
+                except (OSError, ValueError, AttributeError):
+                    pass
+        return len(text)
+
+    def flush(self) -> None:
+        self.write("")
+
+    def __getattr__(self, name):
+        return getattr(self._stream, name)
+
+
 def main(argv: list[str] | None = None) -> int:
+    stdout, sys.stdout = sys.stdout, _QuietPipe(sys.stdout)
+    try:
+        return _main(argv)
+    finally:
+        sys.stdout = stdout
+
+
+def _main(argv: list[str] | None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command == "architecture":
@@ -180,14 +229,22 @@ def main(argv: list[str] | None = None) -> int:
         print(cpu.shell_exports())
         return 0
     if args.command in ("emulate", "fingerprint"):
-        return _emulate(args)
+        try:
+            return _emulate(args)
+        except ValueError as error:
+            parser.error(str(error))
     handle_signals()
     install_one_line_warnings()
     try:
         if args.command == "benchmark":
             from replication.benchmark import main as bench
+            from replication.paths import check_file
 
-            status = bench(args.out, quick=args.quick)
+            try:  # the output file, refused before anything is measured
+                out = check_file("--out", args.out, suffix=".json", what="choose another file")
+            except ValueError as error:
+                parser.error(str(error))
+            status = bench(out, quick=args.quick)
         elif args.command == "verify":
             status = _verify(parser, args)
         elif args.command == "archive":
@@ -202,6 +259,9 @@ def main(argv: list[str] | None = None) -> int:
             status = _figures(parser, args)
         raise_if_stopped()  # a signal that a finaliser swallowed still stops the command
         return status
+    except ExecutorError as error:  # a bounded wait ran out: no call finished, a worker died, no worker left
+        print(f"{PROG}: {error}", file=sys.stderr)
+        return 3
     except KeyboardInterrupt as error:
         ignore_signals()
         stop = error if isinstance(error, Stopped) else (stopped() or Stopped(signal.SIGINT))
@@ -216,7 +276,10 @@ def _emulate(args) -> int:
     from replication.engine.cache import atomic_write_text
 
     if args.command == "fingerprint":
-        atomic_write_text(args.out, json.dumps(emulate.fingerprint(args.quick), indent=1) + "\n")
+        from replication.paths import check_file
+
+        out = check_file("--out", args.out, suffix=".json")  # before minutes of computing
+        atomic_write_text(out, json.dumps(emulate.fingerprint(args.quick), indent=1) + "\n")
         return 0
     comparison = emulate.compare(pinned=not args.unpinned, quick=args.quick, jobs=args.jobs)
     for line in comparison.lines():
@@ -239,21 +302,52 @@ def _setting(text: str) -> tuple[str, str, object]:
         return section, field, value
 
 
+def _setting_text(section: str, field: str, value) -> str:
+    """A ``--set`` as the user wrote it (near enough): ``section.field=value``, the value as JSON."""
+    try:
+        shown = json.dumps(value, allow_nan=True)
+    except (TypeError, ValueError):
+        shown = repr(value)
+    return f"{section}.{field}={shown[:80]}"
+
+
 def _config(parser: argparse.ArgumentParser, args) -> Config:
-    """The run's configuration from the command line (``--quick``, ``--seed``, ``--set``)."""
+    """The run's configuration from the command line (``--quick``, ``--seed``, ``--set``).  A refusal names what
+    was wrong whole: ``--seed=...`` for the seed, ``--set section.field=...`` for a setting."""
+    import dataclasses
+    import typing
+
     seed = getattr(args, "seed", 0)
     changes: dict = {}
+    sections = [name for name, kind in typing.get_type_hints(Config).items() if dataclasses.is_dataclass(kind)]
     for section, field, value in getattr(args, "set", []):
+        if section not in sections:
+            parser.error(f"--set {_setting_text(section, field, value)} is not allowed: {section!r} is not a section "
+                         f"of the configuration; expected one of {', '.join(sections)}"
+                         + (" (the base seed is --seed)" if section == "seed" else ""))
         changes.setdefault(section, {})[field] = value
+    try:
+        config = Config.quick_config(seed=seed) if args.quick else Config(seed=seed)
+    except ValueError as error:
+        parser.error(f"--{error}")
     try:
         from replication.sim.geometry import check_scene
 
-        config = Config.quick_config(seed=seed) if args.quick else Config(seed=seed)
         config = config.replace(**changes) if changes else config
         check_scene(config)
         return config
     except ValueError as error:
-        parser.error(f"--{error}" if str(error).startswith("seed=") else f"--set {error}" if changes else str(error))
+        parser.error(f"--set {error}" if changes else str(error))
+
+
+def _refuse_settings(parser: argparse.ArgumentParser, args, command: str) -> None:
+    """The archive holds the default configuration only: a command that writes into ``results/`` refuses ``--set``
+    (a changed configuration is built with ``figures`` or ``verify``, which never write there)."""
+    settings = getattr(args, "set", [])
+    if settings:
+        parser.error(f"--set {_setting_text(*settings[0])} is not allowed with {command}: {command} writes into the "
+                     "archive (results/), which holds the default configuration only, and every later verify would "
+                     "find it not comparable; build a changed configuration with figures or verify --set instead")
 
 
 def _build(parser: argparse.ArgumentParser, args, out: Path):
@@ -267,7 +361,7 @@ def _build(parser: argparse.ArgumentParser, args, out: Path):
         cache = Cache(args.cache_dir, enabled=not args.no_cache)
         pipeline = make_pipeline(config, out, cache, None, only)
         check_environment(pipeline)
-        executor = make_executor(args.jobs, args.scheduler, args.oversubscribe)
+        executor = make_executor(args.jobs, args.scheduler, args.oversubscribe, args.task_timeout)
     except (ValueError, GLUnavailableError) as error:
         parser.error(str(error))
     with executor:
@@ -280,8 +374,17 @@ def _build(parser: argparse.ArgumentParser, args, out: Path):
 def _figures(parser: argparse.ArgumentParser, args) -> int:
     _, pipeline, index, seconds, where = _build(parser, args, args.out)
     print(f"report written to {index} in {seconds:.1f} s on {where}")
+    _kept(pipeline)
     print(f"verification: {_verification(pipeline).summary()}")
     return 0
+
+
+def _kept(pipeline) -> None:
+    """Say which files under the output folder's tables/ and figures/ the build kept, since no build wrote them."""
+    kept = pipeline.out.kept
+    if kept:
+        print(f"kept {len(kept)} file{'s' if len(kept) != 1 else ''} that no build wrote: {', '.join(kept[:5])}"
+              + (f" and {len(kept) - 5} more" if len(kept) > 5 else ""))
 
 
 def _verification(pipeline):
@@ -299,6 +402,7 @@ def _verify(parser: argparse.ArgumentParser, args) -> int:
         print(f"verify: {line}")
     why = f" (auto: {checked.why_level()})" if args.level == "auto" else ""
     print(f"verify: level {level}{why}; built in {seconds:.1f} s on {where}; report {index}")
+    _kept(pipeline)
     return 0 if checked.level_ok(level) else 1
 
 
@@ -322,6 +426,7 @@ def _archive(parser: argparse.ArgumentParser, args) -> int:
     from replication import __version__
     from replication.archive.store import write_archive
 
+    _refuse_settings(parser, args, "archive")
     _clean_tree(parser, args, "archive")
     with tempfile.TemporaryDirectory(prefix="archive-build-") as out:
         _, pipeline, _, seconds, where = _build(parser, args, Path(out))
@@ -344,12 +449,13 @@ def _study(parser: argparse.ArgumentParser, args, name: str):
     from replication.report.provenance import collect
     from replication.studies import STAGES
 
+    _refuse_settings(parser, args, name)
     _clean_tree(parser, args, name)
     config = _config(parser, args)
     try:
         cache = Cache(args.cache_dir, enabled=not args.no_cache)
         check_cache(cache, [stage for stage, s in STAGES.items() if s.cached])
-        executor = make_executor(args.jobs, args.scheduler, args.oversubscribe)
+        executor = make_executor(args.jobs, args.scheduler, args.oversubscribe, args.task_timeout)
     except ValueError as error:
         parser.error(str(error))
     with executor:
@@ -389,6 +495,7 @@ def _multiverse(parser: argparse.ArgumentParser, args) -> int:
     from replication.experiments.visibility import paper_limits
     from replication.studies import multiverse as archived
 
+    _refuse_settings(parser, args, "multiverse")
     if args.rejudge:
         from replication.paths import REPO_ROOT
         from replication.report.provenance import _git

@@ -55,3 +55,16 @@ def archived_table(version: str, kind: str, table: str):
     except (subprocess.CalledProcessError, FileNotFoundError, KeyError, ValueError):
         return None
     return None
+
+
+def sleep_and_report(*args, **kwargs) -> float:
+    """A worker's call that writes its pid to ``$REPLICATION_TEST_PID_FILE`` and then sleeps (for a test that
+    kills the worker's parent)."""
+    import os
+    import time
+
+    with open(os.environ["REPLICATION_TEST_PID_FILE"] + ".tmp", "w") as handle:
+        handle.write(str(os.getpid()))
+    os.replace(os.environ["REPLICATION_TEST_PID_FILE"] + ".tmp", os.environ["REPLICATION_TEST_PID_FILE"])
+    time.sleep(120)
+    return 0.0

@@ -54,9 +54,9 @@ CLI_CASES = [
     # 7. folders that cannot be written, found before anything is computed
     (["figures", "--out", ""], ("--out=''", "empty name")),
     (["figures", "--cache-dir", " "], ("--cache-dir=' '", "empty name")),
-    (["figures", "--out", "/proc/x"], ("--out='/proc/x'", "cannot be written")),
-    (["figures", "--out", "/sys/x"], ("--out='/sys/x'", "cannot be written")),
-    (["figures", "--cache-dir", "/proc/x"], ("--cache-dir='/proc/x'", "cannot be written")),
+    (["figures", "--out", "/proc/x"], ("--out='/proc/x'", "system folder")),
+    (["figures", "--out", "/sys/x"], ("--out='/sys/x'", "system folder")),
+    (["figures", "--cache-dir", "/proc/x"], ("--cache-dir='/proc/x'", "system folder")),
     (["figures", "--out", "{tmp}/dangling"], ("--out=", "symbolic link")),
     (["figures", "--out", "{tmp}/" + LONG], ("--out=", "bytes long")),
     (["figures", "--cache-dir", "{tmp}/" + LONG + "/c"], ("--cache-dir=", "bytes long")),
@@ -72,7 +72,7 @@ CLI_CASES = [
     (["verify", "--set", "evaluation.first_sed=10"], ("--set", "evaluation field")),
     (["verify", "--set", "view.beta=2"], ("--set view.beta=2", "expected")),
     (["figures", "--set", "evaluation.first_seed=-1"], ("--set evaluation.first_seed=-1", "expected")),
-    (["multiverse", "--set", "evaluation.multiverse_demos=[50]", "--allow-dirty"],
+    (["figures", "--set", "evaluation.multiverse_demos=[50]"],
      ("evaluation.multiverse_demos", "view.standardise_demos")),
     (["figures", "--scheduler", "tcp://host"], ("--scheduler='tcp://host'", "tcp://HOST:PORT")),
     (["figures", "--seed", "-1"], ("--seed=-1", "expected")),
@@ -227,12 +227,12 @@ def _manifest_edit(edit):
 
 #: (what is done to results/quick, the file and the reason the verdict must name).
 ARCHIVE_CASES = [
-    (lambda q: (q / "tables" / "values.csv").write_text(""), ("values.csv", "SHA-256")),  # reproduction 2
+    (lambda q: (q / "tables" / "values.csv").write_text(""), ("values.csv", "changed after")),  # reproduction 2
     (lambda q: _truncate(q / "MANIFEST.json", 0.1), ("MANIFEST.json", "JSONDecodeError")),
     (_manifest_edit(lambda m: {k: v for k, v in m.items() if k != "config_hash"}), ("MANIFEST.json", "config_hash")),
-    (lambda q: (q / "tables" / "scene.json").write_bytes(bytes(range(256))), ("scene.json", "SHA-256")),
+    (lambda q: (q / "tables" / "scene.json").write_bytes(bytes(range(256))), ("scene.json", "changed after")),
     (lambda q: (q / "tables" / "values_summary.csv").unlink(), ("values_summary.csv", "missing")),  # reproduction 3
-    (lambda q: _truncate(q / "tables" / "values.csv"), ("values.csv", "SHA-256")),  # not blamed on the run
+    (lambda q: _truncate(q / "tables" / "values.csv"), ("values.csv", "changed after")),  # not blamed on the run
     (lambda q: (q / "tables" / "extra.csv").write_text("a\n1\n"), ("extra.csv", "not listed")),
     (lambda q: (q / "MANIFEST.json").write_text("[]"), ("MANIFEST.json", "not a JSON object")),
     (lambda q: (q / "MANIFEST.json").write_bytes(b"\xff\xfe\x00binary"), ("MANIFEST.json", "UnicodeDecodeError")),
@@ -240,7 +240,7 @@ ARCHIVE_CASES = [
     (_manifest_edit(lambda m: {**m, "tables": "all of them"}), ("MANIFEST.json", "tables")),
     (lambda q: shutil.rmtree(q / "tables"), ("values.csv", "missing")),
     (lambda q: (q / "tables" / "values.csv").unlink() or (q / "tables" / "values.csv").mkdir(),
-     ("values.csv", "not a regular file")),
+     ("values.csv", "a folder; an archive holds regular files only")),
 ]
 
 
@@ -367,8 +367,8 @@ def test_a_build_replaces_another_builds_files_and_keeps_the_rest(tmp_path):
     assert not (out / "tables" / "sweep_summary.csv").exists() and not (out / "figures" / "fig8_success.svg").exists()
     assert (out / "README.md").read_text() == "mine"
     assert json.loads((out / "provenance.json").read_text())["seed"] == 1
-    assert sorted(p.name for p in out.iterdir()) == ["README.md", "figures", "index.html", "provenance.json",
-                                                     "tables", "verification.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".build-files.json", "README.md", "figures", "index.html",
+                                                     "provenance.json", "tables", "verification.json"]
 
 
 def test_a_build_that_fails_leaves_its_folder_as_it_was(tmp_path, monkeypatch):

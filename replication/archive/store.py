@@ -8,13 +8,19 @@ the tables, commit), appended whenever the archive changes; ``CHANGELOG.md`` say
 and why, and a test holds the two together.
 
 Made by ``python -m replication archive [--quick]`` (``nox -s archive``), which builds the run from the cache and
-replaces the archive of its kind whole, atomically; checked by ``python -m replication verify``
-(:mod:`replication.archive.verify`).
+replaces the archive of its kind whole, atomically: the new archive is written beside the old one
+(``.quick.new``), the old one renamed aside (``.quick.old``) and the new one into place, with signals held off
+between the two renames and a lock (``.archive.lock``) held throughout.  A process killed between them anyway
+(SIGKILL, a power cut) leaves the old archive aside and none in place; the next command that reads or writes the
+archive puts the old one back (:func:`recover`), since the history never recorded the new one.  Checked by
+``python -m replication verify`` (:mod:`replication.archive.verify`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import fcntl
 import hashlib
 import io
 import json
@@ -25,6 +31,8 @@ from pathlib import Path
 import pandas as pd
 
 from replication.engine.cache import atomic_write_text
+from replication.engine.folders import load_json
+from replication.engine.signals import deferred_signals
 from replication.paths import ARCHIVE_ROOT
 
 HISTORY_FIELDS = ("version", "kind", "config_hash", "tables_digest", "git_commit", "git_dirty", "generated_utc",
@@ -40,7 +48,7 @@ def archive_dir(quick: bool, root: Path = ARCHIVE_ROOT) -> Path:
 
 def read_manifest(directory: Path) -> dict | None:
     path = directory / "MANIFEST.json"
-    return json.loads(path.read_text()) if path.exists() else None
+    return load_json(path.read_bytes()) if path.exists() else None
 
 
 def sha256(path: Path) -> str:
@@ -69,27 +77,74 @@ def is_table(path: Path) -> bool:
 
 def write_archive(build_dir: Path, provenance: dict, version: str, root: Path = ARCHIVE_ROOT) -> Path:
     """Replace the archive of the build's kind with its tables and manifest, whole: everything is written into
-    a new folder that is then renamed into place, so an interrupted archive leaves the old one intact."""
+    a new folder that is then renamed into place, so an interrupted archive leaves the old one intact (or, after
+    a SIGKILL between the two renames, aside, where :func:`recover` finds it)."""
     quick = bool(provenance["quick"])
     destination = archive_dir(quick, root)
-    staging = root / f".{destination.name}.new"
-    shutil.rmtree(staging, ignore_errors=True)
-    (staging / "tables").mkdir(parents=True)
-    tables = {}
-    for path in archived_tables(build_dir):
-        shutil.copy2(path, staging / "tables" / path.name)
-        tables[path.name] = {"sha256": sha256(path), "bytes": path.stat().st_size}
-    manifest = {"version": version, "kind": destination.name, **{k: provenance.get(k) for k in KEPT},
-                "tables": tables, "tables_digest": tables_digest(tables)}
-    atomic_write_text(staging / "MANIFEST.json", json.dumps(manifest, indent=2, sort_keys=True) + "\n")
-    old = root / f".{destination.name}.old"
-    shutil.rmtree(old, ignore_errors=True)
-    if destination.exists():
-        os.replace(destination, old)
-    os.replace(staging, destination)
-    shutil.rmtree(old, ignore_errors=True)
-    _record(root, manifest)
+    staging, old = root / f".{destination.name}.new", root / f".{destination.name}.old"
+    with _locked(root, wait=True):
+        _recover(root)
+        (staging / "tables").mkdir(parents=True)
+        tables = {}
+        for path in archived_tables(build_dir):
+            shutil.copy2(path, staging / "tables" / path.name)
+            tables[path.name] = {"sha256": sha256(path), "bytes": path.stat().st_size}
+        manifest = {"version": version, "kind": destination.name, **{k: provenance.get(k) for k in KEPT},
+                    "tables": tables, "tables_digest": tables_digest(tables)}
+        atomic_write_text(staging / "MANIFEST.json", json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+        with deferred_signals():
+            if destination.exists():
+                os.replace(destination, old)
+            os.replace(staging, destination)
+            _record(root, manifest)
+        shutil.rmtree(old, ignore_errors=True)
     return destination
+
+
+def recover(root: Path = ARCHIVE_ROOT) -> list[str]:
+    """Undo an archive's swap that a kill interrupted, and remove what it left: the old archive, renamed aside
+    (``.quick.old``) with none in its place, goes back; a half-written new one (``.quick.new``) goes.  Returns
+    what was done, one line each; does nothing while another process archives (it holds the lock), or where the
+    archive cannot be written (an installed copy)."""
+    try:
+        with _locked(root, wait=False) as held:
+            return _recover(root) if held else []
+    except OSError:
+        return []
+
+
+def _recover(root: Path) -> list[str]:
+    done = []
+    for kind in ("full", "quick"):
+        destination, old, new = root / kind, root / f".{kind}.old", root / f".{kind}.new"
+        if not destination.exists() and old.is_dir() and not old.is_symlink():
+            os.replace(old, destination)
+            done.append(f"{destination}: put back from {old.name}, where an interrupted archive left it")
+        for leftover in (old, new):
+            if leftover.exists() or leftover.is_symlink():
+                shutil.rmtree(leftover) if leftover.is_dir() and not leftover.is_symlink() else leftover.unlink()
+                done.append(f"{leftover}: removed (left by an interrupted archive)")
+    return done
+
+
+@contextlib.contextmanager
+def _locked(root: Path, wait: bool):
+    """Hold ``root/.archive.lock`` (``fcntl.flock``): yields whether it is held (always, with ``wait``)."""
+    if not root.is_dir():
+        if not wait:
+            yield False
+            return
+        root.mkdir(parents=True)
+    with open(root / ".archive.lock", "a") as handle:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            yield False
+            return
+        try:
+            yield True
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
 
 
 def history(root: Path = ARCHIVE_ROOT) -> list[dict]:
@@ -119,7 +174,7 @@ def _record(root: Path, manifest: dict) -> None:
 
 
 def read_table(path: Path) -> pd.DataFrame | dict:
-    """An archived or built table: a CSV (gzipped or not) as a frame, a JSON table as a dict."""
+    """An archived or built table: a CSV (gzipped or not) as a frame, a JSON table as a dict (:func:`load_json`)."""
     if path.suffix == ".json":
-        return json.loads(path.read_text())
+        return load_json(path.read_bytes())
     return pd.read_csv(path, keep_default_na=True)

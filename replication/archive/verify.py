@@ -23,6 +23,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
+import re
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -30,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from replication.archive.statistical import ATOL, RTOL, StatisticalVerification
-from replication.archive.store import is_table, read_table, sha256
+from replication.archive.store import is_table, load_json, read_table, sha256, tables_digest
 
 
 @dataclass(frozen=True)
@@ -368,7 +370,8 @@ def compare_json(name: str, archived: dict, found: dict) -> TableVerdict:
 def compare_directories(archive_tables: Path, run_tables: Path, names: list[str] | None = None,
                         copied: tuple[str, ...] = ()) -> list[TableVerdict]:
     """Every archived table against the run's (``names``: the files this build wrote; others are "missing";
-    ``copied``: those it copied from a study archived apart, "archived" and not compared)."""
+    ``copied``: those it copied from a study archived apart, "archived" and not compared).  An archived table
+    that cannot be read raises :class:`ArchiveUnreadable`, naming the file and why."""
     archived = {p.name: p for p in sorted(archive_tables.glob("*")) if is_table(p)}
     written = sorted(names) if names is not None else sorted(
         p.name for p in run_tables.glob("*") if is_table(p))
@@ -382,7 +385,11 @@ def compare_directories(archive_tables: Path, run_tables: Path, names: list[str]
             verdicts.append(TableVerdict(name, "new"))
         else:
             compare = compare_json if name.endswith(".json") else compare_frames
-            verdict = compare(name, read_table(archived[name]), read_table(run_tables / name))
+            try:
+                table = read_table(archived[name])
+            except Exception as error:  # anything that stops a table's parse: its file is named
+                raise ArchiveUnreadable(f"{_shown(archive_tables)}/{name}: {_reason(error)}") from None
+            verdict = compare(name, table, read_table(run_tables / name))
             exact = verdict.status == "match" and sha256(archived[name]) == sha256(run_tables / name)
             verdicts.append(dataclasses.replace(verdict, exact=exact))
     return verdicts
@@ -443,9 +450,10 @@ def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | N
 
     from replication import cpu as arithmetic
     from replication.archive.statistical import verify_statistically
-    from replication.archive.store import ARCHIVE_ROOT, archive_dir
+    from replication.archive.store import ARCHIVE_ROOT, archive_dir, recover
     from replication.report.provenance import cpu_name
 
+    recover(archive_root or ARCHIVE_ROOT)  # an archive's swap that a kill interrupted
     directory = archive_dir(quick, archive_root or ARCHIVE_ROOT)
     shown, cpu = _shown(directory), cpu_name()
     packages = {}
@@ -475,8 +483,11 @@ def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | N
         written = [v.table for v in verdicts if v.status in ("match", "differs")]
         statistical = verify_statistically(directory / "tables", run_tables, {v.table: v.kind for v in verdicts},
                                            written, cpu, str(manifest.get("cpu")))
-    except Exception as error:  # an archived table that matches its SHA-256 but cannot be parsed: a bad archive
-        return Verification("archive unreadable", shown, f"{shown}/tables: {_reason(error)}", manifest, **here)
+    except ArchiveUnreadable as error:  # an archived table that matches its SHA-256 but cannot be parsed
+        return Verification("archive unreadable", shown, str(error), manifest, **here)
+    except Exception as error:  # a table that parses but that the statistical level cannot judge
+        return Verification("archive unreadable", shown, f"{shown}/tables: the statistical level failed "
+                            f"({_reason(error)})", manifest, **here)
     failed = [v for v in verdicts if not v.ok and not (partial and v.status == "missing")]
     matched = any(v.status == "match" for v in verdicts)
     reason = "; ".join(filter(None, [
@@ -495,41 +506,95 @@ def _reason(error: BaseException) -> str:
     return f"{type(error).__name__}: {text[:160]}"
 
 
+#: How a table's SHA-256 is written in a manifest: 64 lower-case hexadecimal digits.
+SHA256 = re.compile(r"[0-9a-f]{64}")
+
+
 def _manifest(directory: Path) -> dict | None:
     """The archive's manifest, or None where there is none; raises :class:`ArchiveUnreadable` for one that is not
-    a manifest (not JSON, not UTF-8, not an object, no configuration hash or table list)."""
+    a manifest (a link or not a regular file, not UTF-8 JSON, a key given twice, not an object, no configuration
+    hash or table list, a configuration whose hash is not the one recorded, a table entry without a lower-case
+    SHA-256 or a byte count, or a digest of the tables that is not theirs)."""
     path = directory / "MANIFEST.json"
     shown = f"{_shown(directory)}/MANIFEST.json"
+    if directory.is_symlink():
+        raise ArchiveUnreadable(f"{_shown(directory)}: a symbolic link (to {os.readlink(directory)!r}); an archive "
+                                "holds regular files and folders only")
     if not path.exists() and not path.is_symlink():
         return None
+    if path.is_symlink() or not path.is_file():
+        raise ArchiveUnreadable(f"{shown}: {_kind(path)}; an archive holds regular files only")
     try:
-        manifest = json.loads(path.read_bytes().decode("utf-8"))
+        manifest = load_json(path.read_bytes())
     except (OSError, UnicodeDecodeError, ValueError) as error:
         raise ArchiveUnreadable(f"{shown}: {_reason(error)}") from None
     if not isinstance(manifest, dict):
         raise ArchiveUnreadable(f"{shown}: not a JSON object")
-    for key, kind in (("config_hash", str), ("tables", dict)):
+    for key, kind in (("config_hash", str), ("tables", dict), ("config", dict), ("tables_digest", str)):
         if not isinstance(manifest.get(key), kind):
             raise ArchiveUnreadable(f"{shown}: no {key} ({'a string' if kind is str else 'an object'} expected)")
-    if not all(isinstance(t, dict) and isinstance(t.get("sha256"), str) for t in manifest["tables"].values()):
-        raise ArchiveUnreadable(f"{shown}: a table without its sha256")
+    for name, entry in sorted(manifest["tables"].items()):
+        if not isinstance(entry, dict) or not isinstance(entry.get("sha256"), str):
+            raise ArchiveUnreadable(f"{shown}: the table {name!r} has no sha256")
+        if not SHA256.fullmatch(entry["sha256"]):
+            raise ArchiveUnreadable(f"{shown}: the table {name!r} has the sha256 {entry['sha256'][:80]!r}, which "
+                                    "is not 64 lower-case hexadecimal digits")
+        count = entry.get("bytes")
+        if not (isinstance(count, int) and not isinstance(count, bool) and count >= 0):
+            raise ArchiveUnreadable(f"{shown}: the table {name!r} has the byte count {str(count)[:40]!r}, which is "
+                                    "not a whole number >= 0")
+    if (digest := tables_digest(manifest["tables"])) != manifest["tables_digest"]:
+        raise ArchiveUnreadable(f"{shown}: its tables_digest {manifest['tables_digest'][:40]!r} is not the digest of "
+                                f"the tables it lists ({digest})")
+    if (recorded := _config_problem(manifest)) is not None:
+        raise ArchiveUnreadable(f"{shown}: {recorded}")
     return manifest
 
 
+def _config_problem(manifest: dict) -> str | None:
+    """Why the manifest's configuration is not the one its hash names, or None where it is."""
+    from replication.config import Config, config_hash
+
+    try:
+        found = config_hash(Config.from_dict(manifest["config"]))
+    except (TypeError, ValueError, KeyError) as error:
+        return f"its config is not a configuration of this version ({_reason(error)})"
+    if found != manifest["config_hash"]:
+        return (f"its config hashes to {found}, not to the config_hash it records ({manifest['config_hash'][:40]}); "
+                "the configuration was changed after it was archived")
+    return None
+
+
+def _kind(path: Path) -> str:
+    """What ``path`` is, where an archive needs a regular file."""
+    if path.is_symlink():
+        return f"a symbolic link (to {os.readlink(path)!r})"
+    return "a folder" if path.is_dir() else "not a regular file"
+
+
 def archive_problems(directory: Path, manifest: dict) -> list[str]:
-    """What is wrong with an archive's tables against its manifest: a table listed but missing, one present but
-    not listed, or one whose SHA-256 is not the manifest's (changed after archiving), each naming the file."""
+    """What is wrong with an archive's tables against its manifest, each naming the file: a link anywhere inside
+    the archive, a table listed but missing, one present but not listed, one that is not a regular file, or one
+    whose size or SHA-256 is not the manifest's (changed after archiving)."""
     from replication.archive.store import sha256
 
     tables, shown = directory / "tables", _shown(directory)
-    problems = []
+    problems = [f"{shown}/{Path(top, name).relative_to(directory)}: a symbolic link (to "
+                f"{os.readlink(Path(top, name))!r}); an archive holds regular files and folders only"
+                for top, folders, files in os.walk(directory) for name in sorted([*folders, *files])
+                if Path(top, name).is_symlink()]
+    if problems:
+        return problems
     present = {p.name: p for p in sorted(tables.glob("*"))} if tables.is_dir() else {}
     for name, entry in sorted(manifest["tables"].items()):
         path = present.get(name)
         if path is None:
             problems.append(f"{shown}/tables/{name}: missing (MANIFEST.json lists it)")
         elif not path.is_file():
-            problems.append(f"{shown}/tables/{name}: not a regular file")
+            problems.append(f"{shown}/tables/{name}: {_kind(path)}; an archive holds regular files only")
+        elif (size := path.stat().st_size) != entry["bytes"]:
+            problems.append(f"{shown}/tables/{name}: {size} bytes, where MANIFEST.json records {entry['bytes']} (the "
+                            "file changed after it was archived)")
         else:
             try:
                 digest = sha256(path)

@@ -50,6 +50,7 @@ import numpy as np
 
 from replication.config import stable_hash
 from replication.engine.codec import decode, encode
+from replication.paths import resolve_path
 
 try:
     import fcntl
@@ -264,7 +265,8 @@ class Cache:
     """Stage results on disk under ``directory/<stage>/<key>.npz``."""
 
     def __init__(self, directory: Path | str = DEFAULT_DIR, enabled: bool = True):
-        self.directory = Path(directory)
+        self.given = directory  # as the user wrote it, for the messages
+        self.directory = resolve_path(directory, links=False)
         self.enabled = enabled
 
     def path(self, stage: str, key: str) -> Path:

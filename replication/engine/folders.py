@@ -37,6 +37,21 @@ def rewrite(directory: Path, tables: dict[str, pd.DataFrame], manifest: dict) ->
     return directory
 
 
+def load_json(data: bytes):
+    """JSON from an archive's file: UTF-8 (without a byte-order mark), with no key given twice in an object (where
+    Python's reader would keep the last one silently)."""
+    return json.loads(data.decode("utf-8"), object_pairs_hook=_unique_keys)
+
+
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
+    seen: dict = {}
+    for key, value in pairs:
+        if key in seen:
+            raise ValueError(f"the key {key!r} appears twice in one object")
+        seen[key] = value
+    return seen
+
+
 def read(directory: Path, checks: dict[str, Callable[[pd.DataFrame], object]]
          ) -> tuple[dict[str, pd.DataFrame] | None, dict] | None:
     """The archived study (its tables by name, and its manifest), or None where it has not been run.  Each table
@@ -50,7 +65,7 @@ def read(directory: Path, checks: dict[str, Callable[[pd.DataFrame], object]]
     for path in [*paths, manifest_path]:
         try:
             if path == manifest_path:
-                manifest = json.loads(path.read_bytes().decode("utf-8"))
+                manifest = load_json(path.read_bytes())
                 if not isinstance(manifest, dict):
                     raise ValueError("not a JSON object")
             else:

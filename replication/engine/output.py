@@ -22,7 +22,7 @@ from replication.config import Config, config_hash
 from replication.engine.cache import atomic_write_bytes, atomic_write_text
 from replication.engine.legibility import check_figure, check_width
 from replication.engine.signals import deferred_signals
-from replication.paths import check_folder
+from replication.paths import check_folder, resolve_path
 
 
 def _drawn_vertices(path) -> np.ndarray | slice:
@@ -100,10 +100,13 @@ class Artifact:
     perception: str = ""  # a figure's: which perception made it
 
 
-#: What a build owns in its output folder: each build replaces these whole, so a folder never holds two builds'
-#: results (anything else there, a README say, is left alone).
+#: What a build owns in its output folder: each build replaces these with its own, so a folder never holds two
+#: builds' results.  Files a build did not write (a README at the top, a user's notes in ``figures/``, the
+#: benchmark's ``tables/benchmark.json``) are kept where they are: :data:`RECORD` lists what the last build wrote.
 OWNED_FOLDERS = ("tables", "figures")
 OWNED_FILES = ("index.html", "provenance.json", "verification.json")
+#: The list of the files (relative paths) the last build wrote into :data:`OWNED_FOLDERS`.
+RECORD = ".build-files.json"
 #: A build writes into a staging folder inside its output folder, named so, and swaps it into place at the end.
 STAGING = ".staging-"
 
@@ -113,12 +116,15 @@ class Output:
 
     ``out_dir`` is a staging folder inside the output folder (``final_dir``) until :meth:`publish` swaps what the
     build wrote into place: an interrupted or failed build leaves the output folder as it was, and a finished one
-    leaves only its own tables, figures and report there (:data:`OWNED_FOLDERS`, :data:`OWNED_FILES`)."""
+    replaces the last build's tables, figures and report with its own (:data:`OWNED_FOLDERS`,
+    :data:`OWNED_FILES`) and keeps every file no build wrote (:attr:`kept` names them)."""
 
     def __init__(self, out_dir: Path | str, config: Config):
-        self.final_dir = Path(out_dir)
-        self._staging = self.final_dir / f"{STAGING}{os.getpid()}-{secrets.token_hex(4)}"
+        self._given = out_dir  # as the user wrote it, for the messages
+        self.final_dir = resolve_path(out_dir, links=False)
+        self._token = f"{os.getpid()}-{secrets.token_hex(4)}"
         self.published = False
+        self.kept: list[str] = []  # files under the owned folders that no build wrote, kept by publish
         self.config_hash = config_hash(config)
         self.perception = config.perception.mode
         self.artifacts: list[Artifact] = []
@@ -126,29 +132,41 @@ class Output:
         self.files: dict[str, list[Path]] = defaultdict(list)  # by section: data files beyond the tables
 
     @property
+    def _staging(self) -> Path:
+        return self.final_dir / f"{STAGING}{self._token}"
+
+    @property
     def out_dir(self) -> Path:
         """Where the build writes now: the staging folder, or once published the output folder."""
         return self.final_dir if self.published else self._staging
 
     def check_writable(self) -> None:
-        """Fail now, before anything is computed, if the outputs could not be written (:func:`check_folder`)."""
-        check_folder("--out", self.final_dir, folders=OWNED_FOLDERS, files=OWNED_FILES,
-                     what="choose another output directory")
+        """Fail now, before anything is computed, if the outputs could not be written (:func:`check_folder`); from
+        then on the build writes where the folder's links lead."""
+        self.final_dir = check_folder("--out", self._given, folders=OWNED_FOLDERS, files=OWNED_FILES,
+                                      what="choose another output directory")
 
     def publish(self) -> Path:
-        """Swap what this build wrote into the output folder (signals held off meanwhile), and return it."""
+        """Swap what this build wrote into the output folder (signals held off meanwhile), and return it.  The last
+        build's files go (those its :data:`RECORD` lists; a folder without one, from a build of version 0.8 or
+        before, counts every table and figure there as that build's); every other file is kept."""
         if self.published:
             return self.final_dir
         _remove_stale(self.final_dir)
         if self._staging.exists():
-            backup = self.final_dir / f".old-{self._staging.name.removeprefix(STAGING)}"
+            backup = self.final_dir / f".old-{self._token}"
+            written = {f"{f}/{p.name}" for f in OWNED_FOLDERS if (self._staging / f).is_dir()
+                       for p in (self._staging / f).iterdir()}
+            atomic_write_text(self._staging / RECORD, json.dumps(sorted(written), indent=1) + "\n")
+            before = _record(self.final_dir)
             with deferred_signals():
                 backup.mkdir()
-                for name in (*OWNED_FOLDERS, *OWNED_FILES):
+                for name in (*OWNED_FOLDERS, *OWNED_FILES, RECORD):
                     if (self.final_dir / name).exists() or (self.final_dir / name).is_symlink():
                         os.replace(self.final_dir / name, backup / name)
                 for entry in self._staging.iterdir():
                     os.replace(entry, self.final_dir / entry.name)
+                self.kept = _keep_foreign(backup, self.final_dir, written, before)
                 self.published = True
             shutil.rmtree(backup, ignore_errors=True)
             shutil.rmtree(self._staging, ignore_errors=True)
@@ -226,6 +244,38 @@ def _jsonable(value: Any) -> Any:
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"cannot serialise {type(value).__name__}")
+
+
+def _record(folder: Path) -> set[str] | None:
+    """What the last build in ``folder`` wrote into its owned folders (:data:`RECORD`), or None where no build
+    recorded it (no build, or one of version 0.8 or before)."""
+    try:
+        names = json.loads((folder / RECORD).read_text())
+    except (OSError, ValueError):
+        return None
+    return {n for n in names if isinstance(n, str)} if isinstance(names, list) else None
+
+
+def _keep_foreign(backup: Path, folder: Path, written: set[str], before: set[str] | None) -> list[str]:
+    """Move back from ``backup`` into ``folder`` every file of the owned folders that no build wrote: not written
+    now (``written``), nor by the last build (``before``; without its record, every table and figure there)."""
+    kept = []
+    for owned in OWNED_FOLDERS:
+        if not (backup / owned).is_dir() or (backup / owned).is_symlink():
+            continue
+        for entry in sorted((backup / owned).iterdir()):
+            name = f"{owned}/{entry.name}"
+            last = name in before if before is not None else entry.name.endswith(_BUILT_SUFFIXES)
+            if name in written or last:
+                continue
+            (folder / owned).mkdir(exist_ok=True)
+            os.replace(entry, folder / owned / entry.name)
+            kept.append(name)
+    return kept
+
+
+#: What a build of version 0.8 or before wrote into its owned folders (for a folder without :data:`RECORD`).
+_BUILT_SUFFIXES = (".csv", ".csv.gz", ".json", ".svg", ".png")
 
 
 def _remove_stale(folder: Path) -> None:

@@ -14,8 +14,14 @@ class GLUnavailableError(RuntimeError):
 
 
 def check_gl() -> None:
-    """Create one offscreen context, or raise one clear error naming the MUJOCO_GL choices."""
+    """Create one offscreen context, or raise one clear error naming the MUJOCO_GL choices.  GLFW without a display
+    is refused before it is tried: trying prints GLFW's warnings and a traceback of a half-made context."""
     backend = os.environ.get("MUJOCO_GL", "")
+    if backend == "glfw" and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise GLUnavailableError(
+            "MuJoCo cannot render with MUJOCO_GL='glfw': glfw needs a display, and neither DISPLAY nor "
+            f"WAYLAND_DISPLAY is set. Set MUJOCO_GL to one of {', '.join(GL_BACKENDS)} with a working library: egl "
+            "needs libEGL (Debian: libegl1 libgl1-mesa-dri), osmesa needs libOSMesa.")
     try:
         from dm_control import mujoco
 
