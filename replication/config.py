@@ -7,7 +7,12 @@ for values the paper states, ``decision N`` for the numbered decisions of
 give) and what it may be: every field's type comes from its annotation and its
 range or choices from :func:`param`, and :meth:`Config.validate` checks them
 all, and the fields against each other, before anything runs.  A bad value
-gives one line naming the field, the value and what is allowed.  The
+gives one line naming the field, the value and what is allowed.  Every value
+is stored in one canonical form (:func:`canonical`: Python numbers of the
+field's type, 0.0 for -0.0, tuples for lists and arrays), so equal values
+however written give equal configurations; a value with no canonical form
+(NaN, infinity, true for a number, an integer not exact as a float, a string
+with a NUL or a line break, nested lists for a flat list) is refused.  The
 configuration serialises to JSON and has a stable hash (:func:`config_hash`)
 that stamps every output.  ``Config.quick_config()`` is the same code with
 smaller counts, never different code.
@@ -16,13 +21,141 @@ smaller counts, never different code.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
+import numbers
+import typing
+import unicodedata
 from dataclasses import dataclass, field
 from typing import Any
 
-from replication.params import Section, allowed, between, check, check_fields, param
+import numpy as np
+
+from replication.params import Section, _kind, allowed, between, check, check_fields, param, shown
+
+
+class Refused(Exception):
+    """A value that has no canonical form; its text says why, to follow what the field allows."""
+
+
+#: The largest integer magnitude any integer field can hold (all their ranges are far smaller): beyond it an integer
+#: is refused before it is compared or shown, so a huge one never reaches ``repr`` (which stops at 4300 digits).
+MAX_INT = 2**63
+#: Unicode categories a string value may not contain: control characters (NUL, newline, tab, ...), line and
+#: paragraph separators, and lone surrogates (which UTF-8 cannot write).
+BAD_CHARACTERS = ("Cc", "Zl", "Zp", "Cs")
+
+
+def canonical(value: Any, annotation: Any, nested: bool = False) -> Any:
+    """``value`` in the one form the configuration stores, hashes and serialises for its annotation.
+
+    Numbers however written become Python numbers of the annotated type: a numpy scalar its Python number, an
+    integer given for a float field its float (only where that float is exactly it), and -0.0 becomes 0.0; numpy
+    arrays and lists become tuples, element by element; numpy strings and bools become Python ones.  What cannot be
+    canonical raises :class:`Refused` with the reason: NaN, infinities, true/false for a number, an integer too
+    large to be exact as a float (or beyond :data:`MAX_INT` for an integer), a string with a NUL, a line break or
+    another control character, nested lists where the field is a flat list, a list where it is one value.  Any
+    other value of the wrong type is returned as it is, for the field's own check to refuse.
+    """
+    kind = type(value)  # the common cases first: configurations are made by the thousand in a build
+    if kind is float and annotation is float and math.isfinite(value):
+        return value + 0.0
+    if kind is int and annotation is int and -MAX_INT < value < MAX_INT:
+        return value
+    if kind is str and annotation is str and value.isprintable():
+        return value
+    if isinstance(value, np.ndarray):
+        value = value.item() if value.ndim == 0 else value.tolist()
+    elif isinstance(value, np.generic):
+        value = value.item()
+    origin = typing.get_origin(annotation)
+    if isinstance(value, int) and not isinstance(value, bool) and annotation is not float and abs(value) >= MAX_INT:
+        raise Refused("an integer this large is beyond every field's range")
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            return value
+        args = typing.get_args(annotation)
+        if len(args) == 2 and args[1] is Ellipsis:
+            args = (args[0],) * len(value)
+        return tuple(canonical(v, args[min(k, len(args) - 1)], nested=True) for k, v in enumerate(value))
+    if isinstance(value, (list, tuple)) and annotation in (float, int, str, bool):
+        raise Refused("a flat list, not nested lists" if nested else "one value, not a list")
+    if annotation is float or annotation is int:
+        if isinstance(value, bool):
+            raise Refused("true and false are not numbers")
+        if annotation is float and isinstance(value, numbers.Real) and not isinstance(value, (int, float)):
+            value = float(value)  # another kind of real number (a long double, a fraction): its nearest float
+        elif isinstance(value, numbers.Integral) and not isinstance(value, int):
+            value = int(value)
+        if annotation is float and isinstance(value, int):
+            try:
+                exact = float(value)
+            except OverflowError:
+                exact = math.inf
+            if exact != value:
+                raise Refused("an integer too large to be exact as a float")
+            value = exact
+        if isinstance(value, float):
+            if math.isnan(value):
+                raise Refused("not NaN")
+            if math.isinf(value):
+                raise Refused("not infinity")
+            return value + 0.0  # -0.0 + 0.0 is 0.0: one zero
+        return value
+    if annotation is str and isinstance(value, str):
+        if any(unicodedata.category(c) in BAD_CHARACTERS for c in value):
+            raise Refused("a string with no NUL, line break or other control character")
+        return str(value)
+    return value
+
+
+def _shown(value: Any) -> str:
+    """:func:`~replication.params.shown`, and a word for an integer too long for ``repr``."""
+    try:
+        return shown(value)
+    except ValueError:  # an integer of more than sys.get_int_max_str_digits() digits
+        return "<an integer of thousands of digits>"
+
+
+@functools.cache
+def _annotations(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _allowed(owner: type, f: dataclasses.Field) -> str:
+    """What a field may be, in the words of the field checks (its type, range, choices, count, repeats)."""
+    meta = f.metadata
+    within, choices, count, distinct = (meta.get(k) for k in ("within", "choices", "count", "distinct"))
+    text = _kind(_annotations(owner)[f.name]) + (f" in {within}" if within else "") + (
+        f" among {', '.join(repr(c) for c in choices)}" if choices else "") + (
+        f", exactly {count} of them" if count else "")
+    if distinct:
+        text += ", none repeated" if distinct is True else f", none equal modulo {float(distinct):g}"
+    return text
+
+
+class CanonicalSection(Section):
+    """A :class:`~replication.params.Section` whose fields are first put in their canonical form
+    (:func:`canonical`), so equal values, however written, make equal configurations with equal hashes; a value
+    that has none is refused in one line, ``section.field=VALUE is not allowed: expected ... (why)``."""
+
+    def __post_init__(self) -> None:
+        hints = _annotations(type(self))
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if f.name not in hints or dataclasses.is_dataclass(value):
+                continue
+            try:
+                fixed = canonical(value, hints[f.name])
+            except Refused as why:
+                name = f"{self.section}.{f.name}" if self.section else f.name
+                raise ValueError(f"{name}={_shown(value)} is not allowed: expected {_allowed(type(self), f)} "
+                                 f"({why})") from None
+            object.__setattr__(self, f.name, fixed)
+        super().__post_init__()
+
 
 #: The colours objects can have (the palm is yellow); their values are :data:`replication.sim.colours.COLOURS`.
 OBJECT_COLOURS = ("red", "green", "blue")
@@ -31,7 +164,7 @@ OFFSET = between(-2, 2)
 
 
 @dataclass(frozen=True)
-class SceneConfig(Section):
+class SceneConfig(CanonicalSection):
     """Geometry of the table scene of Sec. III-A and Fig. 3 (all in one place).
 
     World frame: z up, table centre at the origin, the demonstrator stands on
@@ -83,19 +216,19 @@ class SceneConfig(Section):
                "distinct colours")
         xy = self.object_xy
         on_table = all(math.hypot(x, y) + self.object_radius <= self.table_radius for x, y in xy)
-        check(on_table, "scene.object_xy", xy, f"positions on the table: within table_radius - object_radius = "
-               f"{self.table_radius - self.object_radius:g} m of its centre")
+        check(on_table, "scene.object_xy", xy, "positions on the table: within scene.table_radius - "
+               f"scene.object_radius = {self.table_radius - self.object_radius:g} m of its centre")
         apart = all(math.dist(a, b) > 2 * self.object_radius for k, a in enumerate(xy) for b in xy[k + 1:])
-        check(apart, "scene.object_xy", xy, f"objects that do not overlap: centres more than 2 * object_radius = "
-               f"{2 * self.object_radius:g} m apart")
+        check(apart, "scene.object_xy", xy, "objects that do not overlap: centres more than 2 * scene.object_radius "
+               f"= {2 * self.object_radius:g} m apart")
         smallest_palm = self.palm_radius * min(1.0, self.observer_scale)
         check(self.object_height < self.arm_clearance + smallest_palm, "scene.object_height", self.object_height,
-               f"pucks that the palm can touch: below arm_clearance + the smaller palm's radius = "
-               f"{self.arm_clearance + smallest_palm:g} m")
+               f"pucks that the palm can touch: below scene.arm_clearance + the smaller palm's radius "
+               f"(scene.palm_radius x min(1, scene.observer_scale)) = {self.arm_clearance + smallest_palm:g} m")
 
 
 @dataclass(frozen=True)
-class PerceptionConfig(Section):
+class PerceptionConfig(CanonicalSection):
     """Simple colour image processing (Sec. III-A) or its analytic twin."""
 
     section = "perception"
@@ -114,7 +247,7 @@ class PerceptionConfig(Section):
 
 
 @dataclass(frozen=True)
-class ValueConfig(Section):
+class ValueConfig(CanonicalSection):
     """State-value learning by TD, eqs. (1)-(4), Sec. III-B."""
 
     section = "value"
@@ -137,7 +270,7 @@ class ValueConfig(Section):
 
 
 @dataclass(frozen=True)
-class ViewConfig(Section):
+class ViewConfig(CanonicalSection):
     """View estimation by the TD error, eqs. (5)-(9), Sec. II-C to II-E."""
 
     section = "view"
@@ -175,7 +308,7 @@ ANGLES = between(-360, 360)
 
 
 @dataclass(frozen=True)
-class EvalConfig(Section):
+class EvalConfig(CanonicalSection):
     """Evaluation of Sec. III-B and Figs. 7-8."""
 
     section = "evaluation"
@@ -249,7 +382,7 @@ class EvalConfig(Section):
 
 
 @dataclass(frozen=True)
-class MechanismConfig(Section):
+class MechanismConfig(CanonicalSection):
     """Why view estimation falls short or works: the objective J that eq. (7) descends, and the rules that choose
     the default reading (what the paper leaves open: decisions 17 and 18)."""
 
@@ -279,7 +412,7 @@ class MechanismConfig(Section):
 
 
 @dataclass(frozen=True)
-class Config(Section):
+class Config(CanonicalSection):
     """The whole experiment: scene, perception, value learning, view estimation, evaluation.
 
     A frozen dataclass of sections, each a :class:`~replication.params.Section` that coerces and checks its own
@@ -335,7 +468,8 @@ class Config(Section):
         check_fields("", self)
         cells = min(self.scene.image_width, self.scene.image_height) / self.value.grid
         check(cells >= 2, "value.grid", self.value.grid, f"at most {min(self.scene.image_width, self.scene.image_height) // 2}: "
-               "cells of at least 2 px in the scene's images")
+               f"cells of at least 2 px in the scene's images (scene.image_width x scene.image_height = "
+               f"{self.scene.image_width} x {self.scene.image_height} px)")
         for name, demos, why in (
                 ("evaluation.ablation_demos", self.evaluation.ablation_demos, "the ablation learns in every "
                                                                               "coordinate system"),
@@ -354,10 +488,12 @@ class Config(Section):
         e = self.evaluation
         used = range(e.first_seed, e.first_seed + max(e.seeds, e.ablation_seeds))
         check(not set(self.mechanism.seeds) & set(used), "mechanism.seeds", self.mechanism.seeds,
-               f"seeds disjoint from the sweep's and the ablation's ({used[0]} to {used[-1]})")
+               f"seeds disjoint from the sweep's and the ablation's ({used[0]} to {used[-1]}: evaluation.first_seed "
+               "on, as many as the larger of evaluation.seeds and evaluation.ablation_seeds)")
         check(e.heldout_seed not in used and e.heldout_seed not in self.mechanism.seeds,
                "evaluation.heldout_seed", e.heldout_seed,
-               f"a seed that no learning uses: not {used[0]} to {used[-1]} and not among mechanism.seeds")
+               f"a seed that no learning uses: not {used[0]} to {used[-1]} (evaluation.first_seed on, as many as the "
+               "larger of evaluation.seeds and evaluation.ablation_seeds) and not among mechanism.seeds")
 
     @classmethod
     def quick_config(cls, **overrides: Any) -> Config:

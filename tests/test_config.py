@@ -58,3 +58,30 @@ def test_bad_values_name_the_parameter(section, change, name):
 def test_unknown_keys_are_rejected():
     with pytest.raises(ValueError, match="unknown"):
         Config.from_dict({"view": {"betta": 0.1}})
+
+
+def test_a_file_and_a_change_store_numbers_in_one_form():
+    """-0.0 and 0, numpy numbers and lists: stored as the field's Python type, hashed as one configuration."""
+    import numpy as np
+
+    written = Config.from_dict({"perception": {"noise_cells": -0.0}, "evaluation": {"angles": np.array([0, 15])},
+                                "view": {"beta": np.float64(0.01)}, "seed": np.int64(0)})
+    assert written == Config().replace(evaluation={"angles": (0.0, 15.0)})
+    assert str(written.perception.noise_cells) == "0.0" and type(written.evaluation.angles[1]) is float
+    assert config_hash(written) == config_hash(Config().replace(evaluation={"angles": (0, 15)}))
+
+
+@pytest.mark.parametrize(("section", "change", "says"), [
+    ("view", {"beta": float("nan")}, "view.beta=nan is not allowed: expected a finite number in (0, 1] (not NaN)"),
+    ("view", {"beta": True}, "(true and false are not numbers)"),
+    ("value", {"grid": 10**400}, "value.grid=1000"),
+    ("perception", {"noise_cells": 2**53 + 1}, "(an integer too large to be exact as a float)"),
+    ("view", {"reward": "observed\x00"}, "view.reward='observed\\x00' is not allowed"),
+    ("scene", {"palm": "equal\n"}, "(a string with no NUL, line break or other control character)"),
+    ("evaluation", {"noise_levels": [[1.0]]}, "(a flat list, not nested lists)"),
+])
+def test_a_value_with_no_canonical_form_names_the_field_and_why(section, change, says):
+    with pytest.raises(ValueError) as info:
+        Config().replace(**{section: change})
+    message = str(info.value)
+    assert message.startswith(f"{section}.{next(iter(change))}=") and "\n" not in message and says in message, message
