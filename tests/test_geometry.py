@@ -1,20 +1,26 @@
 import numpy as np
 import pytest
+from helpers import refused
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from replication.config import SceneConfig
+from replication.config import Config, SceneConfig
 from replication.sim.geometry import (
     FIG5,
     FIG6,
+    MIN_TRIANGLE_AREA_M2,
+    MIN_VIEW_AREA_CELLS2,
     SELF,
     Placement,
     Robot,
     Scene,
     base_pose,
+    check_scene,
     denormalise,
     normalise,
     object_index,
+    triangle_area,
+    view_area_cells,
 )
 
 SCENE = SceneConfig()
@@ -168,3 +174,83 @@ def test_the_equal_palm_reading_changes_only_the_palm(placement):
     assert changed == ["robots.demonstrator.palm_radius"]
     assert equal["robots.demonstrator.palm_radius"] == pytest.approx(scaled["robots.observer.palm_radius"])
     assert equal["robots.observer.palm_radius"] == scaled["robots.observer.palm_radius"]
+
+
+# --- the scene check refuses degenerate scenes and names the cause (issue 19) ----------------------------------
+
+ON_A_LINE = ((-0.03, -0.46), (0.06, -0.46), (0.15, -0.46))
+#: (the change, the field the one line must start with, what else it must say): each refused by check_scene.
+DEGENERATE = [
+    # coincident objects: the configuration's own check; nearly coincident (small pucks): the area guard
+    ({"scene": {"object_xy": ((0.06, -0.41), (0.06, -0.41), (0.16, -0.47))}}, "scene.object_xy", "do not overlap"),
+    ({"scene": {"object_radius": 0.001, "object_xy": ((0.06, -0.41), (0.063, -0.41), (0.06, -0.413))}},
+     "scene.object_xy", "its area is 4.5e-06 m^2"),
+    # collinear (the issue's case, about 5e-15 square cells in the self view), and nearly so, below the minimum
+    ({"scene": {"object_xy": ON_A_LINE}}, "scene.object_xy", "MIN_TRIANGLE_AREA_M2 = 0.0005 m^2"),
+    ({"scene": {"object_xy": ((-0.03, -0.46), (0.06, -0.4555), (0.15, -0.46))}}, "scene.object_xy",
+     "its area is 0.000405 m^2"),
+    # a triangle too small in the views the robots learn in: seen from 2 m up, in a 6 x 6 grid, through 179 degrees
+    ({"scene": {"camera_height": 2.0}}, "scene.object_xy", "MIN_VIEW_AREA_CELLS2 = 1 square cell"),
+    ({"value": {"grid": 6}}, "scene.object_xy", "(a 6 x 6 grid, value.grid"),
+    ({"scene": {"fovy": 179.0}}, "scene.object_xy", "179-degree field of view, scene.fovy"),
+    # cameras that do not see the objects: the camera's fields are named, not the placements
+    ({"scene": {"fovy": 1.0}}, "scene.fovy", "object 1 (red) projects outside the demonstrator's 320 x 240 px image"),
+    ({"scene": {"fovy": 20.0}}, "scene.fovy", "projects outside"),
+    ({"scene": {"image_width": 100}}, "scene.fovy", "100 x 240 px"),
+    ({"scene": {"fovy": 30.0}, "evaluation": {"angles": (0.0, 20.0)}}, "scene.fovy",
+     "object 3 (blue) projects outside the observer's 320 x 240 px image, at (u, v) = (257, 244) px, at "
+     "evaluation.angles 20 degrees"),
+    ({"scene": {"gaze": "body", "head_yaw_deg": 180.0}}, "scene.head_yaw_deg",
+     "scene.head_yaw_deg=180 with scene.gaze=body is not allowed: expected a head turn at which the observer sees "
+     "at least one object"),
+    ({"scene": {"gaze": "body", "head_yaw_deg": 180.0}}, "scene.head_yaw_deg", "at evaluation.parallel_right=0.15 m"),
+    ({"scene": {"gaze": "body", "head_yaw_deg": -60.0}}, "scene.head_yaw_deg", "object 1 (red) projects outside"),
+    # placement lists that are bad in themselves, named as before
+    ({"evaluation": {"parallel_right": (0.0, 0.01)}}, "evaluation.parallel_right", "clears the demonstrator's body"),
+    ({"scene": {"gaze": "body"}, "evaluation": {"parallel_right": (2.0,)}}, "evaluation.parallel_right",
+     "at 2 m it leaves the table out of the observer's view"),
+    ({"evaluation": {"angles": (0.0, 5.0)}}, "evaluation.angles", "inside the demonstrator"),
+]
+
+
+@pytest.mark.parametrize(("change", "name", "says"), DEGENERATE, ids=[f"{n}: {s[:30]}" for _, n, s in DEGENERATE])
+def test_a_degenerate_scene_is_refused_in_one_line_naming_its_cause(change, name, says):
+    """Class: clear.  One line that starts with the field responsible and states the failing condition."""
+    message = refused(change, name)
+    assert says in message, message
+
+
+#: Scenes near the limits that are allowed (the areas: on the table [m^2]; in the demonstrator's and the self view
+#: [square cells]).
+ALLOWED = [
+    {"scene": {"object_xy": ((-0.03, -0.46), (0.06, -0.4533), (0.15, -0.46))}},  # 6.0e-4 m^2; 2.4, 3.3 cells^2
+    {"scene": {"camera_height": 1.5}},  # 1.15, 2.5 cells^2
+    {"value": {"grid": 7}},  # 1.07, 1.44 cells^2
+    {"scene": {"fovy": 120.0}},  # 2.19, 2.93 cells^2
+    {"scene": {"fovy": 30.0}},  # every object in view, near the image's edge
+    {"scene": {"gaze": "body"}},  # the ablation 'head fixed in the body': some objects leave the view, as footnote 3
+    {"scene": {"gaze": "body", "head_yaw_deg": 37.8}},  # the footnote-3 reading's yaw (decision 19)
+    {"scene": {"gaze": "body", "head_yaw_deg": 80.0}},
+    {"scene": {"camera_height": 0.45}},  # the scene study's second height
+]
+
+
+@pytest.mark.parametrize("change", ALLOWED, ids=[str(c)[:60] for c in ALLOWED])
+def test_a_scene_near_the_limits_is_allowed(change):
+    check_scene(Config().replace(**change))
+    check_scene(Config.quick_config().replace(**change))
+
+
+def test_the_default_scene_passes_the_area_guards_with_a_wide_margin():
+    """The minimums are validity guards, not tuning: the default scene is ten and twenty times above them."""
+    config = Config()
+    scene, grid = config.scene, config.value.grid
+    assert triangle_area(scene.object_xy) == pytest.approx(5.2e-3)
+    assert triangle_area(scene.object_xy) >= 10 * MIN_TRIANGLE_AREA_M2
+    demonstrator = view_area_cells(scene, Robot(scene, 1.0).camera, grid)
+    self_view = view_area_cells(scene, Robot(scene, scene.observer_scale).camera, grid)
+    assert demonstrator == pytest.approx(19.67, abs=0.01) and self_view == pytest.approx(26.40, abs=0.01)
+    assert min(demonstrator, self_view) >= 15 * MIN_VIEW_AREA_CELLS2
+    # the issue's collinear scene: about 5e-15 square cells in the self view (0 on the table, refused there)
+    flat = SceneConfig(object_xy=ON_A_LINE)
+    assert view_area_cells(flat, Robot(flat, flat.observer_scale).camera, grid) < 1e-12

@@ -14,7 +14,6 @@ pixel (row i, column j) covers [j, j+1) x [i, i+1).
 from __future__ import annotations
 
 import functools
-import re
 from dataclasses import dataclass
 from functools import cached_property
 from typing import TYPE_CHECKING
@@ -345,6 +344,42 @@ def palm_object_distance(palm: np.ndarray, palm_radius: float, obj: SceneObject)
     return np.where((d_r > 0) | (d_z > 0), outside, inside) - palm_radius
 
 
+def stand_problem(scene: SceneConfig, placement: Placement, observer: Robot, demonstrator: Robot, *,
+                  allow_self: bool) -> str | None:
+    """Why the observer cannot stand at ``placement`` (not finite, inside the table, inside the demonstrator), as
+    the end of a sentence that starts with the placement; None where it can."""
+    p, s = placement, scene
+    if not all(np.isfinite([p.angle_deg, p.back, p.right])):
+        return "is not allowed: expected finite numbers"
+    dist = np.linalg.norm(observer.base_xy)
+    if dist < s.table_radius + observer.torso_radius:
+        return (f"puts the observer inside the table: its base is {dist:.3f} m from the centre; allowed is at least "
+                f"table_radius + torso radius = {s.table_radius + observer.torso_radius:.3f} m")
+    if not (p.is_self and allow_self) and observer.footprint_overlaps(demonstrator):
+        gap = np.linalg.norm(observer.base_xy - demonstrator.base_xy)
+        return (f"puts the observer inside the demonstrator: bases {gap:.3f} m apart; allowed is at least "
+                f"{observer.torso_radius + demonstrator.torso_radius:.3f} m (the self placement, angle 0 with no "
+                "offset, is the virtual self view)")
+    return None
+
+
+def table_view_problem(scene: SceneConfig, observer: Robot) -> str | None:
+    """Why the observer's camera cannot be used (it sees no point of the table top), or None."""
+    s = scene
+    rim = np.linspace(0, 2 * np.pi, 32, endpoint=False)
+    table_points = np.concatenate([
+        np.zeros((1, 3)),
+        np.stack([s.table_radius * np.cos(rim), s.table_radius * np.sin(rim), np.zeros_like(rim)], -1),
+        np.stack([0.5 * s.table_radius * np.cos(rim), 0.5 * s.table_radius * np.sin(rim), np.zeros_like(rim)], -1),
+    ]) + np.array([0, 0, s.table_height])
+    uv, depth = observer.camera.project_points(table_points)
+    seen = (depth > 0) & np.all((uv >= 0) & (uv <= [s.image_width, s.image_height]), axis=-1)
+    if not seen.any():
+        return ("leaves the table out of the observer's view: allowed are placements whose camera sees part of the "
+                "table top")
+    return None
+
+
 class Scene:
     """The demonstrator, the observer at a placement, the observer's self view, and the objects."""
 
@@ -359,32 +394,13 @@ class Scene:
         self.validate_placement(allow_self=allow_self)
 
     def validate_placement(self, *, allow_self: bool) -> None:
-        p, s = self.placement, self.config
+        p = self.placement
         if not all(np.isfinite([p.angle_deg, p.back, p.right])):
             raise ValueError(f"placement={p!r} is not allowed: expected finite numbers")
-        dist = np.linalg.norm(self.observer.base_xy)
-        if dist < s.table_radius + self.observer.torso_radius:
-            raise ValueError(
-                f"placement=({p.label}) puts the observer inside the table: its base is {dist:.3f} m from the "
-                f"centre; allowed is at least table_radius + torso radius = "
-                f"{s.table_radius + self.observer.torso_radius:.3f} m")
-        if not (p.is_self and allow_self) and self.observer.footprint_overlaps(self.demonstrator):
-            gap = np.linalg.norm(self.observer.base_xy - self.demonstrator.base_xy)
-            raise ValueError(
-                f"placement=({p.label}) puts the observer inside the demonstrator: bases {gap:.3f} m apart; "
-                f"allowed is at least {self.observer.torso_radius + self.demonstrator.torso_radius:.3f} m "
-                "(the self placement, angle 0 with no offset, is the virtual self view)")
-        rim = np.linspace(0, 2 * np.pi, 32, endpoint=False)
-        table_points = np.concatenate([
-            np.zeros((1, 3)),
-            np.stack([s.table_radius * np.cos(rim), s.table_radius * np.sin(rim), np.zeros_like(rim)], -1),
-            np.stack([0.5 * s.table_radius * np.cos(rim), 0.5 * s.table_radius * np.sin(rim), np.zeros_like(rim)], -1),
-        ]) + np.array([0, 0, s.table_height])
-        uv, depth = self.observer.camera.project_points(table_points)
-        seen = (depth > 0) & np.all((uv >= 0) & (uv <= [s.image_width, s.image_height]), axis=-1)
-        if not seen.any():
-            raise ValueError(f"placement=({p.label}) leaves the table out of the observer's view: "
-                             "allowed are placements whose camera sees part of the table top")
+        problem = stand_problem(self.config, self.placement, self.observer, self.demonstrator, allow_self=allow_self)
+        problem = problem or table_view_problem(self.config, self.observer)
+        if problem:
+            raise ValueError(f"placement=({self.placement.label}) {problem}")
 
     def as_dict(self) -> dict:
         return {
@@ -402,22 +418,78 @@ class Scene:
         }
 
 
+#: The smallest area [m^2] of the triangle of the three objects' positions on the table (``scene.object_xy``): a
+#: tenth of decision 1's triangle (5.2e-3 m^2), e.g. a 0.1 m base with the third object 1 cm (a third of an object's
+#: radius) off it.  Below it the objects coincide or are all but on one line, and the evaluation triangle (Sec. III-B)
+#: has no shape for the view estimate to map.  A validity guard, not tuning.
+MIN_TRIANGLE_AREA_M2 = 5e-4
+#: The smallest area [square cells of the ``value.grid`` x ``value.grid`` state grid] of the objects' triangle in the
+#: views the robots learn their values in, at the self placement: the demonstrator's own and the observer's in the
+#: demonstrator's place (the self view).  One cell, a twentieth of the default scene's (19.7 square cells in the
+#: demonstrator's view, 26.4 in the self view): below it the whole triangle fits in one cell of the grid, and the
+#: one-cell success threshold (``evaluation.success_rms_cells``) cannot tell it from a point.  A validity guard, not
+#: tuning.
+MIN_VIEW_AREA_CELLS2 = 1.0
+
+
+def triangle_area(xy) -> float:
+    """The area of the triangle of three points of a plane (in the points' units, squared)."""
+    a, b, c = np.asarray(xy, float)[:, :2]
+    (ux, uy), (vx, vy) = b - a, c - a
+    return float(abs(ux * vy - uy * vx) / 2)
+
+
+def object_points(scene: SceneConfig) -> np.ndarray:
+    """The objects' positions on the arm plane (3, 3): where the palm touches them, the evaluation triangle's
+    corners."""
+    z = scene.table_height + scene.arm_clearance
+    return np.array([[x, y, z] for x, y in scene.object_xy], float)
+
+
+def unseen_objects(scene: SceneConfig, camera: Camera, who: str) -> list[str]:
+    """The objects (on the arm plane) that are behind ``camera`` or project outside its image, each in words
+    (empty where every object is in view)."""
+    uv, depth = camera.project_points(object_points(scene))
+    out = []
+    for k, (name, (u, v), d) in enumerate(zip(scene.object_names, uv, depth, strict=True), start=1):
+        if not d > 0:
+            out.append(f"object {k} ({name}) is behind {who}'s camera")
+        elif not (0 <= u <= camera.width and 0 <= v <= camera.height):
+            out.append(f"object {k} ({name}) projects outside {who}'s {camera.width} x {camera.height} px image, "
+                       f"at (u, v) = ({u:.0f}, {v:.0f}) px")
+    return out
+
+
+def view_area_cells(scene: SceneConfig, camera: Camera, grid: int) -> float:
+    """The area of the objects' triangle (on the arm plane) in ``camera``'s image, in square cells of the
+    ``grid`` x ``grid`` state grid that spans the image."""
+    uv, _ = camera.project_points(object_points(scene))
+    return triangle_area(uv * grid / np.array([camera.width, camera.height]))
+
+
 def check_scene(config) -> None:
-    """Refuse a configuration whose scene a robot cannot use (:func:`check_objects`) or whose placement lists leave
-    a study nothing to run (:func:`check_placements`), in one line naming the field.  The configuration checks its
-    own values; what only the simulator's geometry can tell is checked here, by every build and command before
-    anything runs (:func:`replication.build.make_pipeline`, the command line)."""
+    """Refuse a configuration whose scene a robot cannot use (:func:`check_objects`, :func:`check_views`) or whose
+    placement lists leave a study nothing to run (:func:`check_placements`), in one line naming the field.  The
+    configuration checks its own values; what only the simulator's geometry can tell is checked here, by every build
+    and command before anything runs (:func:`replication.build.make_pipeline`, the command line).  Causes come
+    before their effects: a degenerate triangle, then cameras that do not see the objects, then placements."""
     check_objects(config.scene)
+    check_views(config.scene, config.value.grid)
     check_placements(config.scene, config.evaluation)
 
 
 @functools.lru_cache(maxsize=64)
 def check_objects(scene: SceneConfig) -> None:
-    """Refuse objects that a robot in the demonstrator's place cannot reach, or a triangle between them that leaves
-    the demonstrator's reach (the evaluation of Sec. III-B walks it)."""
+    """Refuse objects that coincide or lie (all but) on one line (a triangle between them smaller than
+    :data:`MIN_TRIANGLE_AREA_M2`), that a robot in the demonstrator's place cannot reach, or a triangle between them
+    that leaves the demonstrator's reach (the evaluation of Sec. III-B walks it)."""
+    area = triangle_area(scene.object_xy)
+    if area < MIN_TRIANGLE_AREA_M2:
+        raise ValueError(f"scene.object_xy={scene.object_xy!r} is not allowed: expected three objects that neither "
+                         f"coincide nor lie on one line, a triangle between them of at least MIN_TRIANGLE_AREA_M2 = "
+                         f"{MIN_TRIANGLE_AREA_M2:g} m^2 on the table; its area is {area:.3g} m^2")
     robots = {"the demonstrator": Robot(scene, 1.0), "the observer": Robot(scene, scene.observer_scale)}
-    z = robots["the demonstrator"].arm_z
-    points = np.array([[x, y, z] for x, y in scene.object_xy])
+    points = object_points(scene)
     for who, robot in robots.items():
         _, ok = robot.inverse_kinematics(points)
         if not ok.all():
@@ -432,36 +504,132 @@ def check_objects(scene: SceneConfig) -> None:
                          "inside the demonstrator's reach (the evaluation walks it, Sec. III-B)")
 
 
+@functools.lru_cache(maxsize=64)
+def check_views(scene: SceneConfig, grid: int) -> None:
+    """Refuse a camera that does not see every object from the demonstrator's place (the demonstrator's own, or the
+    observer's there: the views the robots learn in), naming ``scene.fovy``; then a triangle between the objects
+    smaller than :data:`MIN_VIEW_AREA_CELLS2` in either view, naming ``scene.object_xy``."""
+    views = {"the demonstrator": Robot(scene, 1.0).camera, "the self view": Robot(scene, scene.observer_scale).camera}
+    for who, camera in views.items():
+        if unseen := unseen_objects(scene, camera, who):
+            whose = "the demonstrator" if who == "the demonstrator" else "the observer in the demonstrator's place"
+            raise ValueError(f"scene.fovy={scene.fovy:g} is not allowed: expected a field of view (with "
+                             f"scene.image_width x scene.image_height = {scene.image_width} x {scene.image_height} "
+                             f"px) in which {whose} sees every object (scene.object_xy); {unseen[0]}")
+    for who, camera in views.items():
+        area = view_area_cells(scene, camera, grid)
+        if area < MIN_VIEW_AREA_CELLS2:
+            raise ValueError(f"scene.object_xy={scene.object_xy!r} is not allowed: expected a triangle between the "
+                             f"objects of at least MIN_VIEW_AREA_CELLS2 = {MIN_VIEW_AREA_CELLS2:g} square cell in the "
+                             f"view of {who} (a {grid} x {grid} grid, value.grid, over a {scene.fovy:g}-degree field "
+                             f"of view, scene.fovy, from {scene.camera_height:g} m above the arm plane, "
+                             f"scene.camera_height); its area there is {area:.3g} square cells")
+
+
 def check_placements(scene: SceneConfig, evaluation) -> None:
-    """Refuse placement lists that leave a study nothing to run: no parallel offset at which the bodies clear, an
-    angle of the rotation series at which the observer cannot stand (angle 0, the control, always can), or a
-    success map with no placement in a series.  Cached: configurations are frozen, and derived ones repeat."""
+    """Refuse a head that does not see the objects from the placements the studies use, naming the camera's fields
+    (``scene.fovy``; ``scene.head_yaw_deg`` with ``scene.gaze='body'``), then placement lists that leave a study
+    nothing to run: no parallel offset at which the bodies clear, an angle of the rotation series at which the
+    observer cannot stand (angle 0, the control, always can), or a success map with no placement in a series.
+    Cached: configurations are frozen, and derived ones repeat."""
     _check_placements(scene, evaluation)
+
+
+class _Look:
+    """The observer at one placement: why it cannot stand there and why its camera sees no table (each None where
+    there is no such problem), and the objects it does not see."""
+
+    def __init__(self, scene: SceneConfig, demonstrator: Robot, placement: Placement, allow_self: bool):
+        observer = Robot(scene, scene.observer_scale, placement)
+        self.stand = stand_problem(scene, placement, observer, demonstrator, allow_self=allow_self)
+        self.table = None if self.stand else table_view_problem(scene, observer)
+        self.unseen = [] if self.stand else unseen_objects(scene, observer.camera, "the observer")
+
+    @property
+    def problem(self) -> str | None:
+        """Why the placement cannot be used at all (the observer cannot stand there or sees no table)."""
+        return self.stand or self.table
+
+
+def _camera_fields(scene: SceneConfig) -> str:
+    """The fields that aim and open the observer's camera away from the demonstrator's place, as ``name=value``."""
+    if scene.gaze == "body":
+        return f"scene.head_yaw_deg={scene.head_yaw_deg:g} with scene.gaze=body"
+    return f"scene.fovy={scene.fovy:g}"
+
+
+def _clearing_right(scene: SceneConfig, back: float) -> float:
+    """The smallest right offset at which the observer, ``back`` m back, clears the demonstrator's body."""
+    reach = scene.torso_radius * (1.0 + scene.observer_scale)
+    return float(np.sqrt(max(reach**2 - back**2, 0.0))) + 1e-6
 
 
 @functools.lru_cache(maxsize=64)
 def _check_placements(scene: SceneConfig, evaluation) -> None:
-    def fits(placement: Placement, allow_self: bool) -> str | None:
-        try:
-            Scene(scene, placement, allow_self=allow_self)
-        except ValueError as error:
-            return re.sub(r"^placement=\(.*?\) ", "", str(error), count=1)
-        return None
+    demonstrator = Robot(scene, 1.0, SELF)
+
+    @functools.cache
+    def look(placement: Placement, allow_self: bool) -> _Look:
+        return _Look(scene, demonstrator, placement, allow_self)
 
     e = evaluation
-    if all(fits(Placement(0.0, e.parallel_back, right), False) for right in e.parallel_right):
+    camera, back = _camera_fields(scene), f"{e.parallel_back:g} m back, evaluation.parallel_back"
+    what = ("a head turn at which the observer" if scene.gaze == "body" else
+            f"a field of view (with {scene.image_width} x {scene.image_height} px) in which the observer")
+    # the cause first: a head that does not see the objects where the observer first clears the demonstrator's body
+    # (with the head fixed in the body some may leave the view there, and more farther on, as footnote 3 says: the
+    # experiment, not a fault; with none in view there is nothing to watch)
+    def blind(at: _Look) -> bool:
+        if at.stand:
+            return False
+        return len(at.unseen) == len(scene.object_xy) if scene.gaze == "body" else bool(at.unseen)
+
+    needs = "at least one object" if scene.gaze == "body" else "every object"
+    nearest = Placement(0.0, e.parallel_back, _clearing_right(scene, e.parallel_back))
+    first = look(nearest, False)
+    if blind(first):
+        why = first.unseen[0]
+        where = f"at {nearest.right:.3f} m right ({back}), the nearest parallel placement at which the bodies clear"
+        for right in e.parallel_right:
+            at = look(Placement(0.0, e.parallel_back, right), False)
+            if not at.stand:
+                if blind(at):
+                    why, where = at.unseen[0], f"at evaluation.parallel_right={right:g} m ({back})"
+                break
+        raise ValueError(f"{camera} is not allowed: expected {what} sees {needs} where it first clears the "
+                         f"demonstrator's body in the parallel series; {why}, {where}")
+    if scene.gaze == "objects":  # the head fixates the objects: they are in view wherever the observer stands
+        visited = [(f"evaluation.parallel_right={r:g} m ({back})", Placement(0.0, e.parallel_back, r), False)
+                   for r in e.parallel_right]
+        visited += [(f"evaluation.angles {a:g} degrees", Placement(float(a)), True) for a in e.angles]
+        visited += [(f"evaluation.map_back={b:g} m, evaluation.map_right={r:g} m", Placement(0.0, b, r), True)
+                    for b in e.map_back for r in e.map_right]
+        visited += [(f"evaluation.map_angles {a:g} degrees, evaluation.map_distance={b:g} m", Placement(a, b, 0.0),
+                     True) for b in e.map_distance for a in e.map_angles]
+        for where, placement, allow_self in visited:
+            at = look(placement, allow_self)
+            if not at.stand and at.unseen:
+                raise ValueError(f"{camera} is not allowed: expected {what} sees every object wherever it stands "
+                                 f"(scene.gaze=objects: the head fixates them); {at.unseen[0]}, at {where}")
+
+    parallel = [(right, look(Placement(0.0, e.parallel_back, right), False).problem) for right in e.parallel_right]
+    if all(why for _, why in parallel):
+        other = next(((right, why) for right, why in parallel if "inside the demonstrator" not in why), None)
         raise ValueError(f"evaluation.parallel_right={e.parallel_right!r} is not allowed: expected at least one right "
                          f"offset at which the observer, {e.parallel_back:g} m back (evaluation.parallel_back), "
-                         "clears the demonstrator's body")
+                         "clears the demonstrator's body" + (
+                             f" and can watch; at {other[0]:g} m it {other[1]}" if other else ""))
     for angle in e.angles:
-        if why := fits(Placement(float(angle)), True):
+        at = look(Placement(float(angle)), True)
+        if why := at.problem:
+            head = f" ({camera})" if at.table and not at.stand else ""
             raise ValueError(f"evaluation.angles={e.angles!r} is not allowed: expected angles at which the observer "
-                             f"can stand; {angle:g} degrees {why}")
+                             f"can stand; {angle:g} degrees {why}{head}")
     for name, value, other, grid in (
             ("map_right", e.map_right, f"map_back = {e.map_back!r}",
              [Placement(0.0, b, r) for b in e.map_back for r in e.map_right]),
             ("map_angles", e.map_angles, f"map_distance = {e.map_distance!r}",
              [Placement(a, b, 0.0) for b in e.map_distance for a in e.map_angles])):
-        if all(fits(p, True) for p in grid):
+        if all(look(p, True).problem for p in grid):
             raise ValueError(f"evaluation.{name}={value!r} is not allowed: expected, with evaluation.{other}, at "
                              "least one placement of the success map at which the observer can stand")
