@@ -381,7 +381,7 @@ def _figures(parser: argparse.ArgumentParser, args) -> int:
 
 def _kept(pipeline) -> None:
     """Say which files under the output folder's tables/ and figures/ the build kept, since no build wrote them."""
-    kept = pipeline.out.kept
+    kept = getattr(pipeline.out, "kept", [])
     if kept:
         print(f"kept {len(kept)} file{'s' if len(kept) != 1 else ''} that no build wrote: {', '.join(kept[:5])}"
               + (f" and {len(kept) - 5} more" if len(kept) > 5 else ""))

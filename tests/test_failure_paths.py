@@ -105,12 +105,12 @@ def test_every_path_is_resolved_before_it_is_checked(tmp_path, capsys, monkeypat
     (tmp_path / "to-source").symlink_to(ROOT / "replication")
     monkeypatch.setenv("HOME", str(ROOT / "results"))
     monkeypatch.chdir(ROOT / "results")  # where the tester stood: a relative '~/r' would land in results/~/r
-    before = {p: p.stat().st_mtime_ns for p in (ROOT / "results").rglob("*") if p.name != ".archive.lock"}
+    before = {p: p.stat().st_mtime_ns for p in (ROOT / "results").rglob("*")}
     with pytest.raises(SystemExit) as stop:
         cli.main(_fill(args, tmp_path))
     assert stop.value.code == 2
     _one_line(capsys.readouterr().err, *names)
-    assert {p: p.stat().st_mtime_ns for p in (ROOT / "results").rglob("*") if p.name != ".archive.lock"} == before
+    assert {p: p.stat().st_mtime_ns for p in (ROOT / "results").rglob("*")} == before
     assert not (ROOT / "results" / "~").exists() and not (ROOT / "replication" / "b.json").exists()
 
 
@@ -234,9 +234,12 @@ def test_recovery_waits_for_an_archive_in_progress(tmp_path):
     root = tmp_path / "results"
     root.mkdir()
     shutil.copytree(QUICK, root / ".quick.old")
-    with open(root / ".archive.lock", "a") as handle:
+    handle = os.open(root, os.O_RDONLY)
+    try:
         fcntl.flock(handle, fcntl.LOCK_EX)
         assert store.recover(root) == [] and (root / ".quick.old").is_dir()
+    finally:
+        os.close(handle)
     assert store.recover(root) and (root / "quick").is_dir()
 
 
@@ -246,6 +249,7 @@ CLASSES["a signal between the renames"] = ("silently wrong", "correct")
 def test_a_signal_between_the_renames_waits_for_the_swap(tmp_path, monkeypatch):
     """Class: correct.  Reproduction 7: SIGTERM after the first rename stops the command only once the new
     archive is in place and recorded."""
+    from replication.engine import signals
     from replication.engine.signals import Stopped, handle_signals
 
     build, provenance = _build_dir(tmp_path)
@@ -268,6 +272,7 @@ def test_a_signal_between_the_renames_waits_for_the_swap(tmp_path, monkeypatch):
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+        signals._received = None  # the stop was this test's, not the session's
     assert calls[:2] == [("quick", ".quick.old"), (".quick.new", "quick")]
     assert (root / "quick" / "MANIFEST.json").is_file() and store.history(root)[-1]["version"] == "0.0-test"
 
@@ -479,6 +484,10 @@ OWN_CASES = _cases([
     ("the last build's files go", "new", {"build:tables/old.csv": "o\n", "tables/mine.txt": "m"},
      {"tables/values.csv": "v\n"}, {"tables/mine.txt": "m", "tables/values.csv": "v\n", "!tables/old.csv": ""}),
     ("a README at the top", "new", {"README.md": "mine"}, {"tables/values.csv": "v\n"}, {"README.md": "mine"}),
+    ("a user's table where no build was", "new", {"fresh:tables/my.csv": "a\n1\n"}, {"tables/values.csv": "v\n"},
+     {"tables/my.csv": "a\n1\n"}),
+    ("an old build's table, unrecorded", "new", {"legacy:tables/old.csv": "o\n", "tables/notes.txt": "n"},
+     {"tables/values.csv": "v\n"}, {"!tables/old.csv": "", "tables/notes.txt": "n"}),
     ("a user's file where the build writes its name", "new", {"tables/values.csv": "mine"},
      {"tables/values.csv": "v\n"}, {"tables/values.csv": "v\n"}),
 ], now="correct")
@@ -490,11 +499,15 @@ def test_a_build_keeps_the_files_it_did_not_write(tmp_path, case, was, before, f
     file with the name of one the build writes is replaced, as the build writes that name."""
     out_dir = tmp_path / "out"
     built = {k.removeprefix("build:"): v for k, v in before.items() if k.startswith("build:")}
-    _publish(out_dir, built or {"tables/first.csv": "f\n"})
+    if not any(k.startswith(("fresh:", "legacy:")) for k in before):
+        _publish(out_dir, built or {"tables/first.csv": "f\n"})
     for name, text in before.items():
         if not name.startswith("build:"):
-            (out_dir / name).parent.mkdir(parents=True, exist_ok=True)
-            (out_dir / name).write_text(text)
+            kind, _, path = name.rpartition(":")
+            (out_dir / path).parent.mkdir(parents=True, exist_ok=True)
+            (out_dir / path).write_text(text)
+            if kind == "legacy":  # a build of version 0.8: its provenance, no record of its files
+                (out_dir / "provenance.json").write_text("{}")
     out = _publish(out_dir, files)
     for name, text in after.items():
         if name.startswith("!"):
@@ -502,8 +515,8 @@ def test_a_build_keeps_the_files_it_did_not_write(tmp_path, case, was, before, f
         else:
             assert (out_dir / name).read_text() == text, name
     assert not (out_dir / "tables" / "first.csv").exists()
-    foreign = {n.split("/")[0] + "/" + n.split("/")[1] for n in before if not n.startswith("build:")
-               and "/" in n and n not in files}
+    foreign = {n.split(":")[-1].split("/")[0] + "/" + n.split(":")[-1].split("/")[1] for n in before
+               if not n.startswith(("build:", "legacy:")) and "/" in n and n.split(":")[-1] not in files}
     assert set(out.kept) == foreign
 
 

@@ -352,7 +352,7 @@ def test_the_history_records_a_dirty_archive(tmp_path):
 
 def test_a_build_replaces_another_builds_files_and_keeps_the_rest(tmp_path):
     """Class: correct.  Reproduction 9: a seed-1 build into a seed-0 folder leaves only its own tables beside its
-    provenance; a README in the folder stays."""
+    provenance; a README in the folder stays (and, tests/test_failure_paths.py, every file no build wrote)."""
     from replication.build import build
     from replication.engine.cache import Cache
 
@@ -362,6 +362,7 @@ def test_a_build_replaces_another_builds_files_and_keeps_the_rest(tmp_path):
     (out / "figures").mkdir()
     (out / "figures" / "fig8_success.svg").write_text("<svg/>")
     (out / "index.html").write_text("old")
+    (out / "provenance.json").write_text("{}")  # a build of version 0.8, which kept no list of its files
     (out / "README.md").write_text("mine")
     build(tiny_config(seed=1), out_dir=out, cache=Cache(tmp_path / "cache"), only=["fig4"])
     assert not (out / "tables" / "sweep_summary.csv").exists() and not (out / "figures" / "fig8_success.svg").exists()

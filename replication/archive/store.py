@@ -10,7 +10,7 @@ and why, and a test holds the two together.
 Made by ``python -m replication archive [--quick]`` (``nox -s archive``), which builds the run from the cache and
 replaces the archive of its kind whole, atomically: the new archive is written beside the old one
 (``.quick.new``), the old one renamed aside (``.quick.old``) and the new one into place, with signals held off
-between the two renames and a lock (``.archive.lock``) held throughout.  A process killed between them anyway
+between the two renames and a lock (``flock`` on ``results/``) held throughout.  A process killed between them anyway
 (SIGKILL, a power cut) leaves the old archive aside and none in place; the next command that reads or writes the
 archive puts the old one back (:func:`recover`), since the history never recorded the new one.  Checked by
 ``python -m replication verify`` (:mod:`replication.archive.verify`).
@@ -105,7 +105,9 @@ def recover(root: Path = ARCHIVE_ROOT) -> list[str]:
     """Undo an archive's swap that a kill interrupted, and remove what it left: the old archive, renamed aside
     (``.quick.old``) with none in its place, goes back; a half-written new one (``.quick.new``) goes.  Returns
     what was done, one line each; does nothing while another process archives (it holds the lock), or where the
-    archive cannot be written (an installed copy)."""
+    archive cannot be written (an installed copy), and writes nothing (not even the lock) where nothing is left."""
+    if not any(os.path.lexists(root / f".{kind}.{end}") for kind in ("full", "quick") for end in ("old", "new")):
+        return []
     try:
         with _locked(root, wait=False) as held:
             return _recover(root) if held else []
@@ -129,22 +131,23 @@ def _recover(root: Path) -> list[str]:
 
 @contextlib.contextmanager
 def _locked(root: Path, wait: bool):
-    """Hold ``root/.archive.lock`` (``fcntl.flock``): yields whether it is held (always, with ``wait``)."""
+    """Hold the archive's lock, ``fcntl.flock`` on the folder ``root`` itself (so that no lock file is left in
+    the archive): yields whether it is held (always, with ``wait``)."""
     if not root.is_dir():
         if not wait:
             yield False
             return
         root.mkdir(parents=True)
-    with open(root / ".archive.lock", "a") as handle:
+    handle = os.open(root, os.O_RDONLY | os.O_DIRECTORY)
+    try:
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
         except BlockingIOError:
             yield False
             return
-        try:
-            yield True
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
+        yield True
+    finally:
+        os.close(handle)  # which releases the lock
 
 
 def history(root: Path = ARCHIVE_ROOT) -> list[dict]:

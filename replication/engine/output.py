@@ -247,12 +247,12 @@ def _jsonable(value: Any) -> Any:
 
 
 def _record(folder: Path) -> set[str] | None:
-    """What the last build in ``folder`` wrote into its owned folders (:data:`RECORD`), or None where no build
-    recorded it (no build, or one of version 0.8 or before)."""
+    """What the last build in ``folder`` wrote into its owned folders (:data:`RECORD`): nothing where no build
+    wrote there (no ``provenance.json``), None where a build did without recording it (version 0.8 or before)."""
     try:
         names = json.loads((folder / RECORD).read_text())
     except (OSError, ValueError):
-        return None
+        return None if (folder / "provenance.json").exists() else set()
     return {n for n in names if isinstance(n, str)} if isinstance(names, list) else None
 
 
