@@ -50,10 +50,18 @@ SYSTEM = ("/proc", "/sys", "/dev", "/etc", "/bin", "/sbin", "/lib", "/lib32", "/
 NOT_SYSTEM = ("/dev/shm",)
 
 
+def system_folder(path: Path | str) -> Path | None:
+    """The system folder (:data:`SYSTEM`) that ``path``, resolved, is or lies inside; None where there is none."""
+    resolved = resolve_path(path)
+    if any(resolved == Path(f) or Path(f) in resolved.parents for f in NOT_SYSTEM):
+        return None
+    return next((Path(f) for f in SYSTEM if resolved == Path(f) or Path(f) in resolved.parents), None)
+
+
 def protected() -> list[tuple[Path, str]]:
-    """The folders no command may write into (beyond the archive's own commands), with what they are."""
-    return [*((Path(folder), "a system folder") for folder in SYSTEM),
-            (Path(sys.prefix), "the Python installation"), (Path(sys.base_prefix), "the Python installation"),
+    """The folders no command may write into (beyond the archive's own commands), with what they are; and the
+    system folders (:func:`system_folder`)."""
+    return [(Path(sys.prefix), "the Python installation"), (Path(sys.base_prefix), "the Python installation"),
             (ARCHIVE_ROOT, "the archived results"), (REPO_ROOT / "results", "the archived results"),
             (PACKAGE, "the package's source"),
             (FIGURES_DIR, "the figure scripts"), (REPO_ROOT / "figures", "the figure scripts"),
@@ -109,8 +117,8 @@ def check_file(option: str, value: Path | str, *, suffix: str, what: str = "choo
 
 def _inside(resolved: Path) -> tuple[Path, str] | None:
     """The protected folder (and what it is) that ``resolved`` is, or lies inside; None where there is none."""
-    if any(resolved == Path(f) or Path(f) in resolved.parents for f in NOT_SYSTEM):
-        return None
+    if (system := system_folder(resolved)) is not None:
+        return system, "a system folder"
     for folder, name in protected():
         folder = folder.resolve()
         if resolved == folder or folder in resolved.parents:

@@ -181,6 +181,59 @@ def test_the_archive_holds_the_default_configuration_only(capsys, case, was, arg
     assert store.history() == before
 
 
+#: (id, was, the --set arguments, what the one line must name): the configuration's reproductions as typed.
+VALUE_CASES = _cases([
+    ("collinear objects", "silently wrong", ["scene.object_xy=[[-0.03,-0.46],[0.06,-0.46],[0.15,-0.46]]"],
+     ("--set scene.object_xy=", "MIN_TRIANGLE_AREA_M2")),
+    ("coincident objects", "new", ["scene.object_xy=[[0.06,-0.46],[0.06,-0.46],[0.15,-0.40]]"],
+     ("--set scene.object_xy=",)),
+    ("fovy 1", "misleading", ["scene.fovy=1"], ("--set scene.fovy=1", "outside")),
+    ("gaze body, head turned away", "misleading", ["scene.gaze=body", "scene.head_yaw_deg=180"],
+     ("scene.head_yaw_deg=180", "scene.gaze=body", "outside")),
+    ("NaN", "new", ["view.beta=NaN"], ("--set view.beta=", "NaN")),
+    ("infinity", "new", ["view.beta=Infinity"], ("--set view.beta=", "infinity")),
+    ("minus infinity", "new", ["perception.noise_cells=-Infinity"], ("--set perception.noise_cells=",)),
+    ("true for a number", "new", ["view.beta=true"], ("--set view.beta=", "true and false")),
+    ("a huge integer", "new", ["evaluation.seeds=" + "9" * 400], ("--set evaluation.seeds=",)),
+    ("a newline in a string", "new", ['scene.gaze="objects\\nbody"'], ("--set scene.gaze=",)),
+    ("a NUL in a string", "new", ['view.coords="pixels\\u0000"'], ("--set view.coords=",)),
+    ("nested lists", "new", ["evaluation.angles=[[0, 15]]"], ("--set evaluation.angles=", "flat")),
+], now="clear")
+
+
+@pytest.mark.parametrize(("case", "was", "settings", "names"), VALUE_CASES, ids=[c[0] for c in VALUE_CASES])
+def test_a_value_with_no_canonical_form_or_no_triangle_is_refused(capsys, case, was, settings, names):
+    """Class: clear.  Each as the user types it; the line names the setting whole and the failing condition."""
+    args = cli._parser().parse_args(["figures", "--quick", *[a for s in settings for a in ("--set", s)]])
+    with pytest.raises(SystemExit) as stop:
+        cli._config(cli._parser(), args)
+    assert stop.value.code == 2
+    _one_line(capsys.readouterr().err, *names)
+
+
+CANONICAL_CASES = _cases([
+    ("-0.0 is 0.0", "silently wrong", ["perception.noise_cells=-0.0"], ["perception.noise_cells=0.0"]),
+    ("an integer for a float", "new", ["perception.noise_cells=0"], ["perception.noise_cells=0.0"]),
+    ("1 is 1.0", "new", ["view.beta=1"], ["view.beta=1.0"]),
+    ("a list is a tuple", "new", ["evaluation.angles=[0, 15, 30]"], ["evaluation.angles=[0.0, 15.0, 30.0]"]),
+    ("-0 in a list", "new", ["evaluation.angles=[-0.0, 15]"], ["evaluation.angles=[0.0, 15.0]"]),
+    ("1e-2 is 0.01", "new", ["view.beta=1e-2"], ["view.beta=0.01"]),
+], now="correct")
+
+
+@pytest.mark.parametrize(("case", "was", "written", "same"), CANONICAL_CASES, ids=[c[0] for c in CANONICAL_CASES])
+def test_equal_values_however_written_hash_equally(case, was, written, same):
+    """Class: correct.  Reproduction 10: ``--set perception.noise_cells=-0.0`` is the default quick run's
+    configuration, as ``=0.0`` is; equal values of any numeric type give one hash."""
+    def hashed(settings):
+        args = cli._parser().parse_args(["verify", "--quick", *[a for s in settings for a in ("--set", s)]])
+        return config_hash(cli._config(cli._parser(), args))
+
+    assert hashed(written) == hashed(same)
+    if case == "-0.0 is 0.0":
+        assert hashed(written) == config_hash(Config.quick_config())
+
+
 def _build_dir(tmp_path: Path) -> tuple[Path, dict]:
     """A build folder with the quick archive's tables, and a provenance like the build's."""
     build = tmp_path / "build"
@@ -411,6 +464,17 @@ def test_verify_checks_everything_it_reads(tmp_path, case, was, damage, names):
     checked = verify(manifest["config_hash"], True, QUICK / "tables", archive_root=root, config=Config.quick_config())
     assert checked.status == "archive unreadable" and not checked.ok, checked.summary()
     _one_line(checked.summary(), *names)
+
+
+CLASSES["an archive in a system folder"] = ("new", "clear")
+
+
+def test_an_archive_is_never_read_from_a_system_folder():
+    """Class: clear.  ``REPLICATION_ARCHIVE=/proc`` (or /etc): unreadable, named, and nothing read there."""
+    for root in (Path("/proc"), Path("/etc/replication")):
+        checked = verify("0" * 12, True, QUICK / "tables", archive_root=root)
+        assert checked.status == "archive unreadable"
+        _one_line(checked.summary(), str(root), "system folder", "REPLICATION_ARCHIVE")
 
 
 CLASSES["tampered with every record updated"] = ("silently wrong", "correct")

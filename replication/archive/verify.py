@@ -451,10 +451,11 @@ def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | N
     from replication import cpu as arithmetic
     from replication.archive.statistical import verify_statistically
     from replication.archive.store import ARCHIVE_ROOT, archive_dir, recover
+    from replication.paths import system_folder
     from replication.report.provenance import cpu_name
 
-    recover(archive_root or ARCHIVE_ROOT)  # an archive's swap that a kill interrupted
-    directory = archive_dir(quick, archive_root or ARCHIVE_ROOT)
+    root = archive_root or ARCHIVE_ROOT
+    directory = archive_dir(quick, root)
     shown, cpu = _shown(directory), cpu_name()
     packages = {}
     for name in ARITHMETIC_PACKAGES:
@@ -464,6 +465,10 @@ def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | N
             packages[name] = None
     here = {"cpu": cpu, "cpu_level": arithmetic.isa_level(), "arithmetic": arithmetic.in_effect(),
             "packages": packages}
+    if (system := system_folder(root)) is not None:
+        return Verification("archive unreadable", shown, f"{root}: inside {system}, a system folder, where no archive "
+                            "is read from (REPLICATION_ARCHIVE names the archive)", **here)
+    recover(root)  # an archive's swap that a kill interrupted
     try:
         manifest = _manifest(directory)
     except ArchiveUnreadable as error:
