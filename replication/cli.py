@@ -229,10 +229,7 @@ def _main(argv: list[str] | None) -> int:
         print(cpu.shell_exports())
         return 0
     if args.command in ("emulate", "fingerprint"):
-        try:
-            return _emulate(args)
-        except ValueError as error:
-            parser.error(str(error))
+        return _emulate(parser, args)
     handle_signals()
     install_one_line_warnings()
     try:
@@ -270,7 +267,7 @@ def _main(argv: list[str] | None) -> int:
         return stop.status
 
 
-def _emulate(args) -> int:
+def _emulate(parser: argparse.ArgumentParser, args) -> int:
     """``emulate``: the comparison of :mod:`replication.emulate`; ``fingerprint``: one setting's digests."""
     from replication import emulate
     from replication.engine.cache import atomic_write_text
@@ -278,7 +275,10 @@ def _emulate(args) -> int:
     if args.command == "fingerprint":
         from replication.paths import check_file
 
-        out = check_file("--out", args.out, suffix=".json")  # before minutes of computing
+        try:  # before minutes of computing
+            out = check_file("--out", args.out, suffix=".json")
+        except ValueError as error:
+            parser.error(str(error))
         atomic_write_text(out, json.dumps(emulate.fingerprint(args.quick), indent=1) + "\n")
         return 0
     comparison = emulate.compare(pinned=not args.unpinned, quick=args.quick, jobs=args.jobs)
@@ -337,7 +337,16 @@ def _config(parser: argparse.ArgumentParser, args) -> Config:
         check_scene(config)
         return config
     except ValueError as error:
-        parser.error(f"--set {error}" if changes else str(error))
+        parser.error(_blamed(str(error), getattr(args, "set", [])))
+
+
+def _blamed(message: str, settings: list) -> str:
+    """A refusal of the configuration, with the ``--set`` that caused it: ``--set <message>`` where the message
+    names a field the user set, else the message followed by the settings given (whose effect it is)."""
+    named = message.split("=", 1)[0]
+    if any(named == f"{section}.{field}" for section, field, _ in settings):
+        return f"--set {message}"
+    return message + (f" (given --set {', '.join(_setting_text(*s) for s in settings)})" if settings else "")
 
 
 def _refuse_settings(parser: argparse.ArgumentParser, args, command: str) -> None:

@@ -18,6 +18,7 @@ import importlib.util
 import os
 import shutil
 import sys
+import sysconfig
 import tempfile
 from collections.abc import Iterable
 from pathlib import Path
@@ -44,8 +45,11 @@ FIGURES_DIR = Path(importlib.util.find_spec("replication.figures").submodule_sea
 LONGEST_INSIDE = 120
 
 
-#: System folders, which no command writes into (and whose files no command reads as its input) ...
-SYSTEM = ("/proc", "/sys", "/dev", "/etc", "/bin", "/sbin", "/lib", "/lib32", "/lib64", "/usr", "/boot", "/var/lib")
+#: System folders, which no command writes into (and whose files no command reads as its input): the kernel's, the
+#: devices', the configuration's and the operating system's programs and libraries.  Not ``/usr`` or ``/var/lib``
+#: whole, where checkouts live (``/usr/src/app``, ``/var/lib/jenkins/workspace``), nor ``/usr/local``.
+SYSTEM = ("/proc", "/sys", "/dev", "/etc", "/bin", "/sbin", "/lib", "/lib32", "/lib64", "/boot", "/usr/bin",
+          "/usr/sbin", "/usr/lib", "/usr/lib32", "/usr/lib64", "/usr/libexec", "/usr/include", "/usr/share")
 #: ... but for these, the shared memory a cache may well be put in.
 NOT_SYSTEM = ("/dev/shm",)
 
@@ -61,7 +65,10 @@ def system_folder(path: Path | str) -> Path | None:
 def protected() -> list[tuple[Path, str]]:
     """The folders no command may write into (beyond the archive's own commands), with what they are; and the
     system folders (:func:`system_folder`)."""
-    return [(Path(sys.prefix), "the Python installation"), (Path(sys.base_prefix), "the Python installation"),
+    python = {Path(sysconfig.get_path(name)) for name in ("stdlib", "platstdlib", "purelib", "platlib")}
+    if sys.prefix != sys.base_prefix:  # a virtual environment: all of it (a system prefix, /usr, holds checkouts)
+        python.add(Path(sys.prefix))
+    return [*((folder, "the Python installation") for folder in sorted(python)),
             (ARCHIVE_ROOT, "the archived results"), (REPO_ROOT / "results", "the archived results"),
             (PACKAGE, "the package's source"),
             (FIGURES_DIR, "the figure scripts"), (REPO_ROOT / "figures", "the figure scripts"),
@@ -74,12 +81,13 @@ def _refuse(option: str, value: Path | str, why: str, what: str) -> None:
 
 
 def check_folder(option: str, value: Path | str, *, folders: Iterable[str] = (), files: Iterable[str] = (),
-                 what: str = "choose another folder", shown: str | None = None) -> Path:
+                 what: str = "choose another folder", shown: str | None = None, root_ok: bool = False) -> Path:
     """Refuse ``value`` as the folder of ``option`` (``--out``, ``--cache-dir``) unless a build can write there:
     not empty, not protected, no dangling link, names within the file system's limits, writable (probed), and
     ``folders`` / ``files`` inside it, where they exist, of the kind the build writes there.  Returns the folder
     as :func:`resolve_path` resolves it, where the build must write.  Refusals name ``shown`` (by default the
-    value), the option's own text where the folder is that of a file (:func:`check_file`)."""
+    value), the option's own text where the folder is that of a file (:func:`check_file`, which passes
+    ``root_ok``: a single file may go in the checkout's root, where a build's folders may not)."""
     text, path = str(value), Path(value).expanduser()
     value = value if shown is None else shown
     if text == "" or text.isspace():
@@ -90,7 +98,7 @@ def check_folder(option: str, value: Path | str, *, folders: Iterable[str] = (),
         _refuse(option, value, f"the name {long[0][:40]!r}... is {len(os.fsencode(long[0]))} bytes long, over the "
                                f"file system's limit of {limit}", what)
     try:
-        return _check_folder(option, value, path, folders, files, what)
+        return _check_folder(option, value, path, folders, files, what, root_ok)
     except OSError as error:
         _refuse(option, value, f"it cannot be used ({error.strerror or error})", what)
 
@@ -112,7 +120,7 @@ def check_file(option: str, value: Path | str, *, suffix: str, what: str = "choo
         _refuse(option, value, "it is a folder", what)
     if path.exists() and not path.is_file():
         _refuse(option, value, "it exists and is not a regular file", what)
-    return check_folder(option, path.parent, what=what, shown=text) / path.name
+    return check_folder(option, path.parent, what=what, shown=text, root_ok=True) / path.name
 
 
 def _inside(resolved: Path) -> tuple[Path, str] | None:
@@ -126,12 +134,13 @@ def _inside(resolved: Path) -> tuple[Path, str] | None:
     return None
 
 
-def _check_folder(option: str, value, path: Path, folders: Iterable[str], files: Iterable[str], what: str) -> Path:
+def _check_folder(option: str, value, path: Path, folders: Iterable[str], files: Iterable[str], what: str,
+                  root_ok: bool) -> Path:
     if path.is_symlink() and not path.exists():
         _refuse(option, value, f"it is a symbolic link to {os.readlink(path)!r}, which does not exist",
                 "remove the link or choose another folder")
     resolved = resolve_path(path)
-    if resolved == REPO_ROOT.resolve():
+    if resolved == REPO_ROOT.resolve() and not root_ok:
         _refuse(option, value, "it is the checkout's root, where a build's figures/ would overwrite the figure "
                                "scripts", what)
     if inside := _inside(resolved):
@@ -153,6 +162,12 @@ def _check_folder(option: str, value, path: Path, folders: Iterable[str], files:
     if reason := _unwritable(existing):
         _refuse(option, value, reason, what)
     if resolved.is_dir():
+        for name in (*folders, *files):
+            inside = resolved / name
+            if inside.is_symlink():
+                _refuse(option, value, f"{inside} is a symbolic link (to {os.readlink(inside)!r}), where the build "
+                                       f"writes {'a folder' if name in folders else 'a file'} of its own",
+                        "remove the link or choose another folder")
         for name in folders:
             inside = resolved / name
             if inside.exists() and not inside.is_dir():

@@ -86,8 +86,9 @@ PATH_CASES = _cases([
     ("out into /usr", "new", ["figures", "--out", "/usr/share/r"], ("--out='/usr/share/r'", "system folder")),
     ("out into /dev", "new", ["figures", "--out", "/dev/r"], ("--out='/dev/r'", "system folder")),
     ("out into /boot", "new", ["figures", "--out", "/boot/r"], ("--out='/boot/r'", "system folder")),
-    ("cache-dir into /var/lib", "new", ["figures", "--out", "{tmp}/o", "--cache-dir", "/var/lib/r"], ("--cache-dir='/var/lib/r'",
-                                                                                   "system folder")),
+    ("cache-dir into /usr/lib", "new", ["figures", "--out", "{tmp}/o", "--cache-dir", "/usr/lib/r"],
+     ("--cache-dir='/usr/lib/r'", "system folder")),
+    ("out whose tables/ is a link", "new", ["figures", "--out", "{tmp}/linked"], ("--out=", "tables is a symbolic link")),
     ("out into the Python installation", "new", ["figures", "--out", str(Path(sys.prefix) / "r")],
      ("--out=", "Python installation")),
     ("out .. up into the archive", "new", ["figures", "--out", "{tmp}/../../../../../../../../../{root}/results/x"],
@@ -103,6 +104,8 @@ def test_every_path_is_resolved_before_it_is_checked(tmp_path, capsys, monkeypat
     (tmp_path / "afile").write_text("")
     (tmp_path / "to-results").symlink_to(ROOT / "results")
     (tmp_path / "to-source").symlink_to(ROOT / "replication")
+    (tmp_path / "linked").mkdir()
+    (tmp_path / "linked" / "tables").symlink_to(tmp_path)
     monkeypatch.setenv("HOME", str(ROOT / "results"))
     monkeypatch.chdir(ROOT / "results")  # where the tester stood: a relative '~/r' would land in results/~/r
     before = {p: p.stat().st_mtime_ns for p in (ROOT / "results").rglob("*")}
@@ -145,6 +148,30 @@ def test_output_and_cache_write_where_the_check_looked(tmp_path, monkeypatch, ca
     check_cache(cache, ["values"])
     assert out.final_dir == Path(where).resolve() == cache.directory
     assert out.out_dir.parent == Path(where).resolve()
+
+
+CLASSES["workspaces under /usr and /var/lib"] = ("new", "correct")
+CLASSES["a file in the checkout's root"] = ("new", "correct")
+
+
+@pytest.mark.parametrize("folder", ["/usr/src/app/reports", "/var/lib/jenkins/workspace/job/reports",
+                                    "/usr/local/src/r", "/opt/work/r"])
+def test_workspaces_that_live_under_usr_or_var_lib_are_no_system_folder(folder):
+    """Class: correct.  The system folders are the operating system's own (/usr/lib, /usr/share, ...), not every
+    folder under /usr or /var/lib, where containers and CI runners keep their checkouts."""
+    from replication.paths import _inside, resolve_path
+
+    assert _inside(resolve_path(folder)) is None
+
+
+def test_a_single_file_may_go_in_the_checkouts_root(monkeypatch):
+    """Class: correct.  ``benchmark --out bench.json`` from the checkout: a file there is fine, where a build's
+    folders would land on the figure scripts."""
+    from replication.paths import check_file
+
+    monkeypatch.chdir(ROOT)
+    assert check_file("--out", "bench.json", suffix=".json") == ROOT / "bench.json"
+    assert not (ROOT / "bench.json").exists()
 
 
 # --- 2. the archive changes only as documented -----------------------------------------------------------------
@@ -198,6 +225,8 @@ VALUE_CASES = _cases([
     ("a newline in a string", "new", ['scene.gaze="objects\\nbody"'], ("--set scene.gaze=",)),
     ("a NUL in a string", "new", ['view.coords="pixels\\u0000"'], ("--set view.coords=",)),
     ("nested lists", "new", ["evaluation.angles=[[0, 15]]"], ("--set evaluation.angles=", "flat")),
+    ("a grid too coarse for the triangle", "new", ["value.grid=2"], ("scene.object_xy=", "value.grid",
+                                                                     "(given --set value.grid=2)")),
 ], now="clear")
 
 
@@ -278,6 +307,51 @@ def test_a_half_swapped_archive_is_recovered_on_the_next_start(tmp_path, case, w
     else:
         assert checked.ok, checked.summary()
         assert sha256(root / "quick" / "MANIFEST.json") == sha256(QUICK / "MANIFEST.json")
+
+
+CLASSES["killed after both renames, unrecorded"] = ("new", "correct")
+
+
+def test_an_archive_killed_after_both_renames_is_recorded(tmp_path):
+    """Class: correct.  The new archive in place, the old one aside, the history without the new one: recovery
+    records it."""
+    root = tmp_path / "results"
+    root.mkdir()
+    shutil.copytree(QUICK, root / ".quick.old")
+    shutil.copytree(QUICK, root / "quick")
+    manifest = json.loads((QUICK / "MANIFEST.json").read_text())
+    manifest["version"] = "0.0-unrecorded"
+    (root / "quick" / "MANIFEST.json").write_text(json.dumps(manifest))
+    store.recover(root)
+    assert not (root / ".quick.old").exists() and store.history(root)[-1]["version"] == "0.0-unrecorded"
+
+
+CLASSES["a reader during an archive's swap"] = ("new", "correct")
+
+
+def test_a_reader_waits_for_an_archive_being_written(tmp_path, monkeypatch):
+    """Class: correct.  verify holds the lock shared: while a writer holds it, verify waits (at most READ_WAIT_S),
+    then reads the archive in place."""
+    import fcntl
+    import threading
+
+    root = tmp_path / "results"
+    root.mkdir()
+    shutil.copytree(QUICK, root / "quick")
+    handle = os.open(root, os.O_RDONLY)
+    fcntl.flock(handle, fcntl.LOCK_EX)
+    threading.Timer(0.5, os.close, (handle,)).start()
+    start = time.monotonic()
+    manifest = json.loads((QUICK / "MANIFEST.json").read_text())
+    checked = verify(manifest["config_hash"], True, QUICK / "tables", archive_root=root)
+    assert checked.ok and time.monotonic() - start >= 0.45
+    monkeypatch.setattr(store, "READ_WAIT_S", 0.2)
+    handle = os.open(root, os.O_RDONLY)
+    fcntl.flock(handle, fcntl.LOCK_EX)
+    try:  # a writer that never lets go: the reader reads after its bound
+        assert verify(manifest["config_hash"], True, QUICK / "tables", archive_root=root).ok
+    finally:
+        os.close(handle)
 
 
 def test_recovery_waits_for_an_archive_in_progress(tmp_path):
@@ -582,6 +656,26 @@ def test_a_build_keeps_the_files_it_did_not_write(tmp_path, case, was, before, f
     foreign = {n.split(":")[-1].split("/")[0] + "/" + n.split(":")[-1].split("/")[1] for n in before
                if not n.startswith(("build:", "legacy:")) and "/" in n and n.split(":")[-1] not in files}
     assert set(out.kept) == foreign
+
+
+CLASSES["a backup a killed build left"] = ("writes where it must not", "correct")
+
+
+def test_a_backup_left_by_a_killed_build_is_put_back_before_it_goes(tmp_path):
+    """Class: correct.  A build killed after moving the old tables/ aside, before bringing the user's files back:
+    the next build puts them back (the user's file stays; the old build's goes), and only then removes the backup."""
+    out_dir = tmp_path / "out"
+    _publish(out_dir, {"tables/old.csv": "o\n"})
+    (out_dir / "tables" / "mine.txt").write_text("m")
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    backup = out_dir / f".old-{dead.pid}-abcd"
+    backup.mkdir()
+    for name in ("tables", ".build-files.json"):
+        os.replace(out_dir / name, backup / name)
+    _publish(out_dir, {"tables/values.csv": "v\n"})
+    assert (out_dir / "tables" / "mine.txt").read_text() == "m" and not backup.exists()
+    assert not (out_dir / "tables" / "old.csv").exists() and (out_dir / "tables" / "values.csv").exists()
 
 
 # --- 11. tracebacks: a closed pipe, GLFW without a display --------------------------------------------------------

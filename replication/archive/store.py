@@ -12,7 +12,9 @@ replaces the archive of its kind whole, atomically: the new archive is written b
 (``.quick.new``), the old one renamed aside (``.quick.old``) and the new one into place, with signals held off
 between the two renames and a lock (``flock`` on ``results/``) held throughout.  A process killed between them anyway
 (SIGKILL, a power cut) leaves the old archive aside and none in place; the next command that reads or writes the
-archive puts the old one back (:func:`recover`), since the history never recorded the new one.  Checked by
+archive puts the old one back (:func:`recover`), since the history never recorded the new one.  One killed after
+both renames leaves the new archive in place, which recovery records in the history if it is not there yet.
+Readers hold the lock shared (:func:`reading`), so none sees the moment between the renames.  Checked by
 ``python -m replication verify`` (:mod:`replication.archive.verify`).
 """
 
@@ -26,6 +28,7 @@ import io
 import json
 import os
 import shutil
+import time
 from pathlib import Path
 
 import pandas as pd
@@ -122,11 +125,49 @@ def _recover(root: Path) -> list[str]:
         if not destination.exists() and old.is_dir() and not old.is_symlink():
             os.replace(old, destination)
             done.append(f"{destination}: put back from {old.name}, where an interrupted archive left it")
+        elif old.exists() and (manifest := _readable_manifest(destination)) is not None:
+            _record(root, manifest)  # killed after both renames: the new archive, recorded if it was not
         for leftover in (old, new):
             if leftover.exists() or leftover.is_symlink():
                 shutil.rmtree(leftover) if leftover.is_dir() and not leftover.is_symlink() else leftover.unlink()
                 done.append(f"{leftover}: removed (left by an interrupted archive)")
     return done
+
+
+def _readable_manifest(directory: Path) -> dict | None:
+    try:
+        manifest = read_manifest(directory)
+    except (OSError, ValueError):
+        return None
+    return manifest if isinstance(manifest, dict) and all(k in manifest for k in HISTORY_FIELDS[:5]) else None
+
+
+#: How long a reader waits for an archive being written [s] before it reads anyway (and finds what it finds).
+READ_WAIT_S = 60.0
+
+
+@contextlib.contextmanager
+def reading(root: Path = ARCHIVE_ROOT):
+    """Hold the archive's lock shared while reading it, so that no reader sees the moment between an archive's two
+    renames; waits at most :data:`READ_WAIT_S` for a writer, and holds nothing where ``root`` cannot be opened."""
+    try:
+        handle = os.open(root, os.O_RDONLY | os.O_DIRECTORY)
+    except OSError:
+        yield
+        return
+    try:
+        deadline = time.monotonic() + READ_WAIT_S
+        while True:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_SH | fcntl.LOCK_NB)
+                break
+            except BlockingIOError:
+                if time.monotonic() > deadline:
+                    break
+                time.sleep(0.05)
+        yield
+    finally:
+        os.close(handle)
 
 
 @contextlib.contextmanager

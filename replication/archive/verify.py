@@ -450,8 +450,8 @@ def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | N
 
     from replication import cpu as arithmetic
     from replication.archive.statistical import verify_statistically
-    from replication.archive.store import ARCHIVE_ROOT, archive_dir, recover
-    from replication.paths import system_folder
+    from replication.archive.store import ARCHIVE_ROOT, archive_dir, reading, recover
+    from replication.paths import REPO_ROOT, resolve_path, system_folder
     from replication.report.provenance import cpu_name
 
     root = archive_root or ARCHIVE_ROOT
@@ -465,34 +465,35 @@ def verify(config_hash: str, quick: bool, run_tables: Path, names: list[str] | N
             packages[name] = None
     here = {"cpu": cpu, "cpu_level": arithmetic.isa_level(), "arithmetic": arithmetic.in_effect(),
             "packages": packages}
-    if (system := system_folder(root)) is not None:
+    if (system := system_folder(root)) is not None and resolve_path(root) != REPO_ROOT / "results":
         return Verification("archive unreadable", shown, f"{root}: inside {system}, a system folder, where no archive "
                             "is read from (REPLICATION_ARCHIVE names the archive)", **here)
     recover(root)  # an archive's swap that a kill interrupted
-    try:
-        manifest = _manifest(directory)
-    except ArchiveUnreadable as error:
-        return Verification("archive unreadable", shown, str(error), **here)
-    if manifest is None:
-        return Verification("no archive", shown, f"no archived results at {shown}", **here)
-    changes = [] if manifest["config_hash"] == config_hash else (
-        None if config is None else _replication_of(config, manifest))
-    if changes is None:
-        return Verification("not comparable", shown, f"this build's configuration ({config_hash}) is not the "
-                            f"archived one ({manifest['config_hash']}, version {manifest.get('version')})", manifest,
-                            **here)
-    if problems := archive_problems(directory, manifest):
-        return Verification("archive unreadable", shown, "; ".join(problems), manifest, **here)
-    try:
-        verdicts = compare_directories(directory / "tables", run_tables, names, tuple(archived))
-        written = [v.table for v in verdicts if v.status in ("match", "differs")]
-        statistical = verify_statistically(directory / "tables", run_tables, {v.table: v.kind for v in verdicts},
-                                           written, cpu, str(manifest.get("cpu")))
-    except ArchiveUnreadable as error:  # an archived table that matches its SHA-256 but cannot be parsed
-        return Verification("archive unreadable", shown, str(error), manifest, **here)
-    except Exception as error:  # a table that parses but that the statistical level cannot judge
-        return Verification("archive unreadable", shown, f"{shown}/tables: the statistical level failed "
-                            f"({_reason(error)})", manifest, **here)
+    with reading(root):  # no archive's two renames in the middle of this
+        try:
+            manifest = _manifest(directory)
+        except ArchiveUnreadable as error:
+            return Verification("archive unreadable", shown, str(error), **here)
+        if manifest is None:
+            return Verification("no archive", shown, f"no archived results at {shown}", **here)
+        changes = [] if manifest["config_hash"] == config_hash else (
+            None if config is None else _replication_of(config, manifest))
+        if changes is None:
+            return Verification("not comparable", shown, f"this build's configuration ({config_hash}) is not the "
+                                f"archived one ({manifest['config_hash']}, version {manifest.get('version')})", manifest,
+                                **here)
+        if problems := archive_problems(directory, manifest):
+            return Verification("archive unreadable", shown, "; ".join(problems), manifest, **here)
+        try:
+            verdicts = compare_directories(directory / "tables", run_tables, names, tuple(archived))
+            written = [v.table for v in verdicts if v.status in ("match", "differs")]
+            statistical = verify_statistically(directory / "tables", run_tables, {v.table: v.kind for v in verdicts},
+                                               written, cpu, str(manifest.get("cpu")))
+        except ArchiveUnreadable as error:  # an archived table that matches its SHA-256 but cannot be parsed
+            return Verification("archive unreadable", shown, str(error), manifest, **here)
+        except Exception as error:  # a table that parses but that the statistical level cannot judge
+            return Verification("archive unreadable", shown, f"{shown}/tables: the statistical level failed "
+                                f"({_reason(error)})", manifest, **here)
     failed = [v for v in verdicts if not v.ok and not (partial and v.status == "missing")]
     matched = any(v.status == "match" for v in verdicts)
     reason = "; ".join(filter(None, [

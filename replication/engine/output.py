@@ -279,11 +279,18 @@ _BUILT_SUFFIXES = (".csv", ".csv.gz", ".json", ".svg", ".png")
 
 
 def _remove_stale(folder: Path) -> None:
-    """Staging and backup folders left in ``folder`` by builds whose process is gone (killed with SIGKILL, say)."""
+    """Staging and backup folders left in ``folder`` by builds whose process is gone (killed with SIGKILL, say).
+    A backup is first emptied back into place: an owned name the output folder lacks goes back (the swap was
+    undone half way), and the files no build wrote go back beside the new build's (:func:`_keep_foreign`)."""
     for path in folder.glob(".*-*-*"):
         kind, _, rest = path.name[1:].partition("-")
         pid = rest.split("-", 1)[0]
         if f".{kind}-" in (STAGING, ".old-") and pid.isdigit() and path.is_dir() and not _alive(int(pid)):
+            if kind == "old":
+                for name in (*OWNED_FOLDERS, *OWNED_FILES, RECORD):
+                    if os.path.lexists(path / name) and not os.path.lexists(folder / name):
+                        os.replace(path / name, folder / name)
+                _keep_foreign(path, folder, _record(folder) or set(), _record(path))
             shutil.rmtree(path, ignore_errors=True)
 
 
