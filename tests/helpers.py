@@ -68,3 +68,25 @@ def sleep_and_report(*args, **kwargs) -> float:
     os.replace(os.environ["REPLICATION_TEST_PID_FILE"] + ".tmp", os.environ["REPLICATION_TEST_PID_FILE"])
     time.sleep(120)
     return 0.0
+
+
+def one_line(message: str, *names: str) -> None:
+    """``message`` is one line, no traceback, naming each of ``names``."""
+    assert "\n" not in message.strip() and "Traceback" not in message, message
+    assert all(name in message for name in names), (names, message)
+
+
+def cli_refuses(args: list[str], capsys, *names: str) -> None:
+    """The command line refuses ``args`` with exit status 2, in one line naming ``names``, and the archive
+    (``results/``) is untouched."""
+    from pathlib import Path
+
+    from replication import cli
+
+    results = Path(__file__).resolve().parents[1] / "results"
+    before = {p: p.stat().st_mtime_ns for p in results.rglob("*")}
+    with pytest.raises(SystemExit) as stop:
+        cli.main(args)
+    assert stop.value.code == 2
+    one_line(capsys.readouterr().err, *names)
+    assert {p: p.stat().st_mtime_ns for p in results.rglob("*")} == before

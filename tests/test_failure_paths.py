@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers import cli_refuses, one_line
 
 from replication import cli
 from replication.archive import store
@@ -41,9 +42,7 @@ def _cases(table: list[tuple], now: str | None = None) -> list[tuple]:
     return table
 
 
-def _one_line(message: str, *names: str) -> None:
-    assert "\n" not in message.strip() and "Traceback" not in message, message
-    assert all(name in message for name in names), (names, message)
+_one_line = one_line
 
 
 def _fill(args: list[str], tmp: Path) -> list[str]:
@@ -108,12 +107,7 @@ def test_every_path_is_resolved_before_it_is_checked(tmp_path, capsys, monkeypat
     (tmp_path / "linked" / "tables").symlink_to(tmp_path)
     monkeypatch.setenv("HOME", str(ROOT / "results"))
     monkeypatch.chdir(ROOT / "results")  # where the tester stood: a relative '~/r' would land in results/~/r
-    before = {p: p.stat().st_mtime_ns for p in (ROOT / "results").rglob("*")}
-    with pytest.raises(SystemExit) as stop:
-        cli.main(_fill(args, tmp_path))
-    assert stop.value.code == 2
-    _one_line(capsys.readouterr().err, *names)
-    assert {p: p.stat().st_mtime_ns for p in (ROOT / "results").rglob("*")} == before
+    cli_refuses(_fill(args, tmp_path), capsys, *names)
     assert not (ROOT / "results" / "~").exists() and not (ROOT / "replication" / "b.json").exists()
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import refused, tiny_config
+from helpers import cli_refuses, one_line, refused, tiny_config
 
 from replication import cli
 from replication.archive import store
@@ -31,9 +31,7 @@ from replication.config import Config, config_hash
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _one_line(message: str, *names: str) -> None:
-    assert "\n" not in message.strip() and "Traceback" not in message, message
-    assert all(name in message for name in names), (names, message)
+_one_line = one_line
 
 
 # --- the command line: arguments and folders -------------------------------------------------------------------
@@ -99,12 +97,7 @@ def test_a_folder_or_argument_a_build_cannot_use_is_refused_in_one_line(tmp_path
     """Class: clear.  Exit 2 before anything is computed; the archive and the source are untouched."""
     _prepare(tmp_path)
     monkeypatch.chdir(tmp_path)
-    before = {p: p.stat().st_mtime_ns for p in (ROOT / "results").rglob("*")}
-    with pytest.raises(SystemExit) as stop:
-        cli.main(_fill(args, tmp_path))
-    assert stop.value.code == 2
-    _one_line(capsys.readouterr().err, *names)
-    assert {p: p.stat().st_mtime_ns for p in (ROOT / "results").rglob("*")} == before
+    cli_refuses(_fill(args, tmp_path), capsys, *names)
     assert not (ROOT / "results" / "quick" / "index.html").exists()
     assert not list(tmp_path.glob("**/*.npz")) and not [p for p in tmp_path.glob("**/index.html") if p.is_file()]
 
