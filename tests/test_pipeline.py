@@ -184,3 +184,23 @@ def test_a_stage_may_only_use_what_it_declares():
     pipeline = Pipeline(tiny_config(), {**STAGES, "greedy": Stage("greedy", greedy, needs=("scene",))})
     with pytest.raises(KeyError, match="does not declare"):
         pipeline.result("greedy")
+
+
+def test_profiles_rank_each_stages_own_functions_and_see_only_this_process(tmp_path):
+    """StageProfiles (the benchmark's profile): each cached stage's calls under a profile of its own, its top
+    functions ranked by their own time; refused with a pool, whose calls it could not see."""
+    from replication.engine.executors import LocalExecutor
+    from replication.engine.profiling import StageProfiles
+
+    profiles = StageProfiles()
+    pipeline = Pipeline(tiny_config(), STAGES, Cache(tmp_path), profiles=profiles)
+    pipeline.compute([Call("demonstrations", pipeline.config, seed) for seed in (0, 1)], "demonstrations")
+    summary = profiles.summary(["demonstrations", "values", "view-run"], n=5)
+    assert set(summary) == {"demonstrations", "values"}  # view-run was never called
+    assert summary["demonstrations"]["calls"] == 2 and summary["values"]["calls"] == 1
+    top = summary["demonstrations"]["top"]
+    assert len(top) == 5 and [row["own_s"] for row in top] == sorted((row["own_s"] for row in top), reverse=True)
+    assert all(row["cumulative_s"] >= row["own_s"] >= 0 and row["calls"] >= 1 for row in top)
+    assert any("replication/model/" in row["function"] for row in profiles.top("demonstrations", 40))
+    with LocalExecutor(1) as pool, pytest.raises(ValueError, match="profiles: .*a local pool"):
+        Pipeline(tiny_config(), STAGES, Cache(tmp_path), executor=pool, profiles=StageProfiles())

@@ -28,6 +28,7 @@ and nothing else.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections import defaultdict
 from collections.abc import Callable
@@ -41,6 +42,7 @@ from replication.engine.codeversion import code_version
 from replication.engine.configview import ConfigView, field_value
 from replication.engine.executors import Executor
 from replication.engine.output import Output
+from replication.engine.profiling import StageProfiles
 from replication.engine.signals import raise_if_stopped
 
 
@@ -160,10 +162,23 @@ class Pipeline:
         Where the stages computed here write their figures and tables; None if the build writes nothing.
     progress : bool, optional
         Whether to show a progress bar for each batch; None (the default) shows one only on a terminal.
+    profiles : StageProfiles, optional
+        Profile every call of a cached stage, by stage (:mod:`replication.engine.profiling`); only with an
+        executor that runs calls in this process (the default).
+
+    Raises
+    ------
+    ValueError
+        If ``profiles`` is given with an executor that runs calls in other processes.
     """
 
     def __init__(self, config: Config, stages: dict[str, Stage], cache: Cache | None = None,
-                 executor: Executor | None = None, out: Output | None = None, progress: bool | None = None):
+                 executor: Executor | None = None, out: Output | None = None, progress: bool | None = None,
+                 profiles: StageProfiles | None = None):
+        if profiles is not None and executor is not None and type(executor) is not Executor:
+            raise ValueError(f"profiles: a profile sees only calls run in this process, not on {executor.description}: "
+                             "build with --jobs 1")
+        self.profiles = profiles
         self.config = config
         self.stages = stages
         self.cache = cache or Cache()
@@ -285,7 +300,8 @@ class Pipeline:
 
         disable = None if self.progress is None else not self.progress  # None: a bar only on a terminal
         with tqdm(total=len(jobs), desc=desc, leave=False, disable=disable) as bar:
-            for index, (value, seconds) in self.executor.map(execute, jobs):
+            run = execute if self.profiles is None else functools.partial(self.profiles.call, execute)
+            for index, (value, seconds) in self.executor.map(run, jobs):
                 key, (call, inputs, positions) = entries[index]
                 self.cache.store(call.stage, key, inputs, value, self.stages[call.stage].result)
                 self._memo[key] = value
