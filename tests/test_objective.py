@@ -10,11 +10,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from replication.config import Config
-from replication.experiments.mechanism import ObjectiveSpec, Shapes, objective_landscape
+from replication.experiments.mechanism import ObjectiveSpec, Shapes, _scaled, objective_landscape
 from replication.experiments.runs import learner_coordinates
 from replication.experiments.selection import choose_learner, choose_palm, gap, literal
+from replication.model import fastview
 from replication.model.demonstrations import DemonstrationSet, demonstration_set
-from replication.model.objective import FORMS, Objective, objective_reference
+from replication.model.objective import FORMS, Objective, j_ratio, objective_reference, step_errors
 from replication.model.perception import perceive_frames
 from replication.model.view import Coordinates, ValueLandscape, affine_matrix, apply_affine
 from replication.sim.geometry import FIG5, FIG6, SELF
@@ -39,9 +40,78 @@ def test_the_compiled_objective_equals_the_reference(values, demos, form, reward
     landscape = _landscape(values)
     rng = np.random.default_rng(0)
     phis = np.array([1, 0, 0, 0, 1, 0.0]) + rng.normal(0, [0.1, 0.1, 8, 0.1, 0.1, 8], size=(12, 6))
-    fast = Objective(landscape, frames, reward, form)(phis)
+    j = Objective(landscape, frames, reward, form)
+    fast = j(phis)
     reference = [objective_reference(landscape, frames, phi, reward, form) for phi in phis]
     np.testing.assert_allclose(fast, reference, rtol=1e-12, atol=1e-15)
+    np.testing.assert_array_equal(fast, fastview.objective(*j._args, phis, *j._rest))  # the kernel of before
+    np.testing.assert_array_equal([j.one(phi) for phi in phis], fast)
+
+
+FORMS_AND_REWARDS = [(form, reward) for form in FORMS for reward in ("observed", "literal")
+                     if not (form == "monte_carlo" and reward == "literal")]
+#: Maps of pixels from near the identity to far off the grid (shifts of up to a few images, flips, collapses).
+maps = st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-600, 600), st.floats(-2, 2), st.floats(-2, 2),
+                 st.floats(-600, 600))
+
+
+@pytest.fixture(scope="module")
+def settings_of(values, demos):
+    """(landscape, frames) at Figs. 5 and 6 and the control, the Fig. 6 set with every fifth frame dropped too."""
+    landscape = _landscape(values)
+    out = {placement: (landscape, perceive_frames(CONFIG, placement, demos.head(80))) for placement in (FIG5, FIG6, SELF)}
+    frames = out[FIG6][1]
+    out["dropped"] = (landscape, dataclasses.replace(frames, visible=frames.visible & (np.arange(len(frames.q)) % 5 > 0)))
+    return out
+
+
+@settings(max_examples=60, deadline=None)
+@given(maps, st.sampled_from(FORMS_AND_REWARDS), st.sampled_from([FIG5, FIG6, SELF, "dropped"]))
+def test_one_compiled_j_serves_every_caller_and_equals_the_reference(settings_of, phi, form_reward, where):
+    """Objective.__call__ (landscapes, budget segments) and Objective.one (the searches) give the kernel of before
+    (fastview.objective) bit for bit, and the numpy reference within a relative 1e-12 (its mean sums pairwise)."""
+    (form, reward), (landscape, frames) = form_reward, settings_of[where]
+    j, phi = Objective(landscape, frames, reward, form), np.array(phi)
+    before = fastview.objective(*j._args, phi[None], *j._rest)
+    np.testing.assert_array_equal(j(phi), before)
+    np.testing.assert_array_equal(j(np.stack([phi, phi])), np.r_[before, before])
+    assert type(j.one(phi)) is float and np.array_equal(j.one(phi), before[0], equal_nan=True)
+    np.testing.assert_allclose(before[0], objective_reference(landscape, frames, phi, reward, form), rtol=1e-12,
+                               atol=0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(maps, st.sampled_from(["observed", "literal"]), st.sampled_from([FIG5, FIG6, SELF, "dropped"]),
+       st.booleans())
+def test_the_compiled_step_terms_equal_the_reference_bit_for_bit(settings_of, phi, reward, where, truth):
+    """Eq. (6) at every step (the landscape's truth and oracle terms): Objective.step_errors equals the numpy
+    step_errors exactly, at the true positions or at T o_x for a drawn T."""
+    landscape, frames = settings_of[where]
+    positions = frames.truth if truth else apply_affine(np.array(phi), frames.observed)
+    reference = step_errors(landscape, frames, positions, reward)
+    fast = Objective(landscape, frames, reward).step_errors(frames, positions)
+    for field in dataclasses.fields(reference):
+        np.testing.assert_array_equal(getattr(fast, field.name), getattr(reference, field.name))
+        assert getattr(fast, field.name).dtype == getattr(reference, field.name).dtype
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.floats(-5, 5), min_size=6, max_size=6))
+def test_the_searches_coordinates_repeat_shapes_change_bit_for_bit(theta):
+    """The searches' theta -> T, with its constants made once, is Shapes.change as the searches called it."""
+    oracle = np.array([0.9, 0.1, 12.0, -0.05, 1.1, -7.0])
+    shapes = Shapes(oracle, np.array([[100.0, 100.0], [160.0, 90.0], [130.0, 150.0]]), np.array([320 / 30, 8.0]))
+    unit, to_phi = _scaled(shapes)
+    theta = np.array(theta)
+    before = shapes.change(tx=theta[0], ty=theta[1], linear=np.eye(2) + unit * theta[2:].reshape(2, 2))
+    np.testing.assert_array_equal(to_phi(theta), before)
+
+
+def test_the_timings_of_j_compare_like_with_like(values, demos):
+    """j_ratio (for the benchmark) times the old call, the new ones and the reference on the same maps."""
+    out = j_ratio(_landscape(values), perceive_frames(CONFIG, FIG5, demos.head(20)), n=5, reference_n=1, rounds=1)
+    assert out["bitwise_one"] and out["bitwise_batch"] and out["bitwise_terms"]
+    assert out["reference_max_rel"] <= 1e-12 and out["before_over_one"] > 0
 
 
 def test_the_monte_carlo_form_needs_the_observed_touch(values, demos):

@@ -34,7 +34,7 @@ from replication.experiments.baselines import fit_affine
 from replication.experiments.metrics import goal_regions, score_triangle
 from replication.experiments.results import TriangleScore
 from replication.model.demonstrations import DemonstrationSet, triangle
-from replication.model.objective import Objective, step_errors
+from replication.model.objective import Objective
 from replication.model.perception import perceive_frames
 from replication.model.value import Values
 from replication.model.view import IDENTITY, ValueLandscape, affine_matrix, apply_affine
@@ -224,10 +224,10 @@ def objective_landscape(config: Config, values: Values, demos: DemonstrationSet,
     best = min(minima, key=lambda m: m.end.j)
     markers = {"identity": at.marker(IDENTITY), "oracle": at.marker(at.oracle), "region": at.marker(at.region),
                "minimiser": best.end}
-    reward, gamma = config.view.reward, config.value.gamma
-    terms = {"truth": _terms(step_errors(at.landscape, at.frames, at.frames.truth, reward), gamma),
-             "oracle": _terms(step_errors(at.landscape, at.frames, apply_affine(at.oracle, at.frames.observed),
-                                          reward), gamma)}
+    gamma = config.value.gamma
+    # eq. (6) at every step, compiled (Objective.step_errors: objective.step_errors' operations, bit for bit)
+    terms = {"truth": _terms(at.j.step_errors(at.frames, at.frames.truth), gamma),
+             "oracle": _terms(at.j.step_errors(at.frames, apply_affine(at.oracle, at.frames.observed)), gamma)}
     return ObjectiveResult(spec, shapes.centre, slice_values, slice_j, map_values, map_j, markers, minima, terms)
 
 
@@ -237,6 +237,27 @@ def objective_at(config: Config, values: Values, demos: DemonstrationSet, spec: 
     return {name: at.marker(np.array(phi)) for name, phi in spec.maps}
 
 
+def _scaled(shapes: Shapes):
+    """The searches' coordinates theta -> T: ``unit`` and the map of pixels P o T* for theta, P a shift of c by
+    (theta_0, theta_1) cells and the linear part I + unit * theta_2:6 about c.
+
+    ``to_phi`` is :meth:`Shapes.change` with ``linear`` given, its operations one for one (the same identity
+    matrices, the same products in the same order), with the constants made once instead of at every evaluation:
+    Nelder-Mead follows the last bit of each J, so any other arithmetic would move the searches' end points.
+    """
+    unit = float(np.mean(shapes.cell)) / shapes.radius
+    eye2, frame, centre, cell, oracle = np.eye(2), np.eye(3), shapes.centre, shapes.cell, shapes.oracle
+
+    def to_phi(theta: np.ndarray) -> np.ndarray:
+        linear = eye2 + unit * theta[2:].reshape(2, 2)
+        p = frame.copy()
+        p[:2, :2] = linear
+        p[:2, 2] = centre - linear @ centre + theta[:2] * cell
+        return (p @ oracle)[:2].reshape(6)
+
+    return unit, to_phi
+
+
 def _minima(config: Config, spec: ObjectiveSpec, at: _Setting, named: dict, starts: int) -> list[Minimum]:
     """Nelder-Mead from the named starts and from T* perturbed (seeded), in well-scaled coordinates.
 
@@ -244,10 +265,7 @@ def _minima(config: Config, spec: ObjectiveSpec, at: _Setting, named: dict, star
     moves a point at the triangle's edge by about one cell.
     """
     mech, shapes, j_of = config.mechanism, at.shapes, at.j
-    unit = float(np.mean(shapes.cell)) / shapes.radius
-
-    def to_phi(theta: np.ndarray) -> np.ndarray:
-        return shapes.change(tx=theta[0], ty=theta[1], linear=np.eye(2) + unit * theta[2:].reshape(2, 2))
+    unit, to_phi = _scaled(shapes)
 
     def to_theta(phi_px: np.ndarray) -> np.ndarray:
         p = affine_matrix(phi_px) @ np.linalg.inv(shapes.oracle)
@@ -262,7 +280,7 @@ def _minima(config: Config, spec: ObjectiveSpec, at: _Setting, named: dict, star
                for i in range(starts - len(named))]
     out = []
     for name, theta0 in thetas:
-        result = minimize(lambda th: float(j_of(to_phi(th))[0]), theta0, method="Nelder-Mead",
+        result = minimize(lambda th: j_of.one(to_phi(th)), theta0, method="Nelder-Mead",
                           options={"maxfev": mech.max_evaluations, "xatol": 1e-2, "fatol": 1e-7,
                                    "initial_simplex": theta0 + np.vstack([np.zeros(6), 0.5 * np.eye(6)])})
         out.append(Minimum(name, float(j_of(to_phi(theta0))[0]), int(result.nfev), at.marker(to_phi(result.x))))
@@ -274,15 +292,11 @@ def _search(config: Config, at: _Setting, name: str, phi_px: np.ndarray, evaluat
     the triangle's edge by about one cell), with an initial simplex of ``step`` units.  It returns the best map it
     evaluated, the start among them, so J never ends above where it started."""
     shapes, j_of = at.shapes, at.j
-    unit = float(np.mean(shapes.cell)) / shapes.radius
-
-    def to_phi(theta: np.ndarray) -> np.ndarray:
-        return shapes.change(tx=theta[0], ty=theta[1], linear=np.eye(2) + unit * theta[2:].reshape(2, 2))
-
+    unit, to_phi = _scaled(shapes)
     p = affine_matrix(phi_px) @ np.linalg.inv(shapes.oracle)
     linear = p[:2, :2]
     theta0 = np.r_[(linear @ shapes.centre + p[:2, 2] - shapes.centre) / shapes.cell, ((linear - np.eye(2)) / unit).ravel()]
-    result = minimize(lambda th: float(j_of(to_phi(th))[0]), theta0, method="Nelder-Mead",
+    result = minimize(lambda th: j_of.one(to_phi(th)), theta0, method="Nelder-Mead",
                       options={"maxfev": evaluations, "xatol": 1e-2, "fatol": 1e-7,
                                "initial_simplex": theta0 + np.vstack([np.zeros(6), step * np.eye(6)])})
     return Minimum(name, float(j_of(phi_px)[0]), int(result.nfev), at.marker(to_phi(result.x)))

@@ -215,3 +215,148 @@ def objective(padded, goals, obs, visible, starts, objects, phis, gamma, cell_u,
                 count += 1
         out[j] = total / count if count else np.nan
     return out
+
+
+# --- J over a demonstration set, one map at a time (the Nelder-Mead searches), and eq. (6) at every step --------
+
+
+@numba.njit(cache=True)
+def _value_of(padded, k, u, v, cell_u, cell_v, grid):
+    """Eq. (8) for object ``k`` of ``padded`` (n_objects, grid + 2, grid + 2): :func:`_value`'s operations, one for
+    one, without taking a view of ``padded[k]``."""
+    gx = u / cell_u + 0.5
+    gy = v / cell_v + 0.5
+    if not np.isfinite(gx):
+        gx = -10.0
+    if not np.isfinite(gy):
+        gy = -10.0
+    gx = min(max(gx, 0.0), grid + 1.0)
+    gy = min(max(gy, 0.0), grid + 1.0)
+    c0 = min(int(gx), grid)
+    r0 = min(int(gy), grid)
+    wx = gx - c0
+    wy = gy - r0
+    top = padded[k, r0, c0] + wx * (padded[k, r0, c0 + 1] - padded[k, r0, c0])
+    bottom = padded[k, r0 + 1, c0] + wx * (padded[k, r0 + 1, c0 + 1] - padded[k, r0 + 1, c0])
+    return top + wy * (bottom - top)
+
+
+@numba.njit(cache=True)
+def frame_layout(visible, starts, objects, gamma, form):
+    """What :func:`objective` works out per frame, once for a set: each frame's object, whether its step counts
+    towards J (valid, eq. (6) defined, and kept by ``form``), whether it is the touch, and the Monte-Carlo target
+    gamma^(steps to the touch), computed as :func:`objective` computes it (float64 ** int64)."""
+    n_frames = len(visible)
+    frame_object = np.zeros(n_frames, np.int64)
+    counted = np.zeros(n_frames, np.bool_)
+    last = np.zeros(n_frames, np.bool_)
+    target = np.zeros(n_frames)
+    for d in range(len(objects)):
+        a, n, k = starts[d], starts[d + 1] - starts[d], objects[d]
+        for t in range(n):
+            i = a + t
+            is_last = t == n - 1
+            frame_object[i] = k
+            last[i] = is_last
+            keep = not ((form == 3 and not is_last) or (form == 4 and is_last))
+            counted[i] = visible[i] and (is_last or visible[i + 1]) and keep
+            if form == 2:
+                target[i] = gamma ** (n - 1 - t)
+    return frame_object, counted, last, target
+
+
+@numba.njit(cache=True)
+def _j(padded, goals, obs, frame_object, counted, last, target, phi, gamma, cell_u, cell_v, grid, literal, form):
+    """J at one affine of pixels ``phi``: :func:`objective`'s sum in its order, over the frames laid out by
+    :func:`frame_layout`.  Each counted step takes T o_x (eq. 5), V there (eq. 8) and eq. (6)'s TD error with the
+    same operations as :func:`objective`; V at the next frame is computed once and reused as that frame's own V."""
+    total = 0.0
+    count = 0
+    cached = -1
+    cached_value = 0.0
+    for i in range(len(obs)):
+        if not counted[i]:
+            continue
+        k = frame_object[i]
+        u = obs[i, 0] * phi[0] + obs[i, 1] * phi[1] + phi[2]
+        w = obs[i, 0] * phi[3] + obs[i, 1] * phi[4] + phi[5]
+        now = cached_value if cached == i else _value_of(padded, k, u, w, cell_u, cell_v, grid)
+        if form == 2:  # Monte-Carlo target: the discounted touch
+            e = target[i] - now
+        else:
+            if literal:
+                r = _goal(goals[k], u, w, cell_u, cell_v, grid)
+                terminal = last[i] or r > 0
+            else:
+                r = 1.0 if last[i] else 0.0
+                terminal = last[i]
+            if terminal:
+                after = 0.0
+            else:
+                u1 = obs[i + 1, 0] * phi[0] + obs[i + 1, 1] * phi[1] + phi[2]
+                w1 = obs[i + 1, 0] * phi[3] + obs[i + 1, 1] * phi[4] + phi[5]
+                after = _value_of(padded, k, u1, w1, cell_u, cell_v, grid)
+                cached, cached_value = i + 1, after
+            e = r + gamma * after - now
+        total += e * e if form == 1 else abs(e)
+        count += 1
+    return total / count if count else np.nan
+
+
+@numba.njit(cache=True)
+def objective_maps(padded, goals, obs, frame_object, counted, last, target, phis, gamma, cell_u, cell_v, grid,
+                   literal, form):
+    """J for each affine of pixels in ``phis`` (k, 6), by :func:`_j` (equal to :func:`objective` bit for bit)."""
+    out = np.empty(len(phis))
+    for j in range(len(phis)):
+        out[j] = _j(padded, goals, obs, frame_object, counted, last, target, phis[j], gamma, cell_u, cell_v, grid,
+                    literal, form)
+    return out
+
+
+@numba.njit(cache=True)
+def objective_map(padded, goals, obs, frame_object, counted, last, target, phi, gamma, cell_u, cell_v, grid,
+                  literal, form):
+    """J at one affine of pixels ``phi`` (6,), as a float, by :func:`_j` (for the minimiser searches)."""
+    return _j(padded, goals, obs, frame_object, counted, last, target, phi, gamma, cell_u, cell_v, grid, literal,
+              form)
+
+
+@numba.njit(cache=True)
+def step_errors(padded, goals, positions, visible, starts, objects, gamma, cell_u, cell_v, grid, literal):
+    """Eq. (6) at every frame of a set at given pixel positions (n, 2): the compiled twin of
+    :func:`replication.model.objective.step_errors`, with its operations one for one.
+
+    A frame not seen is at NaN, where eq. (8) gives 0 (the reference's clip of a non-finite index); the TD error is
+    NaN where the step is not valid, V at the next frame NaN at the touch.  Returns the error, V, V at the next frame
+    and the touch flags (n,).
+    """
+    n_frames = len(positions)
+    error = np.full(n_frames, np.nan)
+    value = np.full(n_frames, np.nan)
+    next_value = np.full(n_frames, np.nan)
+    touch = np.zeros(n_frames, np.bool_)
+    for d in range(len(objects)):
+        a, n, k = starts[d], starts[d + 1] - starts[d], objects[d]
+        for t in range(n):
+            i = a + t
+            u, w = (positions[i, 0], positions[i, 1]) if visible[i] else (np.nan, np.nan)
+            value[i] = _value_of(padded, k, u, w, cell_u, cell_v, grid)
+        for t in range(n):
+            i = a + t
+            is_last = t == n - 1
+            if not (visible[i] and (is_last or visible[i + 1])):
+                if not is_last:
+                    next_value[i] = value[i + 1]
+                continue
+            if literal:
+                r = _goal(goals[k], positions[i, 0], positions[i, 1], cell_u, cell_v, grid)
+                terminal = is_last or r > 0
+            else:
+                r = 1.0 if is_last else 0.0
+                terminal = is_last
+            error[i] = r + gamma * (0.0 if terminal else value[i + 1]) - value[i]
+            if not is_last:
+                next_value[i] = value[i + 1]
+        touch[a + n - 1] = True
+    return error, value, next_value, touch
