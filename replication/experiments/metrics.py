@@ -22,9 +22,14 @@ triangle succeeds however small its RMS error, and every frame of the
 triangle seen: what the observer does not watch it cannot be said to
 estimate.  The errors are taken over the frames seen, and not at all where
 fewer than half are.
+
+:func:`score_triangle` is the reference; :func:`score_triangles` scores a stack of estimates (a run's learning
+curve and methods) in one pass, with the same numbers bit for bit.
 """
 
 from __future__ import annotations
+
+import functools
 
 import numpy as np
 
@@ -36,9 +41,12 @@ from replication.model.value import CellMDP
 
 def goal_regions(mdp: CellMDP, dilation: int) -> np.ndarray:
     """Goal cells of each object, grown by ``dilation`` cells (Chebyshev), as (n_objects, n_states) masks."""
-    g = mdp.grid.grid
+    return _grown(mdp.goals, mdp.grid.grid, dilation)
+
+
+def _grown(goals: np.ndarray, g: int, dilation: int) -> np.ndarray:
     out = []
-    for goal in mdp.goals:
+    for goal in goals:
         m = goal.reshape(g, g)
         grown = m.copy()
         for dr in range(-dilation, dilation + 1):
@@ -50,6 +58,24 @@ def goal_regions(mdp: CellMDP, dilation: int) -> np.ndarray:
                 grown |= shifted
         out.append(grown.ravel())
     return np.stack(out)
+
+
+def shared_goal_regions(mdp: CellMDP, dilation: int) -> np.ndarray:
+    """:func:`goal_regions`, made once per goal masks and dilation and shared, read-only.
+
+    The goal regions of the triangle test (Sec. III-B) depend on the observer's goal states alone, not on the
+    seed or the placement, so the runs of a process with the same goals share one array (keyed by the masks'
+    bytes, so equal goals share it whatever object holds them).
+    """
+    goals = np.ascontiguousarray(mdp.goals, bool)
+    return _shared_grown(goals.tobytes(), goals.shape, int(mdp.grid.grid), int(dilation))
+
+
+@functools.lru_cache(maxsize=64)
+def _shared_grown(goals: bytes, shape: tuple[int, int], g: int, dilation: int) -> np.ndarray:
+    out = _grown(np.frombuffer(goals, bool).reshape(shape), g, dilation)
+    out.setflags(write=False)
+    return out
 
 
 def signed_area(corners: np.ndarray) -> float:
@@ -111,3 +137,92 @@ def score_triangle(config: Config, mdp: CellMDP, estimated_px: np.ndarray, truth
         float(visible.mean()),
         corner_rms, corner_rms / radius, area_ratio,
         procrustes_distance(estimated_px[seen] / cell, truth_px[seen] / cell), shape_ok)
+
+
+def procrustes_distances(estimates: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """:func:`procrustes_distance` of each of a stack of point sets (k, m, 2) onto one ``truth`` (m, 2), in one pass.
+
+    Repeats the reference's operations on every set, in the same order and along the same axes (the means over
+    the points, the norms as dot products, the products, SVDs and determinants of the (2, 2) matrices stacked),
+    so each distance is bit for bit the reference's.
+    """
+    estimates = np.ascontiguousarray(estimates)
+    e = estimates - estimates.mean(axis=1, keepdims=True)
+    t = truth - truth.mean(axis=0)
+    ne = np.sqrt(np.array([np.dot(row, row) for row in e.reshape(len(e), -1)]))
+    nt = np.linalg.norm(t)
+    out = np.ones(len(e))
+    ok = ne != 0
+    if nt == 0 or not ok.any():
+        return out
+    u, s, vt = np.linalg.svd(np.swapaxes(e[ok] / ne[ok, None, None], 1, 2) @ (t / nt))
+    trace = s[:, 0] + np.sign(np.linalg.det(u @ vt)) * s[:, 1]
+    # the reference squares a NumPy scalar (C pow, not the array square), so this last step is taken per set
+    out[ok] = [float(max(0.0, 1.0 - tr**2)) for tr in trace]
+    return out
+
+
+def score_triangles(config: Config, mdp: CellMDP, estimated_px: np.ndarray, truth_px: np.ndarray,
+                    visible: np.ndarray, regions: np.ndarray | None = None) -> list[TriangleScore]:
+    """:func:`score_triangle` of each of a stack of estimated triangles (k, n, 2), in one pass (Sec. III-B).
+
+    For the learning curve (every ``view.eval_every`` demonstrations) and the methods of a run.  The estimates are
+    grouped by the frames each has seen; within a group every error, mean and shape score is the reference's
+    operation done along the same axis for all the group at once, so each score is bit for bit what
+    :func:`score_triangle` gives for that estimate alone (a test checks it on real runs), NaN in the same places.
+    """
+    estimated_px = np.asarray(estimated_px, float)
+    k = len(estimated_px)
+    cell = mdp.grid.cell_px
+    seen = visible & np.all(np.isfinite(estimated_px), axis=-1)  # (k, n)
+    judged = seen.mean(axis=-1) >= 0.5
+    nan = float("nan")
+    visible_fraction = float(visible.mean())
+    scores: list[TriangleScore] = [
+        TriangleScore(nan, nan, nan, 0, False, visible_fraction, nan, nan, nan, nan, False)] * k
+    if not judged.any():
+        return scores
+    if regions is None:
+        regions = goal_regions(mdp, config.evaluation.goal_dilation)
+    # the corners: nothing here depends on which frames are seen
+    vertices = triangle_vertices(config)
+    corners = estimated_px[:, vertices]  # (k, 3, 2)
+    states = mdp.grid.hash(corners)
+    in_goal = (states >= 0) & regions[np.arange(len(vertices)), np.maximum(states, 0)]
+    goals_hit, all_hit = in_goal.sum(axis=-1).tolist(), in_goal.all(axis=-1).tolist()
+    corners_cells, truth_cells = corners / cell, truth_px[vertices] / cell
+    finite = np.all(np.isfinite(corners_cells), axis=(-2, -1))
+    corner = [(nan, nan, nan)] * k  # corner RMS, it over the true corners' radius, area ratio (NaN: a corner lost)
+    if finite.any():
+        radius = float(np.sqrt(np.mean(np.sum((truth_cells - truth_cells.mean(axis=0)) ** 2, axis=-1))))
+        truth_area = signed_area(truth_cells)
+        cc = corners_cells[finite]
+        corner_rms = np.sqrt(np.mean(np.sum((cc - truth_cells) ** 2, axis=-1), axis=-1)).tolist()
+        (ax, ay), (bx, by), (cx, cy) = np.moveaxis(cc, (1, 2), (0, 1))
+        areas = (0.5 * ((bx - ax) * (cy - ay) - (by - ay) * (cx - ax))).tolist()
+        for i, c_rms, area in zip(np.flatnonzero(finite).tolist(), corner_rms, areas, strict=True):
+            corner[i] = (c_rms, c_rms / radius, area / truth_area)
+    low, high = config.evaluation.area_ratio_range
+    threshold, all_seen = config.evaluation.success_rms_cells, bool(visible.all())
+    # the errors over the seen frames, one group of estimates per set of frames seen
+    groups: dict[bytes, list[int]] = {}
+    for i in np.flatnonzero(judged).tolist():
+        groups.setdefault(seen[i].tobytes(), []).append(i)
+    for members in groups.values():
+        mask = seen[members[0]]
+        # C order, as the reference's boolean selection is: NumPy sums pairwise only along a contiguous axis
+        chosen = np.ascontiguousarray(estimated_px[members][:, mask])  # (members, m, 2)
+        diff = chosen - truth_px[mask]
+        err_px = np.linalg.norm(diff, axis=-1)
+        err_cells = np.linalg.norm(diff / cell, axis=-1)
+        rms_px = np.sqrt(np.mean(err_px**2, axis=-1)).tolist()
+        rms_cells = np.sqrt(np.mean(err_cells**2, axis=-1)).tolist()
+        max_cells = err_cells.max(axis=-1).tolist()
+        procrustes = procrustes_distances(chosen / cell, truth_px[mask] / cell).tolist()
+        for i, px, cells, worst, shape in zip(members, rms_px, rms_cells, max_cells, procrustes, strict=True):
+            c_rms, relative, area_ratio = corner[i]
+            shape_ok = bool(low <= area_ratio <= high)
+            scores[i] = TriangleScore(px, cells, worst, goals_hit[i],
+                                      bool(cells < threshold and all_hit[i] and shape_ok and all_seen),
+                                      visible_fraction, c_rms, relative, area_ratio, shape, shape_ok)
+    return scores
