@@ -36,9 +36,9 @@ from replication.experiments.baselines import fit_affine
 from replication.experiments.recognition import (
     RULES,
     apply_map,
+    checked_reach,
     maps_of,
     named_objects,
-    reach,
     reach_environment,
 )
 from replication.experiments.results import RunResult
@@ -145,7 +145,10 @@ def functional_imitation(config: Config, values: Values, heldout: DemonstrationS
                          *budget_and_spec) -> Functional:
     """Composer episodes with every map of :func:`map_set`: from the mapped start where it is reachable (decision
     22 and 25 alike), else from the nearest reachable pose (decision 25 only).  ``budget_and_spec``: the run's
-    error budget where ``spec.minimiser``, then the :class:`FunctionalSpec`."""
+    error budget where ``spec.minimiser``, then the :class:`FunctionalSpec`.  Each episode is run by the compiled
+    policy and composer's kinematic twin, and a fixed sample by the reference (the numpy policy and composer) as well
+    (:func:`~replication.experiments.recognition.checked_reach`): a disagreement raises
+    :class:`~replication.experiments.reaching.TwinDisagrees`."""
     *budget, spec = budget_and_spec
     mdp, learned = values.observer.mdp, values.observer.learned.values
     robot = Scene(config.scene).self_view
@@ -156,6 +159,7 @@ def functional_imitation(config: Config, values: Values, heldout: DemonstrationS
     n = len(demos)
     out = {key: {} for key in ("named", "registered", "reachable", "touched", "shift", "excursion")}
     maps = {name: phi for name, phi in map_set(run, budget[0] if budget else None).items() if name in spec.maps}
+    episodes = 0
     for name, phi in maps.items():
         named = named_objects(values, frames, phi, RULES[0])[:, -1]
         registered, reachable, touched = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
@@ -176,8 +180,10 @@ def functional_imitation(config: Config, values: Values, heldout: DemonstrationS
             if k < 0:
                 continue
             task, env = reach_environment(config.scene, mdp.object_names[k], mdp.step_rad)
-            episode = reach(env, task, mdp, learned[k], q, config.evaluation.imitation_steps,
-                            config.evaluation.imitation_policy)
+            where = f"functional imitation at {spec.placement}, seed {spec.seed}, map {name}, demonstration {d}"
+            episode = checked_reach(episodes, where, env, task, mdp, learned[k], q, config.evaluation.imitation_steps,
+                                    config.evaluation.imitation_policy)
+            episodes += 1
             right = bool(episode.touched and k == demos.objects[d])
             registered[d], touched[d] = right and reachable[d], right
             excursion[d] = path_excursion(episode.path, frames.truth[a:b][frames.truth_visible[a:b]], cell)

@@ -35,13 +35,17 @@ path to the nearest point of the other, both ways, in cells.
 from __future__ import annotations
 
 import functools
+import time
 from dataclasses import dataclass
 from typing import Annotated
 
+import dm_env
 import numpy as np
 
 from replication.config import Config, SceneConfig
+from replication.experiments import fastreach, reaching
 from replication.experiments.baselines import apply_homography, fit_affine, fit_homography
+from replication.experiments.reaching import COMPOSER_SAMPLE_EVERY, check_agrees, twin_of
 from replication.experiments.results import RunResult
 from replication.model.demonstrations import DemonstrationSet, generate_demonstrations, like_me_demonstrations
 from replication.model.perception import Frames, perceive_frames
@@ -174,7 +178,11 @@ class Imitation:
 
 def imitate(config: Config, values: Values, heldout: DemonstrationSet, run: RunResult,
             spec: ImitationSpec) -> Imitation:
-    """Composer episodes: the observer starts where T says each demonstration started and reaches what it named."""
+    """Composer episodes: the observer starts where T says each demonstration started and reaches what it named.
+
+    Each episode is run by the compiled policy and composer's kinematic twin, and a fixed sample by the reference
+    (the numpy policy and composer) as well (:func:`checked_reach`): a disagreement raises
+    :class:`~replication.experiments.reaching.TwinDisagrees`."""
     mdp, learned = values.observer.mdp, values.observer.learned.values
     scene = Scene(config.scene)
     robot, camera = scene.self_view, scene.self_view.camera
@@ -182,6 +190,7 @@ def imitate(config: Config, values: Values, heldout: DemonstrationSet, run: RunR
     frames = perceive_frames(config, spec.placement, demos)
     cell = mdp.grid.cell_px
     out = {key: {} for key in ("recognised", "touched", "success", "start", "path", "steps")}
+    episodes = 0
     for name, phi in maps_of(run, spec.maps).items():
         named = named_objects(values, frames, phi, RULES[0])[:, -1]
         n = len(demos)
@@ -199,8 +208,10 @@ def imitate(config: Config, values: Values, heldout: DemonstrationSet, run: RunR
             if k < 0 or not ok[0]:
                 continue
             task, env = reach_environment(config.scene, mdp.object_names[k], mdp.step_rad)
-            episode = reach(env, task, mdp, learned[k], q_start[0], config.evaluation.imitation_steps,
-                            config.evaluation.imitation_policy)
+            episode = checked_reach(episodes, f"imitation at {spec.placement}, seed {spec.seed}, map {name}, demonstration {d}", env, task, mdp,
+                                    learned[k], q_start[0], config.evaluation.imitation_steps,
+                                    config.evaluation.imitation_policy)
+            episodes += 1
             touched[d], steps[d] = episode.touched, episode.steps
             path[d] = _path_distance(episode.path, frames.truth[a:b][frames.truth_visible[a:b]], cell)
         out["recognised"][name], out["touched"][name] = named, touched
@@ -225,20 +236,43 @@ def reach_environment(scene: SceneConfig, target: str, step_rad: float):
 
 @dataclass(frozen=True)
 class Episode:
-    """One composer episode of reaching: whether it ended on touch, its steps, the palm's path in the self view."""
+    """One episode of reaching: whether it ended on touch, its steps, the palm's path in the self view."""
 
     touched: bool
     steps: int
     path: np.ndarray  # (steps + 1, 2) pixels of the self view, from the start
-    last: object  # the last dm_env.TimeStep
+    last: object  # the last dm_env.TimeStep (the twin's has no observation)
 
 
 #: How the imitating observer values a candidate move (``evaluation.imitation_policy``, decision 23).
 POLICIES = ("interpolated", "cells")
+#: What runs an episode: ``fast`` (the default), the compiled greedy policy
+#: (:func:`replication.experiments.fastreach.greedy_poses`) and the kinematic twin's touch; ``twin``, the numpy
+#: policy and the kinematic twin (:class:`replication.experiments.reaching.KinematicReach`); ``composer``, the
+#: numpy policy and composer itself, the definition of the episode.
+ENGINES = ("fast", "twin", "composer")
+
+
+def greedy_action(robot, mdp, value: np.ndarray, padded: np.ndarray, q: np.ndarray, policy: str) -> int:
+    """The greedy policy's move from joint angles ``q``, as an index into
+    :data:`~replication.model.value.ACTIONS` (the numpy reference): the first best worth of the 8 candidate poses
+    q + ``step_rad`` * a, their palms by ``robot.palm_pixels``.  ``interpolated``: eq. (8) at the palm where its
+    cell is in the image and the pose within the joint limits, else -1; ``cells``: the value of the palm's cell
+    where it is in the image, else -1.  ``padded``: ``mdp.grid.pad(value)``."""
+    limits = robot.joint_limits
+    candidates = q + mdp.step_rad * ACTIONS
+    uv, _ = robot.palm_pixels(candidates)
+    cells = mdp.grid.hash(uv)
+    if policy == "cells":
+        worth = np.where(cells >= 0, value[cells], -1)
+    else:
+        allowed = (cells >= 0) & np.all((candidates >= limits[:, 0]) & (candidates <= limits[:, 1]), axis=1)
+        worth = np.where(allowed, mdp.grid.interpolate(value, uv, padded), -1)
+    return int(np.argmax(worth))
 
 
 def reach(env, task, mdp, value: np.ndarray, q_start: np.ndarray, max_steps: int,
-          policy: str = "interpolated") -> Episode:
+          policy: str = "interpolated", engine: str = "fast") -> Episode:
     """Reach ``task.target`` from ``q_start`` by the greedy policy of ``value``: each step, the action whose next
     palm position (through the robot's own kinematics) has the highest value; at most ``max_steps`` steps, and the
     episode ends when the task says so (the touch).
@@ -248,29 +282,72 @@ def reach(env, task, mdp, value: np.ndarray, q_start: np.ndarray, max_steps: int
     ``cells`` reads the value of the next position's cell and does neither (0.2.0's policy).  From a palm that
     is not at a cell's reference pose, the cell values have plateaus on which the greedy policy can cycle
     between two cells until it runs out of steps.
+
+    ``engine`` (:data:`ENGINES`): ``composer`` steps ``env``, the composer episode that defines imitation, with
+    the policy in numpy; ``twin`` repeats its steps and touch on the task's compiled model without composer
+    (:class:`~replication.experiments.reaching.KinematicReach`, about a hundred times cheaper a step) with the
+    same numpy policy; ``fast`` (the default) runs the policy compiled
+    (:func:`~replication.experiments.fastreach.greedy_poses`: its palm pixels agree with numpy's to rounding, about
+    1e-12 px) and the twin's touch.  Where every step takes the same action, the poses are the same bit for bit
+    (q + ``step_rad`` * action, clipped), and so is the path, which every engine computes from them in numpy
+    (:meth:`~replication.sim.geometry.Robot.palm_pixels`): the three agree bit for bit on every episode tested
+    (``tests/test_reaching.py``), and every build checks a sample of its episodes against composer
+    (:func:`checked_reach`).  The twin and ``fast`` leave ``env``'s arm at the episode's last pose.
     """
     if policy not in POLICIES:
         raise ValueError(f"policy = {policy!r}: expected one of {', '.join(POLICIES)}")
-    robot = task.geometry
-    limits, padded = robot.joint_limits, mdp.grid.pad(value)
-    env.reset()
-    task.robot.set_joint_angles(env.physics, q_start)
-    angles, timestep = [task.robot.joint_angles(env.physics)], None
-    for _ in range(max_steps):
-        candidates = angles[-1] + mdp.step_rad * ACTIONS
-        uv, _ = robot.palm_pixels(candidates)
-        cells = mdp.grid.hash(uv)
-        if policy == "cells":
-            worth = np.where(cells >= 0, value[cells], -1)
+    if engine not in ENGINES:
+        raise ValueError(f"engine = {engine!r}: expected one of {', '.join(ENGINES)}")
+    robot, padded = task.geometry, mdp.grid.pad(value)
+    timestep, touched = None, False
+    if engine == "fast":
+        twin = twin_of(task, env)
+        poses = fastreach.greedy_poses(twin.arrays, mdp, value, padded, np.asarray(q_start, float), max_steps,
+                                       policy)
+        steps, touched = twin.first_touch(poses)
+        angles = poses[:steps + 1]
+    else:
+        if engine == "composer":
+            env.reset()
+            task.robot.set_joint_angles(env.physics, q_start)
+            angles = [task.robot.joint_angles(env.physics)]
         else:
-            allowed = (cells >= 0) & np.all((candidates >= limits[:, 0]) & (candidates <= limits[:, 1]), axis=1)
-            worth = np.where(allowed, mdp.grid.interpolate(value, uv, padded), -1)
-        timestep = env.step(ACTIONS[np.argmax(worth)].astype(int))
-        angles.append(task.robot.joint_angles(env.physics))
-        if timestep.last():
-            break
+            twin = twin_of(task, env)
+            angles = [np.array(q_start, float)]
+        for _ in range(max_steps):
+            action = ACTIONS[greedy_action(robot, mdp, value, padded, angles[-1], policy)].astype(int)
+            if engine == "composer":
+                timestep = env.step(action)
+                angles.append(task.robot.joint_angles(env.physics))
+                touched = bool(timestep.last() and timestep.reward == 1.0)
+                if timestep.last():
+                    break
+            else:
+                angles.append(twin.step(angles[-1], action))
+                touched = twin.touching(angles[-1])
+                if touched:
+                    break
+    if engine != "composer":
+        task.robot.set_joint_angles(env.physics, angles[-1])
+        timestep = dm_env.TimeStep(dm_env.StepType.LAST if touched else dm_env.StepType.MID, float(touched),
+                                   0.0 if touched else 1.0, None) if max_steps > 0 else None
     path = robot.palm_pixels(np.array(angles))[0]
-    return Episode(bool(timestep.last() and timestep.reward == 1.0), len(angles) - 1, path, timestep)
+    return Episode(touched, len(angles) - 1, path, timestep)
+
+
+def checked_reach(index: int, where: str, env, task, mdp, value: np.ndarray, q_start: np.ndarray, max_steps: int,
+                  policy: str = "interpolated") -> Episode:
+    """:func:`reach` by the ``fast`` engine (compiled policy, kinematic twin), for the ``index``-th episode (from 0)
+    of a stage's call; every :data:`~replication.experiments.reaching.COMPOSER_SAMPLE_EVERY`-th is run by the
+    reference as well (the numpy policy and composer), and a disagreement (touch, steps, or path beyond
+    :data:`~replication.experiments.reaching.PATH_ATOL_PX`: a different action anywhere moves the path) raises
+    :class:`~replication.experiments.reaching.TwinDisagrees` naming the episode ``where``."""
+    episode = reach(env, task, mdp, value, q_start, max_steps, policy, engine="fast")
+    if index % COMPOSER_SAMPLE_EVERY == 0:
+        reference = reach(env, task, mdp, value, q_start, max_steps, policy, engine="composer")
+        check_agrees(episode, reference, f"{where} (episode {index} of the call), target {task.target}, "
+                                         f"start q = {np.asarray(q_start).tolist()}")
+    return episode
 
 
 def _path_distance(path: np.ndarray, truth: np.ndarray, cell: np.ndarray) -> float:
@@ -279,3 +356,51 @@ def _path_distance(path: np.ndarray, truth: np.ndarray, cell: np.ndarray) -> flo
         return float("nan")
     d = np.linalg.norm((path[:, None] - truth[None]) / cell, axis=-1)
     return float((d.min(axis=1).mean() + d.min(axis=0).mean()) / 2)
+
+
+def reach_ratios(config=None, values=None, episodes: int = 20, repeats: int = 1) -> dict[str, float]:
+    """Time :func:`reach` per episode by each engine (``composer``, ``twin``,
+    ``fast``), side by side in one process, on ``episodes`` seeded starts (:func:`replication.experiments.reaching.random_starts`) in the observer's
+    own ``ReachTask`` (the greedy policy of its own ``values``, every object in turn), each episode run ``repeats``
+    times by each engine, alternating; the environments are built and the compiled policy loaded before the
+    clock starts.  ``config``: the quick configuration by default; ``values``: the robots' learned values
+    (:func:`replication.model.value.learn_robot_values` of ``config`` by default, the ``values`` stage's result).
+
+    Returns
+    -------
+    dict
+        ``composer_s``, ``twin_s``, ``fast_s`` (mean seconds per episode), ``composer_over_twin``,
+        ``composer_over_fast``, ``twin_over_fast`` (ratios of those times), ``steps`` (mean steps per episode),
+        ``episodes``.  Each episode of the twin and of ``fast`` is checked to agree with composer's
+        (:func:`~replication.experiments.reaching.check_agrees`).
+    """
+    from replication.model.value import learn_robot_values
+
+    config = config or Config.quick_config()
+    values = values if values is not None else learn_robot_values(config)
+    mdp, learned = values.observer.mdp, values.observer.learned.values
+    starts = reaching.random_starts(config, episodes, np.random.default_rng(0))
+    engines = ("composer", "twin", "fast")
+    settings = (config.evaluation.imitation_steps, config.evaluation.imitation_policy)
+    for k, name in enumerate(mdp.object_names):  # build, compile and load outside the timing
+        task, env = reach_environment(config.scene, name, mdp.step_rad)
+        reach(env, task, mdp, learned[k], starts[0], *settings, engine="fast")
+    times = dict.fromkeys(engines, 0.0)
+    steps = 0
+    for i, q in enumerate(starts):
+        k = i % len(mdp.object_names)
+        task, env = reach_environment(config.scene, mdp.object_names[k], mdp.step_rad)
+        run = {}
+        for _ in range(repeats):
+            for engine in engines:
+                t = time.perf_counter()
+                run[engine] = reach(env, task, mdp, learned[k], q, *settings, engine=engine)
+                times[engine] += time.perf_counter() - t
+        reaching.check_agrees(run["twin"], run["composer"], f"timed episode {i}", "twin")
+        reaching.check_agrees(run["fast"], run["composer"], f"timed episode {i}", "fast")
+        steps += run["composer"].steps
+    n = len(starts) * repeats
+    return {"composer_s": times["composer"] / n, "twin_s": times["twin"] / n, "fast_s": times["fast"] / n,
+            "composer_over_twin": times["composer"] / times["twin"],
+            "composer_over_fast": times["composer"] / times["fast"], "twin_over_fast": times["twin"] / times["fast"],
+            "steps": steps / len(starts), "episodes": len(starts)}
