@@ -25,11 +25,17 @@ def install(session, extras=""):
     session.install(*CONSTRAINTS, "-e", f".{extras}")
 
 
+#: pytest's workers (pytest-xdist): one a core.  The tests share their builds through one cache folder
+#: (tests/conftest.py), so a second worker loads what the first computed.
+WORKERS = ("-n", "auto")
+
+
 @nox.session
 def tests(session):
-    """The test suite (pytest), rendering through EGL."""
+    """The test suite (pytest, on every core through pytest-xdist), rendering through EGL; the fifteen slowest
+    tests are listed at the end."""
     install(session, "[test]")
-    session.run("pytest", *session.posargs, env=ENV)
+    session.run("pytest", *WORKERS, "--durations=15", *session.posargs, env=ENV)
 
 
 @nox.session

@@ -12,6 +12,8 @@ Writes ``reports/tables/benchmark.json``:
 - the wall time of every pipeline stage, from an empty cache;
 - the cost of the arithmetic pins (:mod:`replication.cpu`): the same build from an empty cache, in a fresh process
   with the pins and in one without (``REPLICATION_UNPINNED=1``), and the ratio of their wall times;
+- where the time goes: every stage's compute in the full build from an empty cache (its provenance), and the top
+  functions inside the costly stages, from a profile of the quick build's calls (:func:`stage_profiles`);
 - demonstration sets in the multiverse: the wall time of one set (and its self view), and how many sets the
   multiverse makes when each specification made its own, when the cache shares them by exact keys, and when the
   sets made in the demonstrator's place are keyed without the observer's head (``Stage.canonical``).
@@ -42,6 +44,7 @@ from replication.config import Config
 from replication.engine.cache import Cache, atomic_write_text
 from replication.engine.executors import _die_with_parent, available_cores, killed_with_parent
 from replication.engine.pipeline import Call, Pipeline
+from replication.engine.profiling import StageProfiles
 from replication.experiments import multiverse
 from replication.experiments.runs import learner_coordinates, self_view_of_set
 from replication.model.demonstrations import demonstration_set
@@ -192,6 +195,84 @@ def demonstration_sets(config: Config, repeats: int = 3) -> dict:
                     "are of distinct sets, over every level of view.demos"}
 
 
+def fast_paths(config: Config, runs: int = 30) -> dict:
+    """Every fast path beside its reference, timed side by side in this process on the same inputs (Fig. 5, the
+    default values, seed 0's demonstrations), as ratios (reference over fast; the TD engines are in ``td``):
+
+    - J (:func:`replication.model.objective.j_ratio`): the numpy reference, the call the searches made before issue
+      30, and the compiled evaluation the landscapes, searches and budget use now;
+    - the triangle test of a run's curve rows and methods: one :func:`~replication.experiments.metrics.score_triangle`
+      each against :func:`~replication.experiments.metrics.score_triangles` over all at once;
+    - a view run against the TD loop inside it (:func:`replication.experiments.runs.time_split`; the goal is at
+      most 2);
+    - an imitation episode (:func:`replication.experiments.recognition.reach_ratios`): composer, the kinematic twin,
+      and the compiled policy on the twin.
+    """
+    from replication.experiments import mechanism, recognition
+    from replication.experiments.metrics import score_triangle, score_triangles, shared_goal_regions
+    from replication.experiments.results import RunSpec
+    from replication.experiments.runs import run_view_estimation, time_split
+    from replication.model.objective import j_ratio
+
+    values = learn_robot_values(config)
+    demos = demonstration_set(config, values, 0)
+    spec = RunSpec(FIG5, 0)
+    at = mechanism._Setting(config, values, demos, FIG5, "abs")
+    run = run_view_estimation(config, values, demos, RunSpec(FIG5, 0, snapshots=True))
+    mdp, tri = values.observer.mdp, run.triangle
+    stack = np.concatenate([run.transit, np.stack(list(tri.estimates.values()))])  # the curve rows, the methods
+    regions = shared_goal_regions(mdp, config.evaluation.goal_dilation)
+
+    def one_by_one():
+        return [score_triangle(config, mdp, e, tri.truth, tri.visible, regions) for e in stack]
+
+    def batched():
+        return score_triangles(config, mdp, stack, tri.truth, tri.visible, regions)
+
+    scoring = {"estimates": len(stack), **_side_by_side({"reference_s": one_by_one, "fast_s": batched}, runs)}
+    scoring["reference_over_fast"] = scoring["reference_s"] / scoring["fast_s"]
+    return {"placement": "fig5", "j": j_ratio(at.landscape, at.frames, 300),
+            "triangle_scoring": scoring,
+            "view_run": time_split(config, values, demos, spec, repeats=runs),
+            "imitation_episode": recognition.reach_ratios(config, values)}
+
+
+def _side_by_side(functions: dict, rounds: int) -> dict:
+    """The median seconds of each function over ``rounds`` interleaved rounds (one call each a round)."""
+    times: dict[str, list[float]] = {name: [] for name in functions}
+    for _ in range(rounds):
+        for name, fn in functions.items():
+            start = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - start)
+    return {name: statistics.median(t) for name, t in times.items()}
+
+
+#: The stages whose calls :func:`stage_profiles` ranks, those that cost the most compute.
+PROFILED = ("view-run", "objective", "imitation", "functional", "budget", "demonstrations")
+
+
+def stage_profiles(stages: tuple[str, ...] = PROFILED, n: int = 12) -> dict:
+    """The quick build from an empty cache, in this process, every call of a cached stage under its stage's profile
+    (:class:`~replication.engine.profiling.StageProfiles`): for each of ``stages``, its calls, its profiled seconds
+    and its ``n`` functions of most time of their own.  The quick build's calls stand for the full build's: the
+    same stages and functions, on fewer placements, seeds and episodes (a profiled full build in one process would
+    take over an hour).  Profiling slows Python calls more than compiled ones, so the shares, not the seconds,
+    are what to read."""
+    from replication.build import check_environment, make_pipeline, run
+
+    with tempfile.TemporaryDirectory(prefix="benchmark-profile-") as scratch:
+        pipeline = make_pipeline(Config.quick_config(), Path(scratch) / "reports", Cache(Path(scratch) / "cache"),
+                                 progress=False)
+        pipeline.profiles = StageProfiles()
+        check_environment(pipeline)
+        start = time.perf_counter()
+        run(pipeline)
+        wall = time.perf_counter() - start
+    return {"configuration": "quick", "executor": "this process", "profiled_wall_s": wall,
+            "stages": pipeline.profiles.summary(list(stages), n)}
+
+
 def main(out: Path, quick: bool = False) -> int:
     """Measure, and write the figures to ``out`` (a JSON file, checked first by :func:`replication.paths.check_file`:
     a ValueError names the problem before minutes of measuring; an earlier file is replaced at the end, atomically).
@@ -199,8 +280,9 @@ def main(out: Path, quick: bool = False) -> int:
     out = check_file("--out", out, suffix=".json", what="choose another file, e.g. reports/benchmark.json")
 
     results = {"cpu": cpu_name(), "cpu_level": cpu.isa_level(), "cores": available_cores(),
-               "arithmetic": cpu.in_effect(), **td_engines(Config()), "renders": renders(Config()),
-               "demonstration_sets": demonstration_sets(Config()), "pins": pins_cost(quick)}
+               "arithmetic": cpu.in_effect(), **td_engines(Config()), "fast_paths": fast_paths(Config()), "renders": renders(Config()),
+               "demonstration_sets": demonstration_sets(Config()), "profiles": stage_profiles(),
+               "pins": pins_cost(quick)}
     results["pipeline"] = results["pins"].pop("pinned")
     text = json.dumps(results, indent=2, default=float)
     atomic_write_text(out, text)

@@ -53,14 +53,28 @@ def demonstration_sets(values):
 
 
 @pytest.fixture(scope="session")
-def built(tmp_path_factory):
-    """The tiny configuration's whole build, once for the session: (index.html, its cache, its output folder)."""
+def shared_cache_dir(tmp_path_factory):
+    """One cache folder for the tests that only read results, shared by every pytest-xdist worker of the run: the
+    cache's locks make each entry once (replication.engine.pipeline), so what one test computes, every other test
+    of the run loads.  Tests that count what a build computes, or damage entries, keep caches of their own."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):  # each worker has its own basetemp, under one folder of the run
+        root = root.parent
+    folder = root / "shared-cache"
+    folder.mkdir(exist_ok=True)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def built(tmp_path_factory, shared_cache_dir):
+    """The tiny configuration's whole build, once for the session (each worker's own, from the shared cache):
+    (index.html, its cache, its output folder)."""
     from helpers import tiny_config
 
     from replication.build import build
     from replication.engine.cache import Cache
 
     out = tmp_path_factory.mktemp("reports")
-    cache = Cache(tmp_path_factory.mktemp("cache"))
+    cache = Cache(shared_cache_dir)
     index = build(tiny_config(), out_dir=out, cache=cache)
     return index, cache, out

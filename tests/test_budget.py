@@ -12,8 +12,8 @@ from replication.studies.budget import BUDGET_PARTS, BUDGET_READINGS, BUDGET_SEA
 
 
 @pytest.fixture(scope="module")
-def pipeline(tmp_path_factory):
-    return Pipeline(tiny_config(), STAGES, Cache(tmp_path_factory.mktemp("cache")))
+def pipeline(shared_cache_dir):
+    return Pipeline(tiny_config(), STAGES, Cache(shared_cache_dir))
 
 
 def test_the_search_from_the_learned_t_never_ends_above_where_it_started(pipeline):
@@ -25,6 +25,31 @@ def test_the_search_from_the_learned_t_never_ends_above_where_it_started(pipelin
         assert budget.from_learned.start == "learned" and budget.from_learned.j_start == budget.j_learned
         assert budget.from_region.end.j <= budget.from_region.j_start + 1e-15
         assert budget.segment_j[0, 0] == pytest.approx(budget.j_learned)  # the segments start at the learned T
+
+
+def test_the_budgets_j_is_the_compiled_objective_and_the_reference(pipeline):
+    """J at the learned T, its segments and the searches' ends come from one compiled evaluation of J over the run's
+    set (Objective), equal within a relative 1e-12 to the numpy reference, and recomputed bit for bit."""
+    from replication.engine.pipeline import Call
+    from replication.experiments import mechanism
+    from replication.experiments.sweeps import readings
+    from replication.model.objective import objective_reference
+
+    (reading, _, placement, seed), (run, budget) = next((key, item) for key, item in pipeline.result("budgets").items()
+                                                         if item[1].seen)
+    config = readings(pipeline.config)[reading]
+    values = pipeline.compute([Call("values", config)], "check")[0]
+    demos = pipeline.compute([Call("demonstrations", config, seed)], "check")[0]
+    at = mechanism._Setting(config, values, demos, placement, "abs")
+    assert at.j.one(np.asarray(run.phi_px, float)) == budget.j_learned
+    for end in (budget.from_learned.end, budget.from_region.end):
+        assert at.j.one(end.phi_px) == end.j
+        assert end.j == pytest.approx(objective_reference(at.landscape, at.frames, end.phi_px, config.view.reward),
+                                      rel=1e-12, abs=0)
+    again = mechanism.error_budget(config, values, demos, run, mechanism.BudgetSpec(placement, seed))
+    np.testing.assert_array_equal(again.segment_j, budget.segment_j)
+    np.testing.assert_array_equal(again.from_learned.end.phi_px, budget.from_learned.end.phi_px)
+    assert again.from_region.evaluations == budget.from_region.evaluations
 
 
 def test_the_budget_is_computed_for_every_placement_and_its_order_is_measured(pipeline):

@@ -257,9 +257,9 @@ def test_the_intact_archive_verifies_against_itself(tmp_path):
 
 
 @pytest.fixture(scope="module")
-def shared_cache(tmp_path_factory):
-    """One cache for this module's quick builds, so each computes only what the others have not."""
-    return tmp_path_factory.mktemp("cache")
+def shared_cache(shared_cache_dir):
+    """The run's shared cache for this module's quick builds, so each computes only what the others have not."""
+    return shared_cache_dir
 
 
 def _cli_run(args, tmp_path, env=None, timeout=300):

@@ -19,8 +19,8 @@ from replication.studies import STAGES
 
 
 @pytest.fixture(scope="module")
-def pipeline(tmp_path_factory):
-    return Pipeline(tiny_config(), STAGES, Cache(tmp_path_factory.mktemp("cache")))
+def pipeline(shared_cache_dir):
+    return Pipeline(tiny_config(), STAGES, Cache(shared_cache_dir))
 
 
 def _one(pipeline, name, params=None, config=None):
@@ -92,7 +92,8 @@ def test_an_imitation_episode_is_a_composer_episode_that_ends_on_touch(pipeline,
     k = int(heldout.objects[0])
     task = ReachTask(config.scene, mdp.object_names[k], config.scene.observer_scale, mdp.step_rad)
     env = composer.Environment(task, random_state=0)
-    episode = recognition.reach(env, task, mdp, learned[k], q_start[0], config.evaluation.imitation_steps)
+    episode = recognition.reach(env, task, mdp, learned[k], q_start[0], config.evaluation.imitation_steps,
+                                engine="composer")
     assert episode.touched and episode.last.last() and episode.last.reward == 1.0
     assert episode.steps < config.evaluation.imitation_steps
     assert task.touched_object(env.physics, task.robot) == mdp.object_names[k]
@@ -173,10 +174,11 @@ def test_the_shared_environment_gives_the_episodes_of_a_fresh_one(pipeline, gl):
                                                                            robot.arm_z))
         assert ok[0]
         task, env = recognition.reach_environment(config.scene, mdp.object_names[k], mdp.step_rad)
-        shared = recognition.reach(env, task, mdp, learned[k], q[0], config.evaluation.imitation_steps)
+        shared = recognition.reach(env, task, mdp, learned[k], q[0], config.evaluation.imitation_steps,
+                                   engine="composer")
         fresh_task = ReachTask(config.scene, mdp.object_names[k], config.scene.observer_scale, mdp.step_rad)
         fresh = recognition.reach(composer.Environment(fresh_task, random_state=d), fresh_task, mdp, learned[k],
-                                  q[0], config.evaluation.imitation_steps)
+                                  q[0], config.evaluation.imitation_steps, engine="composer")
         assert (shared.touched, shared.steps) == (fresh.touched, fresh.steps)
         np.testing.assert_array_equal(shared.path, fresh.path)
 
@@ -200,10 +202,10 @@ def test_imitation_runs_at_every_sweep_placement_with_exact_intervals(pipeline, 
 
 
 @pytest.fixture(scope="module")
-def quick_cells(tmp_path_factory):
+def quick_cells(shared_cache_dir):
     """The quick configuration with 0.2.0's imitation policy."""
     config = Config.quick_config().replace(evaluation={"imitation_policy": "cells"})
-    return Pipeline(config, STAGES, Cache(tmp_path_factory.mktemp("cache")))
+    return Pipeline(config, STAGES, Cache(shared_cache_dir))
 
 
 @pytest.mark.parametrize("label, placement", [("fig5", FIG5), ("fig6", FIG6)])

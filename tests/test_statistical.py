@@ -141,8 +141,8 @@ def _build(tmp_path: Path, cache: Path, *settings: str) -> Path:
 
 
 @pytest.fixture(scope="module")
-def quick_cache(tmp_path_factory):
-    return tmp_path_factory.mktemp("statistical-cache")
+def quick_cache(shared_cache_dir):
+    return shared_cache_dir
 
 
 @pytest.fixture(scope="module")

@@ -120,8 +120,8 @@ def test_the_nearest_reachable_pose_is_the_pose_itself_where_reachable_and_on_th
 
 
 @pytest.fixture(scope="module")
-def quick(tmp_path_factory):
-    return Pipeline(Config.quick_config(), STAGES, Cache(tmp_path_factory.mktemp("cache")))
+def quick(shared_cache_dir):
+    return Pipeline(Config.quick_config(), STAGES, Cache(shared_cache_dir))
 
 
 @pytest.mark.parametrize("placement", [SELF, FIG6])

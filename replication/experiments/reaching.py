@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import weakref
 
-import mujoco
 import numpy as np
 
 from replication.experiments import fastreach
@@ -37,8 +36,8 @@ from replication.experiments import fastreach
 #: about 25 fast ones, so one in twenty keeps the check near half the fast episodes' own time (one in ten made it
 #: the larger part of the stage), while every call, however few its episodes, checks at least its first; a build of
 #: the full run compares over 2,000 episodes this way.  Every episode of the tiny configuration is compared in
-#: tests/test_reaching.py, and every episode of the quick run was compared once by hand (0.9.0: 5,176, none
-#: differed).
+#: tests/test_reaching.py, and every episode of the quick run was compared once by hand (at issue 30: 5,176,
+#: none differed).
 COMPOSER_SAMPLE_EVERY = 20
 
 #: The largest difference, in pixels, between the fast (or twin) engine's and composer's palm paths that counts as agreement
@@ -63,6 +62,9 @@ class KinematicReach:
     """
 
     def __init__(self, task, physics):
+        import mujoco  # here, not at import: a build that renders nothing imports this module under any MUJOCO_GL
+
+        self._mujoco = mujoco
         self.model = physics.model.ptr
         self.data = mujoco.MjData(self.model)
         self.qpos_address = np.asarray(physics.bind(task.robot.joints).qposadr, int)
@@ -80,8 +82,8 @@ class KinematicReach:
     def touching(self, q: np.ndarray) -> bool:
         """:func:`replication.sim.tasks.touching` of the palm and the target at joint angles ``q``."""
         self.data.qpos[self.qpos_address] = q
-        mujoco.mj_kinematics(self.model, self.data)
-        distance = mujoco.mj_geomDistance(self.model, self.data, self.palm, self.target, 1.0, self._fromto)
+        self._mujoco.mj_kinematics(self.model, self.data)
+        distance = self._mujoco.mj_geomDistance(self.model, self.data, self.palm, self.target, 1.0, self._fromto)
         return bool(distance <= 0.0)
 
     def first_touch(self, poses: np.ndarray) -> tuple[int, bool]:
