@@ -64,7 +64,9 @@ def test_without_the_pins_another_kernel_or_libm_changes_the_bits_and_with_them_
     flags = cpu.cpu_flags()
     if not {"avx2", "fma"} <= flags:
         pytest.skip("this CPU runs neither OpenBLAS's Haswell kernel nor glibc's FMA variants")
-    unpinned = {cpu.UNPINNED: "1"}
+    # numpy's own AVX-512 exp (on a CPU that has AVX-512) never calls libm, so numpy is held at its baseline
+    # loops in these probes: np.exp is then libm's, and only the knob under test changes
+    unpinned = {cpu.UNPINNED: "1", "NPY_DISABLE_CPU_FEATURES": cpu.NUMPY_DISABLED}
     fast = _probe({**unpinned, "OPENBLAS_CORETYPE": "Haswell"})
     assert not fast["pinned"]
     slow_blas = _probe({**unpinned, "OPENBLAS_CORETYPE": "Sandybridge"})

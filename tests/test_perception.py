@@ -114,3 +114,40 @@ def test_fig3_overview_is_the_scene_after_the_robots_views(gl):
     np.testing.assert_array_equal(overview, expected)
     r, g, b = (overview[..., i].astype(int) for i in range(3))
     assert np.mean((r > g + 10) & (g > b + 10)) > 0.1  # the brown table top fills a good part of the view
+
+
+def test_a_set_is_projected_once_per_place_and_each_call_gets_arrays_of_its_own(values, demonstration_sets):
+    """The projected palms and the self view are shared by every call that perceives the same set from the same
+    place (replication.model.perception, issue 30), keyed by content: equal to computing them afresh, bit for bit,
+    whatever object holds the set; another place, or other frames, are other entries; and a caller that changes
+    its arrays changes nothing another call gets."""
+    import dataclasses
+
+    from replication.config import Config
+    from replication.model import perception
+    from replication.model.demonstrations import DemonstrationSet
+    from replication.sim.geometry import Scene
+
+    config = Config()
+    demos = demonstration_sets(config, 0)
+    copy = DemonstrationSet(**{f.name: np.array(getattr(demos, f.name)) for f in dataclasses.fields(demos)})
+    perception._projected_palms.cache_clear()
+    perception._self_view.cache_clear()
+    first = perception.perceive_frames(config, FIG5, demos)
+    scene = Scene(config.scene, FIG5)
+    afresh = scene.observer.camera.project_sphere(scene.demonstrator.palm_position(demos.q),
+                                                  scene.demonstrator.palm_radius)
+    assert np.array_equal(first.observed, afresh[0], equal_nan=True)
+    assert np.array_equal(first.visible, afresh[1])
+    first.observed[:] = -1.0
+    first.truth[:] = -1.0
+    again = perception.perceive_frames(config, FIG5, copy)
+    assert np.array_equal(again.observed, afresh[0], equal_nan=True)
+    assert np.array_equal(again.truth, perception._self_view.__wrapped__(config.scene,
+                                                                        perception._ByContent(demos.q)).truth)
+    assert perception._projected_palms.cache_info().hits == 1 and perception._self_view.cache_info().hits == 1
+    other = perception.perceive_frames(config, FIG6, demos)
+    assert not np.array_equal(other.observed, again.observed, equal_nan=True)
+    fewer = perception.perceive_frames(config, FIG5, demos.head(3))
+    assert len(fewer.observed) < len(again.observed)
+    assert perception._projected_palms.cache_info().misses == 3

@@ -20,12 +20,14 @@ robots' cameras do not draw, so one robot's torso never hides the other's palm.
 
 from __future__ import annotations
 
+import functools
+import hashlib
 from dataclasses import dataclass
 from typing import Annotated
 
 import numpy as np
 
-from replication.config import Config, PerceptionConfig
+from replication.config import Config, PerceptionConfig, SceneConfig
 from replication.model.demonstrations import DemonstrationSet
 from replication.sim.colours import COLOURS
 from replication.sim.geometry import Camera, Placement, Scene
@@ -167,21 +169,63 @@ class SelfView:
     palm: Annotated[np.ndarray, "f", ("n", 3)]  # (n, 3) the demonstrator's palm centres in the world, wherever the observer stands
 
 
+class _ByContent:
+    """An array as a key of :func:`functools.lru_cache`: hashed and compared by its dtype, shape and bytes, so that
+    equal arrays held by different objects (a set loaded from the cache twice) are one entry."""
+
+    __slots__ = ("array", "_digest")
+
+    def __init__(self, array: np.ndarray):
+        self.array = np.ascontiguousarray(array)
+        head = f"{self.array.dtype.str}{self.array.shape}".encode()
+        self._digest = hashlib.blake2b(head + self.array.tobytes(), digest_size=16).digest()
+
+    def __hash__(self) -> int:
+        return hash(self._digest)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, _ByContent) and self._digest == other._digest
+
+
+#: How many sets' projections a process keeps (:func:`_self_view`, :func:`_projected_palms`): a view run, the
+#: imitation and the error budget at one placement and seed see the same set, and the configurations of a sweep
+#: differ in what they learn, not in what the observer sees.  About 0.4 MB a set of the full run's 20,000 frames.
+SEEN_SETS = 64
+
+
+@functools.lru_cache(maxsize=SEEN_SETS)
+def _self_view(scene: SceneConfig, q: _ByContent) -> SelfView:
+    seen = Scene(scene)
+    palm = seen.demonstrator.palm_position(q.array)
+    return SelfView(*seen.self_view.camera.project_sphere(palm, seen.self_view.palm_radius), palm)
+
+
+@functools.lru_cache(maxsize=SEEN_SETS)
+def _projected_palms(scene: SceneConfig, placement: Placement, palm: _ByContent) -> tuple[np.ndarray, np.ndarray]:
+    seen = Scene(scene, placement)
+    return seen.observer.camera.project_sphere(palm.array, seen.demonstrator.palm_radius)
+
+
 def self_view(config: Config, demos: DemonstrationSet) -> SelfView:
-    scene = Scene(config.scene)
-    palm = scene.demonstrator.palm_position(demos.q)
-    return SelfView(*scene.self_view.camera.project_sphere(palm, scene.self_view.palm_radius), palm)
+    """The true self view of a demonstration set (decision 2), computed once per process for the scene and the
+    set's joint angles; each call gets arrays of its own."""
+    view = _self_view(config.scene, _ByContent(demos.q))
+    return SelfView(view.truth.copy(), view.visible.copy(), view.palm.copy())
 
 
 def perceive_frames(config: Config, placement: Placement, demos: DemonstrationSet, mode: str | None = None,
                     truth: SelfView | None = None) -> Frames:
     """What the observer at ``placement`` sees of each frame (``mode``, by default ``perception.mode``), and the
-    true self view (``truth``, computed here when not given)."""
-    scene = Scene(config.scene, placement)
+    true self view (``truth``, computed here when not given).
+
+    The projected palms are computed once per process for the scene, the placement and the palm centres, and
+    shared by every run that perceives the same set from the same place (each call gets arrays of its own), so
+    the configurations of a sweep, and the stages after a view run, do not project it again.
+    """
     truth = truth or self_view(config, demos)
     palm = truth.palm
     if (mode or config.perception.mode) == "projected":
-        observed, visible = scene.observer.camera.project_sphere(palm, scene.demonstrator.palm_radius)
+        observed, visible = (a.copy() for a in _projected_palms(config.scene, placement, _ByContent(palm)))
     else:
         observed, visible = render_palms(config, placement, demos.q)
     return Frames(demos.q, palm, observed, visible, truth.truth, truth.visible, demos.starts, demos.objects)
