@@ -203,8 +203,10 @@ def fast_paths(config: Config, runs: int = 30) -> dict:
       30, and the compiled evaluation the landscapes, searches and budget use now;
     - the triangle test of a run's curve rows and methods: one :func:`~replication.experiments.metrics.score_triangle`
       each against :func:`~replication.experiments.metrics.score_triangles` over all at once;
+    - a minimiser search of the error budget from the identity: scipy's Nelder-Mead against the compiled one
+      (:func:`replication.experiments.mechanism.nelder_mead`, the same end point);
     - a view run against the TD loop inside it (:func:`replication.experiments.runs.time_split`; the goal is at
-      most 2);
+      most 2), with the set's perception shared (every run of a sweep after the first) and at first sight;
     - an imitation episode (:func:`replication.experiments.recognition.reach_ratios`): composer, the kinematic twin,
       and the compiled policy on the twin.
     """
@@ -231,9 +233,17 @@ def fast_paths(config: Config, runs: int = 30) -> dict:
 
     scoring = {"estimates": len(stack), **_side_by_side({"reference_s": one_by_one, "fast_s": batched}, runs)}
     scoring["reference_over_fast"] = scoring["reference_s"] / scoring["fast_s"]
+    theta0, budget = np.zeros(6), config.mechanism.budget_evaluations
+    searches = {f"{engine}_s": (lambda engine=engine: mechanism.nelder_mead(at.j, at.shapes, theta0, 0.5, budget,
+                                                                            engine=engine))
+                for engine in ("scipy", "fast")}
+    search = {"evaluations": mechanism.nelder_mead(at.j, at.shapes, theta0, 0.5, budget)[1],
+              **_side_by_side(searches, max(runs // 3, 1))}
+    search["scipy_over_fast"] = search["scipy_s"] / search["fast_s"]
     return {"placement": "fig5", "j": j_ratio(at.landscape, at.frames, 300),
-            "triangle_scoring": scoring,
-            "view_run": time_split(config, values, demos, spec, repeats=runs),
+            "triangle_scoring": scoring, "search": search,
+            "view_run": {"shared_perception": time_split(config, values, demos, spec, repeats=runs),
+                         "first_sight": time_split(config, values, demos, spec, repeats=runs, first_sight=True)},
             "imitation_episode": recognition.reach_ratios(config, values)}
 
 

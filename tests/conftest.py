@@ -66,15 +66,22 @@ def shared_cache_dir(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def built(tmp_path_factory, shared_cache_dir):
-    """The tiny configuration's whole build, once for the session (each worker's own, from the shared cache):
+def built(shared_cache_dir):
+    """The tiny configuration's whole build, once for the whole run: the first pytest-xdist worker to ask builds it,
+    under a file lock, and every other worker reads the same folder, which no test writes to:
     (index.html, its cache, its output folder)."""
+    import fcntl
+    from pathlib import Path
+
     from helpers import tiny_config
 
     from replication.build import build
     from replication.engine.cache import Cache
 
-    out = tmp_path_factory.mktemp("reports")
-    cache = Cache(shared_cache_dir)
-    index = build(tiny_config(), out_dir=out, cache=cache)
-    return index, cache, out
+    root, cache = shared_cache_dir.parent, Cache(shared_cache_dir)
+    out, done = root / "built-reports", root / "built-index"
+    with open(root / "built.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file is closed, also when the build fails
+        if not done.exists():
+            done.write_text(str(build(tiny_config(), out_dir=out, cache=cache)))
+    return Path(done.read_text()), cache, out

@@ -304,18 +304,18 @@ def test_every_number_in_the_reports_prose_is_a_finding_a_table_or_the_configura
 
     from replication.studies.claims import claims
 
-    _, cache, _ = built
+    index, cache, out = built
+    # the findings and summaries again, from the build's cache (no figure is drawn): the numbers its report states
     pipeline = make_pipeline(tiny_config(), tmp_path, cache)
-    index = Path(pipeline.result("report"))
     known: list[float] = []
-    for name, product in pipeline.products.items():
-        if name.startswith("findings-") or name in ("sweep-summary", "imitation-tables", "threshold-tables",
-                                                     "values-summary", "view-summary", "mechanism-summaries"):
-            _numbers_of(product, known)
+    for name in [n for n in pipeline.stages if n.startswith("findings-")] + [
+            "sweep-summary", "imitation-tables", "threshold-tables", "values-summary", "view-summary",
+            "mechanism-summaries"]:
+        _numbers_of(pipeline.result(name), known)
     _numbers_of(claims(pipeline.products["values-summary"], pipeline.products["sweep-summary"],
                        pipeline.products["imitation-tables"].summary), known)
     _numbers_of(pipeline.config, known)
-    for path in (tmp_path / "tables").iterdir():
+    for path in (out / "tables").iterdir():
         if path.suffix in (".csv", ".gz"):
             _numbers_of(pd.read_csv(path), known)
     values = np.unique(np.abs(np.array([v for v in known if np.isfinite(v)])))

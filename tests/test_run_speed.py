@@ -139,4 +139,19 @@ def test_a_runs_arrays_are_its_own(runs):
 def test_time_split_times_the_run_and_its_td_loop(values, demonstration_sets):
     split = time_split(CONFIG, values, demonstration_sets(CONFIG, 0), RunSpec(FIG6, 0), repeats=2)
     assert 0 < split["td_s"] < split["run_s"] and split["ratio"] == split["run_s"] / split["td_s"]
-    assert split["repeats"] == 2
+    assert split["repeats"] == 2 and not split["first_sight"]
+
+
+def test_time_split_at_first_sight_projects_the_set_for_every_run(values, demonstration_sets):
+    """With ``first_sight`` every timed run projects its set afresh; without, only the first run does."""
+    from replication.model import perception
+
+    demos = demonstration_sets(CONFIG, 0)
+    time_split(CONFIG, values, demos, RunSpec(FIG6, 0), repeats=1)  # the set projected once in this process
+    before = perception._projected_palms.cache_info()
+    assert not time_split(CONFIG, values, demos, RunSpec(FIG6, 0), repeats=2)["first_sight"]
+    after = perception._projected_palms.cache_info()
+    assert after.misses == before.misses and after.hits == before.hits + 3
+    assert time_split(CONFIG, values, demos, RunSpec(FIG6, 0), repeats=2, first_sight=True)["first_sight"]
+    after = perception._projected_palms.cache_info()  # emptied before the last run, which projected its set
+    assert (after.misses, after.hits, after.currsize) == (1, 0, 1)

@@ -63,11 +63,12 @@ def _data_points(ax) -> np.ndarray:
     return xy[inside]
 
 
-def legend_overlaps(figure) -> list[str]:
+def legend_overlaps(figure, drawn: bool = False) -> list[str]:
     """Each legend (of an axes or of the figure) whose box covers a plotted point of any axes: ``"<legend> covers
-    N points of <panel>"``."""
+    N points of <panel>"``.  The figure is drawn first, unless ``drawn`` says it was, unchanged since."""
     renderer = figure.canvas.get_renderer()
-    figure.draw_without_rendering()
+    if not drawn:
+        figure.draw_without_rendering()
     legends = [(ax.get_legend(), ax) for ax in figure.axes if ax.get_legend()] + [(lg, None) for lg in figure.legends]
     found = []
     for legend, owner in legends:
@@ -83,10 +84,12 @@ def legend_overlaps(figure) -> list[str]:
     return found
 
 
-def label_overlaps(figure) -> list[str]:
-    """Each pair of annotations (``ax.text``, ``ax.annotate``) of one panel whose boxes overlap."""
+def label_overlaps(figure, drawn: bool = False) -> list[str]:
+    """Each pair of annotations (``ax.text``, ``ax.annotate``) of one panel whose boxes overlap.  The figure is drawn
+    first, unless ``drawn`` says it was, unchanged since."""
     renderer = figure.canvas.get_renderer()
-    figure.draw_without_rendering()
+    if not drawn:
+        figure.draw_without_rendering()
     found = []
     for ax in figure.axes:
         texts = [t for t in ax.texts if t.get_visible() and t.get_text().strip()]
@@ -121,11 +124,12 @@ def not_a_number_texts(figure) -> list[str]:
 
 
 def check_figure(figure, name: str) -> None:
-    """Refuse a figure that breaks a rule of this module, with every break named."""
+    """Refuse a figure that breaks a rule of this module, with every break named.  The figure is drawn once, and
+    every rule reads that drawing (a draw is most of a figure's time)."""
     figure.draw_without_rendering()  # tick labels get their text, and every artist its place, when drawn
     problems = [*(f"text {p}, under the {MIN_FONT_PT:g} pt minimum" for p in small_texts(figure)),
                 *(f"text {p} shows a missing number" for p in not_a_number_texts(figure)),
-                *legend_overlaps(figure), *label_overlaps(figure)]
+                *legend_overlaps(figure, drawn=True), *label_overlaps(figure, drawn=True)]
     if problems:
         shown = "; ".join(problems[:6]) + (f"; and {len(problems) - 6} more" if len(problems) > 6 else "")
         raise ValueError(f"figure {name!r}: {shown}")

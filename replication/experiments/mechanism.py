@@ -30,6 +30,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from replication.config import Config
+from replication.experiments import fastsearch
 from replication.experiments.baselines import fit_affine
 from replication.experiments.metrics import goal_regions, score_triangle
 from replication.experiments.results import TriangleScore
@@ -280,11 +281,39 @@ def _minima(config: Config, spec: ObjectiveSpec, at: _Setting, named: dict, star
                for i in range(starts - len(named))]
     out = []
     for name, theta0 in thetas:
-        result = minimize(lambda th: j_of.one(to_phi(th)), theta0, method="Nelder-Mead",
-                          options={"maxfev": mech.max_evaluations, "xatol": 1e-2, "fatol": 1e-7,
-                                   "initial_simplex": theta0 + np.vstack([np.zeros(6), 0.5 * np.eye(6)])})
-        out.append(Minimum(name, float(j_of(to_phi(theta0))[0]), int(result.nfev), at.marker(to_phi(result.x))))
+        x, evaluations = nelder_mead(j_of, shapes, theta0, 0.5, mech.max_evaluations)
+        out.append(Minimum(name, float(j_of(to_phi(theta0))[0]), evaluations, at.marker(to_phi(x))))
     return out
+
+
+#: The engines of the minimiser searches (:func:`nelder_mead`): the compiled loop
+#: (:func:`replication.experiments.fastsearch.nelder_mead`, the default) and scipy's, its reference.
+SEARCH_ENGINES = ("fast", "scipy")
+#: The searches' stopping rule (scipy's ``xatol`` and ``fatol``): every vertex within 0.01 units of the best (a
+#: hundredth of a cell at the triangle's edge) and every J within 1e-7 of the best's.
+XATOL, FATOL = 1e-2, 1e-7
+
+
+def nelder_mead(j_of: Objective, shapes: Shapes, theta0: np.ndarray, step: float, evaluations: int,
+                engine: str = "fast") -> tuple[np.ndarray, int]:
+    """Nelder-Mead on J in the searches' scaled coordinates (:func:`_scaled`) from ``theta0``, with an initial simplex
+    of ``step`` units along each axis, at most ``evaluations`` evaluations of J and the stopping rule
+    :data:`XATOL`, :data:`FATOL`: scipy's ``minimize(method="Nelder-Mead")`` (``engine="scipy"``) or its compiled
+    twin, bit for bit the same (``"fast"``, ``tests/test_fastsearch.py``).  Returns the end point (theta) and the
+    number of evaluations of J it made, which ``j_of.evaluations`` counts either way."""
+    simplex = theta0 + np.vstack([np.zeros(6), step * np.eye(6)])
+    unit, to_phi = _scaled(shapes)
+    if engine == "scipy":
+        result = minimize(lambda th: j_of.one(to_phi(th)), theta0, method="Nelder-Mead",
+                          options={"maxfev": evaluations, "xatol": XATOL, "fatol": FATOL, "initial_simplex": simplex})
+        return result.x, int(result.nfev)
+    if engine != "fast":
+        raise ValueError(f"engine={engine!r} is not allowed: expected one of {', '.join(SEARCH_ENGINES)}")
+    before, after = j_of.kernel
+    x, made = fastsearch.nelder_mead(*before, *after, unit, shapes.centre, shapes.cell, shapes.oracle, simplex,
+                                     evaluations, XATOL, FATOL)
+    j_of.evaluations += made
+    return x, int(made)
 
 
 def _search(config: Config, at: _Setting, name: str, phi_px: np.ndarray, evaluations: int, step: float) -> Minimum:
@@ -296,10 +325,8 @@ def _search(config: Config, at: _Setting, name: str, phi_px: np.ndarray, evaluat
     p = affine_matrix(phi_px) @ np.linalg.inv(shapes.oracle)
     linear = p[:2, :2]
     theta0 = np.r_[(linear @ shapes.centre + p[:2, 2] - shapes.centre) / shapes.cell, ((linear - np.eye(2)) / unit).ravel()]
-    result = minimize(lambda th: j_of.one(to_phi(th)), theta0, method="Nelder-Mead",
-                      options={"maxfev": evaluations, "xatol": 1e-2, "fatol": 1e-7,
-                               "initial_simplex": theta0 + np.vstack([np.zeros(6), step * np.eye(6)])})
-    return Minimum(name, float(j_of(phi_px)[0]), int(result.nfev), at.marker(to_phi(result.x)))
+    x, made = nelder_mead(j_of, shapes, theta0, step, evaluations)
+    return Minimum(name, float(j_of(phi_px)[0]), made, at.marker(to_phi(x)))
 
 
 #: The straight segments of the error budget, from the learned T towards each of these maps.

@@ -218,20 +218,23 @@ def run_on_inputs(config: Config, values: Values, demos: DemonstrationSet, truth
 
 
 def time_split(config: Config, values: Values, demos: DemonstrationSet, spec: RunSpec,
-               truth: SelfViewOfSet | None = None, repeats: int = 1) -> dict[str, float]:
+               truth: SelfViewOfSet | None = None, repeats: int = 1, first_sight: bool = False) -> dict[str, float]:
     """How long a view-estimation run takes, and how much of it is the TD loop of eq. (7) (for the benchmark).
 
     Runs :func:`run_view_estimation` ``repeats`` times (after one run that warms the compiled engine and the
     shared per-placement pieces) and times, inside each run, the compiled loop
-    :func:`replication.model.fastview.learn`; the results are the medians.
+    :func:`replication.model.fastview.learn`; the results are the medians.  With ``first_sight`` the process's
+    shared perception (:func:`replication.model.perception.perceive_frames`) is emptied before each run, so every
+    run projects its set afresh, as the first run of a set at a placement does; otherwise every run after the
+    first finds it projected, as the other configurations of a sweep do.
 
     Returns
     -------
     dict
-        ``run_s`` (seconds per run), ``td_s`` (seconds of the TD loop in it), ``ratio`` (``run_s / td_s``) and
-        ``repeats``.
+        ``run_s`` (seconds per run), ``td_s`` (seconds of the TD loop in it), ``ratio`` (``run_s / td_s``),
+        ``repeats`` and ``first_sight``.
     """
-    from replication.model import fastview
+    from replication.model import fastview, perception
 
     truth = truth or self_view_of_set(config, values, demos)
     compiled, loops = fastview.learn, []
@@ -249,10 +252,12 @@ def time_split(config: Config, values: Values, demos: DemonstrationSet, spec: Ru
         loops.clear()
         runs = []
         for _ in range(repeats):
+            if first_sight:
+                perception.forget_projections()
             start = time.perf_counter()
             run_view_estimation(config, values, demos, spec, truth)
             runs.append(time.perf_counter() - start)
     finally:
         fastview.learn = compiled
     run_s, td_s = statistics.median(runs), statistics.median(loops)
-    return {"run_s": run_s, "td_s": td_s, "ratio": run_s / td_s, "repeats": repeats}
+    return {"run_s": run_s, "td_s": td_s, "ratio": run_s / td_s, "repeats": repeats, "first_sight": first_sight}

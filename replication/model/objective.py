@@ -82,6 +82,12 @@ class Objective:
         self.evaluations += 1
         return fastview.objective_map(*self._frames, phi_px, *self._rest)
 
+    @property
+    def kernel(self) -> tuple[tuple, tuple]:
+        """The arguments of :func:`replication.model.fastview.objective_map` before ``phi`` and after it, for
+        compiled code that evaluates J itself (:func:`replication.experiments.fastsearch.nelder_mead`)."""
+        return self._frames, self._rest
+
     def step_errors(self, frames: Frames, positions_px: np.ndarray) -> StepErrors:
         """:func:`step_errors` of these values and this reward at ``positions_px`` (n, 2) of ``frames``, compiled
         (:func:`replication.model.fastview.step_errors`): the same operations, bit for bit in the tests."""

@@ -206,6 +206,12 @@ def _projected_palms(scene: SceneConfig, placement: Placement, palm: _ByContent)
     return seen.observer.camera.project_sphere(palm.array, seen.demonstrator.palm_radius)
 
 
+def forget_projections() -> None:
+    """Empty this process's shared projections (for timing a run that sees its set first)."""
+    _self_view.cache_clear()
+    _projected_palms.cache_clear()
+
+
 def self_view(config: Config, demos: DemonstrationSet) -> SelfView:
     """The true self view of a demonstration set (decision 2), computed once per process for the scene and the
     set's joint angles; each call gets arrays of its own."""
