@@ -4,11 +4,13 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 from replication.config import Config, ViewConfig
 from replication.experiments.results import RunSpec
 from replication.experiments.runs import learner_coordinates, run_view_estimation
 from replication.experiments.selection import literal
+from replication.model import fastview
 from replication.model.demonstrations import demonstration_set
 from replication.model.perception import perceive_frames
 from replication.model.value import StateGrid, learn_robot_values
@@ -121,3 +123,30 @@ def test_a_run_gives_the_same_result_with_either_engine(values, demos):
     assert fast.scores == reference.scores
     np.testing.assert_array_equal(fast.curve.phi, reference.curve.phi)
     np.testing.assert_array_equal(fast.transit, reference.transit)
+
+
+@settings(max_examples=300, deadline=None)
+@given(hnp.arrays(np.float64, st.integers(0, 2000), elements=st.floats(-1e6, 1e6, allow_nan=False, width=64)))
+def test_the_compiled_sum_is_numpys_pairwise_sum_bit_for_bit(values):
+    """fastview._pairwise_sum is np.add.reduce of a contiguous array (blocks of eight, halves above 128)."""
+    assert fastview._pairwise_sum(values, 0, len(values)) == np.add.reduce(values)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.integers(1, 300), min_size=1, max_size=12), st.integers(0, 2**32 - 1))
+def test_the_per_demonstration_means_are_numpys_bit_for_bit(lengths, seed):
+    """The per-demonstration mean |TD error| of granularity "demo" is the reference's numpy mean of the finite
+    errors, for demonstrations of any length, with NaN errors, none updated, or no finite error at all."""
+    rng = np.random.default_rng(seed)
+    starts = np.r_[0, np.cumsum(lengths)].astype(np.int64)
+    errors = rng.normal(0.0, 10.0 ** rng.uniform(-4, 1), starts[-1])
+    errors[rng.random(len(errors)) < 0.3] = np.nan
+    errors[starts[0]:starts[1]] = np.nan if rng.random() < 0.2 else errors[starts[0]:starts[1]]
+    steps = rng.integers(0, 3, len(lengths))
+    means = np.full(len(lengths), np.nan)
+    fastview.demonstration_means(errors, starts, steps, means)
+    for d in range(len(lengths)):
+        e = errors[starts[d]:starts[d + 1]]
+        finite = np.abs(e[np.isfinite(e)])
+        expected = np.nan if steps[d] <= 0 or not finite.size else finite.mean()
+        assert means[d] == expected or (np.isnan(means[d]) and np.isnan(expected))

@@ -81,6 +81,84 @@ def _variants(phi, x, y, delta, m, b, full, out_u, out_v):
             out_u[7 + p], out_v[7 + p] = _to_pixels(cx - 0.0, cy - step, m, b, full)
 
 
+#: numpy's pairwise summation: blocks of at most this many values are summed by eight accumulators.
+PAIRWISE_BLOCK = 128
+
+
+@numba.njit(cache=True)
+def _block_sum(a, lo, n):
+    """numpy's sum of at most :data:`PAIRWISE_BLOCK` values ``a[lo:lo + n]``: below eight one by one; else eight
+    running sums combined pairwise, then the rest one by one."""
+    if n < 8:
+        total = 0.0
+        for i in range(lo, lo + n):
+            total += a[i]
+        return total
+    r = a[lo:lo + 8].copy()
+    i = 8
+    while i < n - n % 8:
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    total = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        total += a[lo + i]
+        i += 1
+    return total
+
+
+@numba.njit(cache=True)
+def _pairwise_sum(a, lo, n):
+    """numpy's sum of ``a[lo:lo + n]`` (``np.add.reduce`` of a contiguous float64 array), its operations one for one:
+    a block of at most :data:`PAIRWISE_BLOCK` values by :func:`_block_sum`; a longer run as the sum of its two halves
+    (the first a multiple of eight long), each summed so.  numpy recurses; this walks the same tree with a stack of
+    its own (numba's cache cannot hold a recursive function): each node is (start, length, halves summed), and the
+    sum of its first half waits in ``left``."""
+    if n <= PAIRWISE_BLOCK:
+        return _block_sum(a, lo, n)
+    starts, lengths, done, left = np.empty(128, np.int64), np.empty(128, np.int64), np.empty(128, np.int64), \
+        np.empty(128)
+    starts[0], lengths[0], done[0], top = lo, n, 0, 1
+    value = 0.0
+    while top:
+        node = top - 1
+        length = lengths[node]
+        half = length // 2 - (length // 2) % 8
+        if length > PAIRWISE_BLOCK and done[node] < 2:
+            child = (starts[node], half) if done[node] == 0 else (starts[node] + half, length - half)
+            starts[top], lengths[top], done[top] = child[0], child[1], 0
+            top += 1
+            continue
+        value = _block_sum(a, starts[node], length) if length <= PAIRWISE_BLOCK else left[node] + value
+        top -= 1
+        while top:  # hand the value to the parent: it is the first half's sum, or completes the parent
+            parent = top - 1
+            done[parent] += 1
+            if done[parent] == 1:
+                left[parent] = value
+                break
+            value = left[parent] + value
+            top -= 1
+    return value
+
+
+@numba.njit(cache=True)
+def demonstration_means(errors, starts, steps, means):
+    """The mean |TD error| of each demonstration that updated T (``steps > 0``), into ``means``: the reference's
+    ``np.abs(e[np.isfinite(e)]).mean()`` of its errors ``e``, numpy's pairwise sum divided by the count, bit for bit
+    (``tests/test_fastview.py``); NaN where none of its errors is finite."""
+    buffer = np.empty(len(errors))
+    for d in range(len(steps)):
+        if steps[d] <= 0:
+            continue
+        count = 0
+        for i in range(starts[d], starts[d + 1]):
+            if np.isfinite(errors[i]):
+                buffer[count] = abs(errors[i])
+                count += 1
+        means[d] = _pairwise_sum(buffer, 0, count) / count if count else np.nan
+
+
 @numba.njit(cache=True)
 def learn(padded, goals, obs, visible, starts, objects, phi0, gamma, beta, delta, m, b, full, cell_u, cell_v, grid,
           literal, per_step):

@@ -314,10 +314,8 @@ def learn(landscape: ValueLandscape, config: ViewConfig, obs: np.ndarray, visibl
         *grid.cell_px, grid.grid, config.reward == "literal", config.granularity == "step")
     if diverged >= 0:
         raise FloatingPointError(f"view estimation diverged: phi={phis[diverged].tolist()} is not finite")
-    if config.granularity == "demo":  # the reference's numpy mean (pairwise summation), demonstration by demonstration
-        for d in np.flatnonzero(steps):
-            e = errors[starts[d]:starts[d + 1]]
-            means[d] = float(np.abs(e[np.isfinite(e)]).mean())
+    if config.granularity == "demo":  # the reference's numpy mean (pairwise summation), compiled, demonstration by demonstration
+        fastview.demonstration_means(errors, starts, steps, means)
     return LearningTrace(phis, steps, means)
 
 
