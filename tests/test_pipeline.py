@@ -204,3 +204,20 @@ def test_profiles_rank_each_stages_own_functions_and_see_only_this_process(tmp_p
     assert any("replication/model/" in row["function"] for row in profiles.top("demonstrations", 40))
     with LocalExecutor(1) as pool, pytest.raises(ValueError, match="profiles: .*a local pool"):
         Pipeline(tiny_config(), STAGES, Cache(tmp_path), executor=pool, profiles=StageProfiles())
+
+
+def test_a_batch_runs_in_its_stages_locality_order_and_returns_in_the_callers(tmp_path):
+    """Stage.locality: the missing calls of a batch go to the executor sorted by it (stably), what was cached is
+    not recomputed, and the results come back in the order of the calls."""
+    ran = []
+
+    def square(config, n):
+        ran.append(n)
+        return n * n
+
+    stage = Stage("square", square, result=int, params=int, locality=lambda n: (n % 3, -n))
+    pipeline = Pipeline(tiny_config(), {**STAGES, "square": stage}, Cache(tmp_path))
+    assert pipeline.compute([Call("square", pipeline.config, 4)], "one") == [16]
+    calls = [Call("square", pipeline.config, n) for n in (1, 2, 3, 4, 5, 6, 7)]
+    assert pipeline.compute(calls, "batch") == [1, 4, 9, 16, 25, 36, 49]
+    assert ran == [4, 6, 3, 7, 1, 5, 2]

@@ -63,6 +63,9 @@ class Stage:
     #: (e.g. the observer's head, for what is made in the demonstrator's place): calls that differ only there share
     #: one entry
     canonical: Callable[[Config], Config] | None = None
+    #: a sort key of a call's parameters: the calls a batch computes go to the executor in its order (stably), so
+    #: that calls sharing what a process keeps between calls (a set's projection from one place) run in a row
+    locality: Callable[[Any], Any] | None = None
 
     @property
     def cached(self) -> bool:
@@ -252,6 +255,9 @@ class Pipeline:
         # compute the entries this process locks, LOCK_BATCH at a time (each lock is an open file); wait for the
         # others only once its own locks are released
         theirs, items = [], list(missing.items())
+        stages = {self.stages[call.stage] for call, _, _ in missing.values()}
+        if len(stages) == 1 and (locality := next(iter(stages)).locality) is not None:
+            items.sort(key=lambda item: locality(item[1][0].params))
         for start in range(0, len(items), LOCK_BATCH):
             mine, held = [], []
             try:

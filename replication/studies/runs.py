@@ -58,6 +58,14 @@ def _values_and_demonstrations(spec) -> list[tuple[str, object]]:
     return [("values", None), ("demonstrations", spec.seed)]
 
 
+def at_place_and_seed(spec) -> tuple:
+    """The locality of a stage's calls (``Stage.locality``): its placement and seed, so that the runs and episodes
+    that perceive one set from one place go to the workers in a row and find it projected
+    (:func:`replication.model.perception.perceive_frames` keeps a process's projections)."""
+    p = spec.placement
+    return p.angle_deg, p.back, p.right, spec.seed
+
+
 def _run_inputs(spec: RunSpec) -> list[tuple[str, object]]:
     return [("values", None), ("demonstrations", spec.seed), ("self-view", spec.seed)]
 
@@ -104,7 +112,7 @@ STAGES = (
           given_params=False, canonical=in_demonstrators_place),
     Stage("view-run", runs.run_on_inputs, reads=RUN_READS, needs=("values", "demonstrations", "self-view"),
           result=RunResult, params=RunSpec, inputs=_run_inputs,
-          renders=lambda config: config.perception.mode == "rendered"),
+          renders=lambda config: config.perception.mode == "rendered", locality=at_place_and_seed),
     Stage("rendered-check", rendered.rendered_check,
           reads=("scene", "perception", "view.triangle_frames", "evaluation.rendered_check_demos",
                  "evaluation.success_rms_cells", "evaluation.goal_dilation", "evaluation.area_ratio_range"),
@@ -121,14 +129,14 @@ STAGES = (
                  "evaluation.imitation_policy"),
           needs=("values", "held-out", "view-run"), result=recognition.Imitation, params=recognition.ImitationSpec,
           inputs=lambda spec: [("values", None), ("held-out", spec.seed), ("view-run", RunSpec(spec.placement, spec.seed))],
-          renders=lambda config: True),
+          renders=lambda config: True, locality=at_place_and_seed),
     Stage("objective", mechanism.objective_landscape, reads=LANDSCAPE_READS, needs=("values", "demonstrations"),
           result=mechanism.ObjectiveResult, params=mechanism.ObjectiveSpec, inputs=_values_and_demonstrations),
     Stage("budget", mechanism.error_budget,
           reads=J_READS + ("mechanism.budget_evaluations", "mechanism.budget_simplex", "mechanism.segment_points"),
           needs=("values", "demonstrations", "view-run"), result=mechanism.Budget, params=mechanism.BudgetSpec,
           inputs=lambda spec: [("values", None), ("demonstrations", spec.seed),
-                               ("view-run", RunSpec(spec.placement, spec.seed))]),
+                               ("view-run", RunSpec(spec.placement, spec.seed))], locality=at_place_and_seed),
     Stage("objective-at", mechanism.objective_at, reads=J_READS, needs=("values", "demonstrations"),
           result=dict[str, mechanism.Marker], params=mechanism.MapsSpec, inputs=_values_and_demonstrations),
 )

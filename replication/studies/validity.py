@@ -36,7 +36,7 @@ from replication.seeding import stage_rng
 from replication.sim.geometry import SELF, Placement
 from replication.studies.budget import BUDGET_READINGS
 from replication.studies.claims import SUCCESS_RATE
-from replication.studies.runs import at_use_placements
+from replication.studies.runs import at_place_and_seed, at_use_placements
 from replication.studies.stats import PLACEMENT_KEYS, binomial_interval, cluster_rate_ci, episode_rows
 
 #: The criteria the validity check is applied to, as the claims name them.
@@ -288,7 +288,8 @@ STAGES = (
           reads=("scene", "perception", "value.gamma", "evaluation.imitation_demos", "evaluation.imitation_steps",
                  "evaluation.imitation_policy"),
           needs=("values", "held-out", "view-run", "budget"), result=functional.Functional,
-          params=functional.FunctionalSpec, inputs=_inputs, renders=lambda config: True),
+          params=functional.FunctionalSpec, inputs=_inputs, renders=lambda config: True,
+          locality=at_place_and_seed),
     Stage("functionals", _functional, reads=("evaluation.seeds", "evaluation.first_seed"),
           needs=("functional", "sweep")),
     Stage("validity-tables", lambda ctx: validity_tables(ctx.config, ctx.result("functionals"),
