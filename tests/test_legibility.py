@@ -193,6 +193,17 @@ def test_no_figure_title_or_caption_shows_nan(built):
 
 
 @pytest.mark.slow
+def test_no_text_of_the_page_is_escaped_twice(built):
+    """A caption's words reach the reader as written: an apostrophe is not shown as &#39; (a template's value
+    escaped when the caption is rendered, and again when the page places it)."""
+    text = built[0].read_text()
+    twice = re.findall(r".{0,40}&amp;(?:#\d+|#x[0-9a-fA-F]+|amp|lt|gt|quot);.{0,20}", text)
+    assert twice == []
+    captions = " ".join(re.findall(r"<figcaption>(.*?)</figcaption>", text, flags=re.S))
+    assert "&#39;" in captions or "'" in captions  # the captions do hold apostrophes, so the test can fail
+
+
+@pytest.mark.slow
 def test_every_caption_begins_with_what_its_figure_shows(built):
     """No caption starts by naming a figure ("Fig. 8 regenerated ..."); those of Figs. 3, 4, 7, 8 and the ablation
     begin with a sentence carrying a number of this build."""

@@ -300,8 +300,10 @@ def render(config: Config, out: Output, provenance: dict, claim_rows: list[dict]
 
     def caption(artifact) -> str:
         """A caption is a template that begins with what the figure shows, its numbers from the configuration, the
-        script's values, the findings this build made (``f``) and the claims' counts (``plain``)."""
-        return env.from_string(artifact.caption).render(config=config, f=short, plain=plain, **artifact.values)
+        script's values, the findings this build made (``f``) and the claims' counts (``plain``), rendered as plain
+        text: the page escapes it once, where it is placed (escaped here as well, an apostrophe showed as &#39;)."""
+        template = env.from_string("{% autoescape false %}" + artifact.caption + "{% endautoescape %}")
+        return template.render(config=config, f=short, plain=plain, **artifact.values)
 
     def alt(artifact) -> str:
         """What a figure shows, in a sentence with its headline number: the script's ``alt`` template, rendered
