@@ -16,8 +16,9 @@ of the triangle's centre in cells and the change of the linear part).  The refer
   simplex as scipy leaves it;
 - ``to_phi`` (:func:`replication.experiments.mechanism._scaled`), with its products summed in numpy's order.
 
-``tests/test_fastsearch.py`` checks the end point and the number of evaluations bit for bit against scipy, on the
-searches of the tiny configuration and on seeded random starts, with the pins of :mod:`replication.cpu` (which fix
+``tests/test_fastsearch.py`` checks the end point and the number of evaluations bit for bit against scipy, at four
+placements, on two sets and with two forms of J, from the searches' named starts and seeded perturbations, with
+budgets from 1 to 400 evaluations, under the pins of :mod:`replication.cpu` (which fix
 numpy's and OpenBLAS's arithmetic; numba compiles for the generic x86-64 CPU, without fused multiply-adds).
 """
 

@@ -189,7 +189,10 @@ class _ByContent:
 
 #: How many sets' projections a process keeps (:func:`_self_view`, :func:`_projected_palms`): a view run, the
 #: imitation and the error budget at one placement and seed see the same set, and the configurations of a sweep
-#: differ in what they learn, not in what the observer sees.  About 0.4 MB a set of the full run's 20,000 frames.
+#: differ in what they learn, not in what the observer sees.  A projection keeps 41 bytes a frame (its pixels and
+#: flags, and the palm centres of its key), a self view 57: about 0.8 and 1.1 MB for a set of the full run's 20,000
+#: frames, ten times as much for the multiverse's sets of 30,000 demonstrations, so at most about 0.5 GB of
+#: projections in a multiverse worker.
 SEEN_SETS = 64
 
 
