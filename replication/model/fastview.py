@@ -129,7 +129,7 @@ def _pairwise_sum(a, lo, n):
             starts[top], lengths[top], done[top] = child[0], child[1], 0
             top += 1
             continue
-        value = _block_sum(a, starts[node], length) if length <= PAIRWISE_BLOCK else left[node] + value
+        value = _block_sum(a, starts[node], length)  # a leaf: a longer node is completed by its second half below
         top -= 1
         while top:  # hand the value to the parent: it is the first half's sum, or completes the parent
             parent = top - 1
