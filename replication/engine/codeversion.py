@@ -23,8 +23,10 @@ def module_source(name: str) -> str:
     return Path(spec.origin).read_text()
 
 
-def _imports(name: str, source: str) -> set[str]:
-    """Modules of this package that ``source`` (module ``name``) imports, anywhere in the file."""
+@functools.cache
+def _imports(name: str, source: str) -> frozenset[str]:
+    """Modules of this package that ``source`` (module ``name``) imports, anywhere in the file; parsed once per
+    process for each source text (the closures of a build's stages share most of their modules)."""
     package = name if _is_package(name) else name.rpartition(".")[0]
     found = set()
     for node in ast.walk(ast.parse(source)):
@@ -48,7 +50,7 @@ def _imports(name: str, source: str) -> set[str]:
                 continue
             parts = candidate.split(".")
             found.update(".".join(parts[:i]) for i in range(1, len(parts) + 1))  # parents run on import too
-    return found
+    return frozenset(found)
 
 
 def _is_package(name: str) -> bool:
