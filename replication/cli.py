@@ -96,18 +96,24 @@ def _build_arguments(command: argparse.ArgumentParser, out: bool = True) -> None
                               "evaluation.first_seed=10; may be repeated")
 
 
+def _only_argument(parser: argparse.ArgumentParser, after: str = "") -> None:
+    parser.add_argument("--only", default=None, action=_Append,
+                        help="comma-separated figure scripts to make (and only the stages they need), e.g. fig3,fig4; "
+                             f"may be repeated{after}")
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = _Parser(prog=PROG, description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     figures = sub.add_parser("figures", help="run the pipeline, regenerate Figs. 3-8 and build reports/index.html")
     _build_arguments(figures)
-    figures.add_argument("--only", default=None, action=_Append,
-                         help="comma-separated figure scripts to make (and only the stages they need), e.g. fig3,fig4; "
-                              "may be repeated")
+    _only_argument(figures)
     figures.add_argument("--seed", type=int, default=0, help="base seed (default: 0)")
     verify = sub.add_parser("verify", help="build the full (or --quick) run and compare every table with results/; "
                                            "exit 1 on any difference")
     _build_arguments(verify)
+    _only_argument(verify, "; only the tables they write are compared (an archived table the build does not "
+                           "write is not a difference)")
     verify.add_argument("--level", choices=LEVELS, default="auto",
                         help="bitwise: every table equal to the archive's to the last bits (or within rounding); "
                              "statistical: every statistic within the archived 95%% intervals (deterministic ones "
@@ -141,6 +147,10 @@ def _parser() -> argparse.ArgumentParser:
     emulate.add_argument("--quick", action="store_true", help="the quick build's stages (minutes per setting)")
     emulate.add_argument("--unpinned", action="store_true", help="with the arithmetic pins off (to see them matter)")
     emulate.add_argument("--jobs", type=int, default=1, help="settings computed at once (default: 1)")
+    emulate.add_argument("--combine", action="store_true",
+                         help="the settings packed into as few processes as hold them, each one other CPU whose every "
+                              "library chooses otherwise at once (faster; without it, one setting a process, which "
+                              "names the library a difference comes from)")
     fingerprint = sub.add_parser("fingerprint", help="one digest per table-making stage, computed here from "
                                                      "nothing, as JSON (what emulate compares)")
     fingerprint.add_argument("--quick", action="store_true", help="the quick build's stages")
@@ -281,7 +291,7 @@ def _emulate(parser: argparse.ArgumentParser, args) -> int:
             parser.error(str(error))
         atomic_write_text(out, json.dumps(emulate.fingerprint(args.quick), indent=1) + "\n")
         return 0
-    comparison = emulate.compare(pinned=not args.unpinned, quick=args.quick, jobs=args.jobs)
+    comparison = emulate.compare(pinned=not args.unpinned, quick=args.quick, jobs=args.jobs, combine=args.combine)
     for line in comparison.lines():
         print(f"emulate: {line}")
     print(f"emulate: {'identical under every setting' if comparison.identical else 'DIFFERS'} "

@@ -282,8 +282,9 @@ def test_a_damaged_archive_never_stops_a_build(tmp_path, shared_cache, case):
     assert result.returncode == 0 and "Traceback" not in result.stderr, result.stderr
     page = (tmp_path / "out" / "index.html").read_text()
     assert "archive unreadable" in page and names[0] in page
-    result = _cli_run(["verify", "--quick", "--out", str(tmp_path / "out2"), "--cache-dir", str(cache)],
-                      tmp_path, env, timeout=900) if case == 0 else None
+    # verify judges the archive before any table: a partial build (``--only``) is enough to show it, from the cache
+    result = _cli_run(["verify", "--quick", "--only", "fig4", "--out", str(tmp_path / "out2"), "--cache-dir",
+                       str(cache)], tmp_path, env) if case == 0 else None
     if result is not None:
         assert result.returncode == 1 and "archive unreadable" in result.stdout and "values.csv" in result.stdout
 
