@@ -60,6 +60,22 @@ def settings() -> dict[str, dict[str, str]]:
     return {**SETTINGS, **(dict([AVX512_SETTING]) if "avx512f" in cpu_flags() else {})}
 
 
+def combined(chosen: dict[str, dict[str, str]]) -> dict[str, dict[str, str]]:
+    """The settings of ``chosen`` after its first (the baseline, alone), packed into as few processes as can hold
+    them: a setting joins the first process whose settings set none of its variables, so each process is one other
+    CPU whose libraries each make one of their choices (a real CPU makes all of them at once), and every setting
+    is still made in a fresh process.  Names are the settings' names joined by " + "."""
+    baseline, *others = chosen
+    groups: list[list[str]] = []
+    for name in others:
+        group = next((g for g in groups if not any(chosen[name].keys() & chosen[other].keys() for other in g)), None)
+        if group is None:
+            groups.append(group := [])
+        group.append(name)
+    return {baseline: chosen[baseline],
+            **{" + ".join(group): {k: v for name in group for k, v in chosen[name].items()} for group in groups}}
+
+
 def digest(value) -> str:
     """A SHA-256 of a result's every bit: arrays by dtype, shape and bytes, tables by their columns' arrays, floats
     by their exact hexadecimal form, containers in a fixed order."""
@@ -167,15 +183,20 @@ class Comparison:
 
 
 def compare(names: list[str] | None = None, pinned: bool = True, quick: bool = False, jobs: int = 1,
-            timeout: float = 3600) -> Comparison:
+            timeout: float = 3600, combine: bool = False) -> Comparison:
     """:func:`fingerprint` in a fresh process under each setting (``names``, default all of :func:`settings`),
-    with the pins on or off; ``jobs`` processes at a time."""
+    with the pins on or off; ``jobs`` processes at a time.  ``combine``: the settings after the first packed into
+    as few processes as hold them (:func:`combined`), one CPU whose every library chooses otherwise at once; by
+    default one setting a process, which says which library's choice a difference comes from."""
     from concurrent.futures import ThreadPoolExecutor
 
     from replication import cpu
 
     chosen = settings()
     names = list(chosen) if names is None else names
+    if combine:
+        chosen = combined({name: chosen[name] for name in names})
+        names = list(chosen)
     base = {k: v for k, v in os.environ.items() if k not in cpu.PINS and k != cpu.UNPINNED}
 
     def one(name: str) -> dict:

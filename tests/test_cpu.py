@@ -90,12 +90,27 @@ def test_digests_see_every_bit_and_ignore_wall_time():
     assert emulate.digest(frame) != emulate.digest(frame.assign(v=[0.1, np.nextafter(0.2, 1.0)]))
 
 
+def test_combined_settings_make_every_choice_once_and_no_library_choose_twice():
+    chosen = emulate.settings()
+    packed = emulate.combined(chosen)
+    first = next(iter(chosen))
+    assert next(iter(packed)) == first and packed[first] == chosen[first]
+    names = [name for group in list(packed)[1:] for name in group.split(" + ")]
+    assert sorted(names) == sorted(list(chosen)[1:])  # every setting, once
+    for group, env in list(packed.items())[1:]:
+        members = group.split(" + ")
+        assert sum(len(chosen[name]) for name in members) == len(env)  # no variable set by two of its settings
+        assert all(env[k] == v for name in members for k, v in chosen[name].items())
+    assert len(packed) < len(chosen)
+
+
 @pytest.mark.slow
 def test_every_emulated_cpu_gives_the_same_bits(gl):
     """Item 2 of issue 25: every table-making stage (values, demonstrations, projected and rendered perception,
     view runs and baselines, imitation, the budget's search, the objective's maps) under each other CPU's choices,
-    each in a fresh process, with the pins in place."""
-    comparison = emulate.compare(pinned=True, jobs=2)
+    each in a fresh process, with the pins in place.  The settings are combined (:func:`emulate.combined`): each
+    process is a CPU whose every library chooses otherwise at once, and every setting is made in one of them."""
+    comparison = emulate.compare(pinned=True, jobs=2, combine=True)
     assert all(result["arithmetic"]["pinned"] for result in comparison.results.values()), comparison.lines()
     assert comparison.identical, "\n".join(comparison.lines())
     digests = next(iter(comparison.results.values()))["digests"]
