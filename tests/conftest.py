@@ -15,6 +15,57 @@ def pytest_configure(config):
         if capture is not None:
             capture.stop_global_capturing()  # give the new process the terminal, not pytest's capture files
         cpu.restart_pinned()
+    _warm_kernels(config)
+
+
+def _kernels_cold() -> bool:
+    """Whether a numba kernel of the package has nothing in numba's on-disk cache (a fresh clone, or its source
+    edited since): every process would then compile it for itself."""
+    import importlib
+    from pathlib import Path
+
+    import numba
+
+    import replication
+
+    root = Path(replication.__file__).parent
+    for path in root.rglob("*.py"):
+        if "numba" not in path.read_text():
+            continue
+        module = importlib.import_module(".".join(("replication", *path.relative_to(root).with_suffix("").parts)))
+        for kernel in vars(module).values():
+            if isinstance(kernel, numba.core.registry.CPUDispatcher) and kernel._cache is not None and \
+                    hasattr(kernel._cache, "_cache_file") and not kernel._cache._cache_file._load_index():
+                return True
+    return False
+
+
+def _warm_kernels(config) -> None:
+    """Before pytest-xdist starts its workers, compile the package's numba kernels once, in one process, by one
+    fingerprint (replication/emulate.py: every table-making stage on a small configuration), so that the workers and
+    the builds they start load them from numba's cache instead of each compiling them (about 16 s a process on a
+    fresh clone).  Only for speed: where it cannot run, every process compiles as before."""
+    import subprocess
+    import sys
+    import tempfile
+    import time
+
+    if os.environ.get("PYTEST_XDIST_WORKER") or not getattr(config.option, "numprocesses", None) or \
+            not _kernels_cold():
+        return
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="warm-kernels-") as folder:
+        done = subprocess.run([sys.executable, "-m", "replication", "fingerprint", "--out", f"{folder}/f.json"],
+                              capture_output=True, text=True)
+    outcome = "compiled" if done.returncode == 0 else f"not compiled (exit {done.returncode})"
+    config.stash[_WARMED] = f"numba kernels {outcome} before the workers started, in {time.perf_counter() - start:.1f} s"
+
+
+_WARMED = pytest.StashKey[str]()
+
+
+def pytest_report_header(config):
+    return config.stash.get(_WARMED, None)
 
 
 @pytest.fixture(scope="session")
