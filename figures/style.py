@@ -90,11 +90,11 @@ def legend_outside(fig, axes=None, where: str = "lower center", ncol: int = 3, *
 def log_axis(ax, axis: str = "y") -> None:
     """A log scale on ``axis`` whose tick labels are plain numbers (0.01, 0.1, 1) rather than powers of ten: a
     superscript is drawn at 70% of its label's size, under the smallest text every figure is held to."""
-    from matplotlib.ticker import FuncFormatter, NullFormatter
+    from matplotlib.ticker import NullFormatter, StrMethodFormatter
 
     getattr(ax, f"set_{axis}scale")("log")
     target = ax.yaxis if axis == "y" else ax.xaxis
-    target.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    target.set_major_formatter(StrMethodFormatter("{x:g}"))  # f"{value:g}", and a figure that pickles
     target.set_minor_formatter(NullFormatter())
 
 

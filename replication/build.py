@@ -98,6 +98,7 @@ def build(config: Config, out_dir: Path | str = "reports", cache: Cache | None =
 
 def run(pipeline: Pipeline) -> Path:
     """Build the report; a build that fails or is stopped leaves its output folder as it was."""
+    pipeline.out.draw_aside = pipeline.executor.elsewhere
     try:
         return Path(pipeline.result("report"))
     finally:

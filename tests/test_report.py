@@ -397,6 +397,51 @@ def test_a_band_on_a_log_axis_is_checked_by_its_drawn_vertices(tmp_path):
     plt.close(fig)
 
 
+def test_a_figure_drawn_aside_is_the_figure_drawn_here_and_refused_alike(tmp_path, monkeypatch):
+    """Output.draw_aside (a build whose calls run elsewhere): the same bytes as drawn in this process; a figure that
+    breaks a rule is refused when the build collects its figures, by name; one that cannot be pickled (a lambda in
+    an artist), or that the figures' process cannot load, is drawn here."""
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
+
+    from replication.engine import output
+
+    def probe(title_pt=10.0, formatter=None):
+        fig, ax = plt.subplots(figsize=(3, 2))
+        ax.plot([0, 1, 2], [1, 3, 2], "o-")
+        ax.set_title("probe", fontsize=title_pt)
+        if formatter is not None:
+            ax.yaxis.set_major_formatter(formatter)
+        return fig
+
+    def save(out, fig, name):
+        return out.figure(fig, name, section="view", caption="c", script="s", tables=(), seeds="s")
+
+    here, aside = Output(tmp_path / "here", tiny_config()), Output(tmp_path / "aside", tiny_config())
+    aside.draw_aside = True
+    # this process's settings go with each figure: a salt of SVG ids other than matplotlib's random one is drawn there
+    monkeypatch.setitem(plt.rcParams, "svg.hashsalt", "probe")
+    try:
+        for out in (here, aside):
+            save(out, probe(), "plain")
+            save(out, probe(formatter=FuncFormatter(lambda value, _: f"{value:g}")), "lambda")
+        assert [a.data is None for a in aside.artifacts] == [True, False]  # the lambda's figure, drawn at once here
+        aside.drawn()
+        assert all(a.data == b.data == b.path.read_bytes() for a, b in zip(here.artifacts, aside.artifacts,
+                                                                           strict=True))
+        save(aside, probe(title_pt=5.0), "small")
+        with pytest.raises(ValueError, match=r"figure 'small': text 'probe' is 5 pt"):
+            aside.drawn()
+        monkeypatch.setattr(output, "_pickled", lambda figure: b"not a figure")  # the other process cannot load it
+        drawn = save(aside, probe(), "unloadable")
+        aside.drawn()
+        assert drawn.data == here.artifacts[0].data
+    finally:
+        here.discard()
+        aside.discard()
+        plt.close("all")
+
+
 @pytest.mark.slow
 def test_every_table_file_the_build_writes_is_linked_from_the_page(built):
     index, _, out = built

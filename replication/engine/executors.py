@@ -84,6 +84,8 @@ class Executor:
 
     workers = 1
     description = "this process"
+    #: whether the calls run in other processes (the build then draws its figures aside too)
+    elsewhere = False
 
     def map(self, fn: Callable[..., Any], args: list[tuple]) -> Iterator[tuple[int, Any]]:
         for index, call in enumerate(args):
@@ -116,6 +118,7 @@ class LocalExecutor(Executor):
                              f"= {MAX_OVERSUBSCRIPTION * cores} workers, even with --oversubscribe")
         self.workers = workers
         self.description = f"a local pool of up to {workers} processes"
+        self.elsewhere = workers > 1
         self._pool: ProcessPoolExecutor | None = None
         self._processes: list = []  # the pool's worker processes (multiprocessing.Process)
         self._abandoned = False  # a batch gave up: its calls may still run, so close() kills the workers
@@ -220,6 +223,8 @@ def _watch_parent(parent: int) -> None:
 
 class DaskExecutor(Executor):
     """The same calls on a Dask distributed cluster (``--scheduler tcp://HOST:PORT``)."""
+
+    elsewhere = True
 
     def __init__(self, address: str, task_timeout: float = TASK_TIMEOUT_S):
         self.task_timeout = check_task_timeout(task_timeout)

@@ -1,16 +1,26 @@
 """Where a build writes: figures and tables under the output folder, each written atomically, and what the report
-shows of them (:class:`Output`, :class:`Artifact`)."""
+shows of them (:class:`Output`, :class:`Artifact`).
+
+Drawing a figure (its legibility check, then saving it) is most of a figure's time.  A build whose calls run in
+other processes draws its figures aside too (:attr:`Output.draw_aside`): each figure is pickled and drawn in one
+spawned process, under this process's matplotlib settings, while the build goes on to its next stage, and
+:meth:`Output.drawn` collects them before the report.  The files are the same either way; a figure that cannot be
+pickled, or loaded there, is drawn here.
+"""
 
 from __future__ import annotations
 
 import gzip
 import io
 import json
+import multiprocessing
 import os
+import pickle
 import re
 import secrets
 import shutil
 from collections import defaultdict
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -21,7 +31,7 @@ import pandas as pd
 from replication.config import Config, config_hash
 from replication.engine.cache import atomic_write_bytes, atomic_write_text
 from replication.engine.legibility import check_figure, check_width
-from replication.engine.signals import deferred_signals
+from replication.engine.signals import deferred_signals, raise_if_stopped
 from replication.paths import check_folder, resolve_path
 
 
@@ -130,6 +140,10 @@ class Output:
         self.artifacts: list[Artifact] = []
         self.texts: dict[str, list[str]] = defaultdict(list)
         self.files: dict[str, list[Path]] = defaultdict(list)  # by section: data files beyond the tables
+        #: draw figures in a process of their own while the build goes on (a build whose calls run elsewhere sets it)
+        self.draw_aside = False
+        self._drawer: ProcessPoolExecutor | None = None
+        self._drawing: list[tuple[Artifact, Any, dict, Future]] = []  # artifact, figure, metadata, drawing aside
 
     @property
     def _staging(self) -> Path:
@@ -177,9 +191,20 @@ class Output:
         return self.final_dir
 
     def discard(self) -> None:
-        """Remove the staging folder of a build that did not finish (the output folder stays as it was)."""
+        """Remove the staging folder of a build that did not finish (the output folder stays as it was), and end
+        the figures' process (at once where a figure is still drawn there: the build failed or was stopped)."""
+        self._close_drawer()
         if not self.published:
             shutil.rmtree(self._staging, ignore_errors=True)
+
+    def _close_drawer(self) -> None:
+        drawer, self._drawer, drawing, self._drawing = self._drawer, None, self._drawing, []
+        if drawer is None:
+            return
+        if any(not future.done() for *_, future in drawing):
+            for process in list((drawer._processes or {}).values()):  # it ignores SIGINT, SIGTERM and SIGHUP
+                process.kill()
+        drawer.shutdown(wait=True, cancel_futures=True)
 
     def _moved(self, path: Path) -> Path:
         try:
@@ -196,18 +221,48 @@ class Output:
         with its headline number).  A figure that would draw a zero, a negative or a non-finite value on a log
         axis is refused (:func:`check_log_axes`)."""
         check_log_axes(figure, name)
-        check_figure(figure, name)
-        buffer = io.BytesIO()
         metadata = ({"Date": None, "Description": f"config {self.config_hash}"} if fmt == "svg"
                     else {"Description": f"config {self.config_hash}"})
-        figure.savefig(buffer, format=fmt, bbox_inches="tight", dpi=130, metadata=metadata)
-        if fmt == "svg":
-            check_width(svg_size(buffer.getvalue())[0] / 72, name)
-        path = self.out_dir / "figures" / f"{name}.{fmt}"
-        atomic_write_bytes(path, buffer.getvalue())
-        return self._add(Artifact("figure", name, path, section, caption, script, buffer.getvalue(), tables=tables,
-                                  seeds=seeds, perception=perception or self.perception, values=values or {},
-                                  alt=alt))
+        artifact = self._add(Artifact("figure", name, self.out_dir / "figures" / f"{name}.{fmt}", section, caption,
+                                      script, None, tables=tables, seeds=seeds,
+                                      perception=perception or self.perception, values=values or {}, alt=alt))
+        pickled = _pickled(figure) if self.draw_aside else None
+        if pickled is None:
+            self._write_figure(artifact, saved_figure(figure, name, fmt, metadata))
+        else:
+            future = self._drawer_pool().submit(_draw_pickled, pickled, name, fmt, metadata, _settings())
+            self._drawing.append((artifact, figure, metadata, future))
+        return artifact
+
+    def drawn(self) -> None:
+        """Wait for the figures drawn aside and write them, each as :func:`saved_figure` refuses or saves it (the
+        first refusal raised here, naming its figure); a figure the other process could not load is drawn here."""
+        drawing, self._drawing = self._drawing, []
+        try:
+            pending = {future for *_, future in drawing}
+            while pending:  # a signal stops the wait, as it stops a batch
+                raise_if_stopped()
+                _, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for artifact, figure, metadata, future in drawing:
+                data = future.result()
+                if data is None:
+                    data = saved_figure(figure, artifact.name, artifact.path.suffix[1:], metadata)
+                self._write_figure(artifact, data)
+        except BaseException:  # a refusal, or a stop: the build ends; discard() ends a drawing still running at once
+            self._drawing = [entry for entry in drawing if not entry[3].done()]
+            raise
+
+    def _drawer_pool(self) -> ProcessPoolExecutor:
+        if self._drawer is None:
+            from replication.engine.executors import _die_with_parent
+
+            self._drawer = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
+                                               initializer=_die_with_parent, initargs=(os.getpid(),))
+        return self._drawer
+
+    def _write_figure(self, artifact: Artifact, data: bytes) -> None:
+        atomic_write_bytes(artifact.path, data)
+        artifact.data = data
 
     def table(self, table: pd.DataFrame, name: str, *, section: str, caption: str, script: str,
               show: bool = True, compressed: bool = False, archived: bool = False) -> Artifact:
@@ -236,6 +291,51 @@ class Output:
     def _add(self, artifact: Artifact) -> Artifact:
         self.artifacts.append(artifact)
         return artifact
+
+
+def saved_figure(figure, name: str, fmt: str, metadata: dict) -> bytes:
+    """A figure checked (:func:`check_figure`: refused with every broken rule named) and saved as ``fmt``, tightly
+    cropped at 130 dpi; an SVG wider than the report's column is refused too."""
+    check_figure(figure, name)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format=fmt, bbox_inches="tight", dpi=130, metadata=metadata)
+    if fmt == "svg":
+        check_width(svg_size(buffer.getvalue())[0] / 72, name)
+    return buffer.getvalue()
+
+
+def _pickled(figure) -> bytes | None:
+    """The figure as bytes for the figures' process, or None where it cannot be pickled (a lambda in an artist)."""
+    try:
+        return pickle.dumps(figure, protocol=pickle.HIGHEST_PROTOCOL)
+    except (pickle.PicklingError, AttributeError, TypeError):
+        return None
+
+
+def _settings() -> dict:
+    """This process's matplotlib settings (the figures' style sets some), for the figures' process."""
+    import matplotlib
+
+    return {key: value for key, value in matplotlib.rcParams.items() if key != "backend"}
+
+
+def _draw_pickled(data: bytes, name: str, fmt: str, metadata: dict, settings: dict) -> bytes | None:
+    """:func:`saved_figure` of a pickled figure, in the figures' process, under the build's matplotlib settings;
+    None where the figure cannot be loaded here (an artist of a class this process cannot import)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with matplotlib.rc_context(settings):
+        try:
+            figure = pickle.loads(data)
+        except Exception:  # noqa: BLE001  any failure to load means: draw it in the build's process
+            return None
+        try:
+            return saved_figure(figure, name, fmt, metadata)
+        finally:
+            plt.close(figure)
 
 
 def _jsonable(value: Any) -> Any:

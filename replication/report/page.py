@@ -387,6 +387,7 @@ def write_report(ctx: StageContext, provenance, check, scripts: dict[str, str] |
     if imitation is not None:
         patterns = [imitation_check(ctx.config, imitation.policies, imitation.summary, sweep), *patterns]
     findings = {stage: ctx.available(stage) for stage in FINDINGS_SECTIONS}
+    out.drawn()  # the figures drawn aside while the build went on (Output.draw_aside), before the page shows them
     atomic_write_text(index, render(ctx.config, out, info, claim_rows, discussion(sweep, view, minima, terms),
                                     scripts, checked, patterns, findings))
     return str(out.publish() / index.name)  # the build's files, swapped into the output folder together
