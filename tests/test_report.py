@@ -2,6 +2,7 @@
 
 import html
 import json
+import os
 import re
 import subprocess
 from pathlib import Path
@@ -429,6 +430,8 @@ def test_a_figure_drawn_aside_is_the_figure_drawn_here_and_refused_alike(tmp_pat
         aside.drawn()
         assert all(a.data == b.data == b.path.read_bytes() for a, b in zip(here.artifacts, aside.artifacts,
                                                                            strict=True))
+        drawer = next(iter(aside._drawer._processes))  # it yields the CPU to the build's calls
+        assert os.getpriority(os.PRIO_PROCESS, drawer) == output.DRAWER_NICENESS
         save(aside, probe(title_pt=5.0), "small")
         with pytest.raises(ValueError, match=r"figure 'small': text 'probe' is 5 pt"):
             aside.drawn()

@@ -254,10 +254,8 @@ class Output:
 
     def _drawer_pool(self) -> ProcessPoolExecutor:
         if self._drawer is None:
-            from replication.engine.executors import _die_with_parent
-
             self._drawer = ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"),
-                                               initializer=_die_with_parent, initargs=(os.getpid(),))
+                                               initializer=_start_drawer, initargs=(os.getpid(),))
         return self._drawer
 
     def _write_figure(self, artifact: Artifact, data: bytes) -> None:
@@ -302,6 +300,21 @@ def saved_figure(figure, name: str, fmt: str, metadata: dict) -> bytes:
     if fmt == "svg":
         check_width(svg_size(buffer.getvalue())[0] / 72, name)
     return buffer.getvalue()
+
+
+#: The figures' process runs at this niceness: it draws on the cores the build's calls leave idle (a batch's last
+#: calls, the summaries computed here), and never slows a call down (measured: at the default niceness, the full
+#: build's calls took longer by as much as drawing aside saved).
+DRAWER_NICENESS = 19
+
+
+def _start_drawer(parent: int) -> None:
+    """The figures' process: it dies with the build (:func:`~replication.engine.executors._die_with_parent`) and
+    yields the CPU to every other process (:data:`DRAWER_NICENESS`)."""
+    from replication.engine.executors import _die_with_parent
+
+    _die_with_parent(parent)
+    os.nice(DRAWER_NICENESS)
 
 
 def _pickled(figure) -> bytes | None:
