@@ -302,9 +302,8 @@ def saved_figure(figure, name: str, fmt: str, metadata: dict) -> bytes:
     return buffer.getvalue()
 
 
-#: The figures' process runs at this niceness: it draws on the cores the build's calls leave idle (a batch's last
-#: calls, the summaries computed here), and never slows a call down (measured: at the default niceness, the full
-#: build's calls took longer by as much as drawing aside saved).
+#: The figures' process runs at this niceness, so that it yields a core to the build's calls and draws on the cores
+#: they leave idle (a batch's last calls, the summaries computed here).
 DRAWER_NICENESS = 19
 
 
