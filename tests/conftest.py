@@ -34,8 +34,12 @@ def _kernels_cold() -> bool:
             continue
         module = importlib.import_module(".".join(("replication", *path.relative_to(root).with_suffix("").parts)))
         for kernel in vars(module).values():
-            if isinstance(kernel, numba.core.registry.CPUDispatcher) and kernel._cache is not None and \
-                    hasattr(kernel._cache, "_cache_file") and not kernel._cache._cache_file._load_index():
+            if not isinstance(kernel, numba.core.registry.CPUDispatcher) or kernel._cache is None:
+                continue
+            try:  # numba's own index of what it cached (its internals, pinned by constraints.txt)
+                if not kernel._cache._cache_file._load_index():
+                    return True
+            except AttributeError:  # another numba: warm up, which costs one fingerprint at most
                 return True
     return False
 
